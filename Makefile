@@ -1,0 +1,38 @@
+# Mapless Lab — `make lab` starts the browser lab, `make test` runs the whole suite.
+# Both create .venv when it is missing and install the project into it with pip.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: lab test lint format bench clean
+
+$(BIN)/python:
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+
+$(STAMP): $(BIN)/python pyproject.toml
+	$(BIN)/pip install --quiet torch==2.13.0
+	$(BIN)/pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+lab: $(STAMP)
+	$(BIN)/lab serve
+
+test: $(STAMP)
+	$(BIN)/ruff check lab tests experiments
+	$(BIN)/python -m pytest -q
+
+lint: $(STAMP)
+	$(BIN)/ruff check lab tests experiments
+	$(BIN)/ruff format --check lab tests experiments
+
+format: $(STAMP)
+	$(BIN)/ruff format lab tests experiments
+	$(BIN)/ruff check --fix lab tests experiments
+
+bench: $(STAMP)
+	$(BIN)/lab bench sim --json
+
+clean:
+	rm -rf $(VENV) build *.egg-info
