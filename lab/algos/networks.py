@@ -1,0 +1,168 @@
+"""Neural-network components: MLPs, actors and the batched critic ensemble.
+
+Every network works in the *normalised* action space ``[-1, 1]^d``; the agents scale actions to
+the environment's bounds (see :mod:`lab.algos.spaces`). Swap any of these for your own module
+with the same call signature and pass it to the agent's constructor.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+
+import torch
+from torch import nn
+
+LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SAC's clamp (Haarnoja et al. 2018 reference code)
+
+
+def mlp(
+    in_dim: int,
+    out_dim: int,
+    hidden: Sequence[int],
+    activation: type[nn.Module] = nn.ReLU,
+    out_activation: type[nn.Module] | None = None,
+) -> nn.Sequential:
+    """A plain multi-layer perceptron ``in -> hidden... -> out`` with PyTorch's default init."""
+    layers: list[nn.Module] = []
+    dims = [in_dim, *hidden]
+    for a, b in itertools.pairwise(dims):
+        layers += [nn.Linear(a, b), activation()]
+    layers.append(nn.Linear(dims[-1], out_dim))
+    if out_activation is not None:
+        layers.append(out_activation())
+    return nn.Sequential(*layers)
+
+
+class DeterministicActor(nn.Module):
+    """μ(s) ∈ [-1, 1]^d: an MLP with a tanh output (DDPG, TD3)."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (256, 256)) -> None:
+        super().__init__()
+        self.net = mlp(obs_dim, act_dim, hidden, out_activation=nn.Tanh)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(obs)
+
+    def deterministic_mlp(self) -> nn.Sequential:
+        """The deterministic action path as a plain Sequential (for :class:`Policy` export)."""
+        return nn.Sequential(*self.net)
+
+
+class SquashedGaussianActor(nn.Module):
+    """π(a|s) = tanh(N(μ(s), σ(s))) (SAC). ``forward`` gives the deterministic action tanh(μ)."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (256, 256)) -> None:
+        super().__init__()
+        self.trunk = mlp(obs_dim, hidden[-1], hidden[:-1], out_activation=nn.ReLU)
+        self.head = nn.Linear(hidden[-1], 2 * act_dim)
+
+    def distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Mean and log standard deviation of the pre-tanh Gaussian."""
+        mean, log_std = self.head(self.trunk(obs)).chunk(2, dim=-1)
+        return mean, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
+
+    def sample(
+        self, obs: torch.Tensor, generator: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """A reparameterised sample a = tanh(μ + σ ε) and its log-probability log π(a|s).
+
+        The tanh change of variables subtracts Σ log(1 − tanh²(u)), computed in the stable form
+        2 (log 2 − u − softplus(−2u)) (Haarnoja et al. 2018, appendix C).
+        """
+        mean, log_std = self.distribution(obs)
+        eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
+        u = mean + log_std.exp() * eps
+        log_prob = (-0.5 * eps.square() - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+        log_prob = log_prob - (2 * (math.log(2) - u - nn.functional.softplus(-2 * u))).sum(-1)
+        return torch.tanh(u), log_prob
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.distribution(obs)[0])
+
+    def deterministic_mlp(self) -> nn.Sequential:
+        """tanh(μ(s)) as a plain Sequential: the head's mean rows only (for :class:`Policy`)."""
+        act_dim = self.head.out_features // 2
+        mean_head = nn.Linear(self.head.in_features, act_dim)
+        with torch.no_grad():
+            mean_head.weight.copy_(self.head.weight[:act_dim])
+            mean_head.bias.copy_(self.head.bias[:act_dim])
+        return nn.Sequential(*self.trunk, mean_head, nn.Tanh())
+
+
+class EnsembleLinear(nn.Module):
+    """``n`` independent linear layers evaluated as one batched matmul (``torch.baddbmm``).
+
+    Weight ``[n, in, out]``; input ``[n, B, in]`` (or ``[B, in]``, shared by all members).
+    Each member is initialised on its own exactly like ``nn.Linear`` (U(±1/√in)), so the
+    members start different and, having separate parameters, stay independent.
+    """
+
+    def __init__(self, n: int, in_dim: int, out_dim: int) -> None:
+        super().__init__()
+        bound = 1.0 / math.sqrt(in_dim)
+        self.weight = nn.Parameter(torch.empty(n, in_dim, out_dim).uniform_(-bound, bound))
+        self.bias = nn.Parameter(torch.empty(n, 1, out_dim).uniform_(-bound, bound))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if x.dim() == 2:
+            x = x.expand(self.weight.shape[0], *x.shape)
+        return torch.baddbmm(self.bias, x, self.weight)
+
+
+class CriticEnsemble(nn.Module):
+    """``n`` independent Q-networks Q_i(s, a) evaluated together: ``forward -> [n, B]``.
+
+    TD3 and SAC use n = 2 (clipped double Q); DDPG uses n = 1. One batched matmul per layer
+    evaluates all members, which is what makes the twin critics cheap on a CPU.
+    """
+
+    def __init__(
+        self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (256, 256), n: int = 2
+    ) -> None:
+        super().__init__()
+        dims = [obs_dim + act_dim, *hidden, 1]
+        self.layers = nn.ModuleList(EnsembleLinear(n, a, b) for a, b in itertools.pairwise(dims))
+        self.n = n
+
+    def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        x = torch.cat([obs, act], dim=-1)
+        for layer in self.layers[:-1]:
+            x = torch.relu(layer(x))
+        return self.layers[-1](x).squeeze(-1)
+
+
+class GaussianActorCritic(nn.Module):
+    """PPO's policy and value networks: π(a|s) = N(μ(s), exp(log σ)), V(s).
+
+    Separate tanh MLPs with orthogonal initialisation and a state-independent log σ — the
+    setup of Schulman et al. 2017 (PPO, MuJoCo) and OpenAI Baselines' ``ppo2``.
+    """
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (64, 64)) -> None:
+        super().__init__()
+        self.pi = mlp(obs_dim, act_dim, hidden, activation=nn.Tanh)
+        self.v = mlp(obs_dim, 1, hidden, activation=nn.Tanh)
+        self.log_std = nn.Parameter(torch.zeros(act_dim))
+        for net, last_gain in ((self.pi, 0.01), (self.v, 1.0)):
+            linears = [m for m in net if isinstance(m, nn.Linear)]
+            for i, layer in enumerate(linears):
+                gain = last_gain if i == len(linears) - 1 else math.sqrt(2)
+                nn.init.orthogonal_(layer.weight, gain)
+                nn.init.zeros_(layer.bias)
+
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.v(obs).squeeze(-1)
+
+    def distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Mean and log standard deviation of the Gaussian policy (broadcast to the batch)."""
+        mean = self.pi(obs)
+        return mean, self.log_std.expand_as(mean)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.pi(obs).clamp(-1.0, 1.0)
+
+    def deterministic_mlp(self) -> nn.Sequential:
+        """The deterministic action path μ(s) clipped to [-1, 1], as a plain Sequential."""
+        return nn.Sequential(*self.pi, nn.Hardtanh())

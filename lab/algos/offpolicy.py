@@ -1,0 +1,176 @@
+"""The loop shared by DDPG, TD3 and SAC: act → step → store → update, with random warm-up.
+
+Subclasses provide the exploration rule (``_explore``) and one gradient update (``_update``);
+this module owns everything around them — component construction, the replay buffer,
+Gymnasium autoreset handling (via :class:`~lab.algos.loop.EnvLoop`), counters and checkpoints.
+"""
+
+from __future__ import annotations
+
+import copy
+from abc import abstractmethod
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from gymnasium.vector import VectorEnv
+from torch import nn
+
+from lab.algos.base import Agent, Callback, LoopStep, make_adam, seeded_build
+from lab.algos.buffers import Batch, ReplayBuffer
+from lab.algos.networks import CriticEnsemble
+
+
+@dataclass
+class OffPolicyConfig:
+    """Hyper-parameters common to the off-policy agents. Defaults: Fujimoto et al. 2018 (TD3)
+    and Haarnoja et al. 2018 (SAC), which agree on all of these — 256×256 ReLU networks, Adam
+    3e-4, batch 256, γ 0.99, τ 0.005, a 1e6 buffer; ``learning_starts`` random-action steps
+    come first (TD3: 10 000 for HalfCheetah/Ant). ``gradient_steps`` updates follow every
+    vector step once warm-up is over."""
+
+    hidden: tuple[int, ...] = (256, 256)
+    learning_rate: float = 3e-4
+    buffer_size: int = 1_000_000
+    batch_size: int = 256
+    gamma: float = 0.99
+    tau: float = 0.005
+    learning_starts: int = 10_000
+    gradient_steps: int = 1
+
+
+class OffPolicyAgent(Agent):
+    """Base for replay-buffer agents. ``actor``, ``critic`` and ``buffer`` may be passed in;
+    otherwise they are built from the config, seeded by ``seed``. Target networks are copies."""
+
+    n_critics: int = 2
+
+    def __init__(
+        self,
+        observation_space: spaces.Box,
+        action_space: spaces.Box,
+        *,
+        num_envs: int = 1,
+        seed: int = 0,
+        actor: nn.Module | None = None,
+        critic: nn.Module | None = None,
+        buffer: ReplayBuffer | None = None,
+        **hparams: Any,
+    ) -> None:
+        super().__init__(observation_space, action_space, num_envs=num_envs, seed=seed, **hparams)
+        cfg = self.cfg
+        self.actor = actor or seeded_build(seed, self._make_actor)
+        self.critic = critic or seeded_build(
+            seed + 1, lambda: CriticEnsemble(self.obs_dim, self.act_dim, cfg.hidden, self.n_critics)
+        )
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.actor_optim = make_adam(self.actor, cfg.learning_rate)
+        self.critic_optim = make_adam(self.critic, cfg.learning_rate)
+        self.buffer = buffer or ReplayBuffer(self.obs_dim, self.act_dim, cfg.buffer_size)
+        self.num_updates = 0
+
+    @abstractmethod
+    def _make_actor(self) -> nn.Module:
+        """The default actor for this algorithm."""
+
+    @abstractmethod
+    def _explore(self, obs: torch.Tensor) -> torch.Tensor:
+        """Exploratory normalised actions for the current observations (no gradient)."""
+
+    @abstractmethod
+    def _update(self, batch: Batch) -> dict[str, torch.Tensor]:
+        """One gradient update on ``batch``; returns detached scalar metrics."""
+
+    def _on_episode_end(self, done: torch.Tensor) -> None:
+        """Hook for per-episode state (exploration noise processes)."""
+
+    def learn(
+        self,
+        envs: VectorEnv,
+        total_steps: int,
+        callback: Callback | None = None,
+        reset: bool | None = None,
+    ) -> None:
+        """Train until ``num_steps >= total_steps``; see :class:`~lab.algos.base.LoopStep`.
+
+        ``reset=None`` resets the envs unless they are the ones the last call stopped on;
+        ``reset=False`` continues from the observation saved in a loaded checkpoint.
+        """
+        loop = self._env_loop(envs, reset)
+        cfg = self.cfg
+        while self.num_steps < total_steps:
+            obs = torch.from_numpy(loop.obs)
+            if self.num_steps < cfg.learning_starts:
+                actions = torch.rand(obs.shape[0], self.act_dim, generator=self.generator) * 2 - 1
+            else:
+                with torch.no_grad():
+                    actions = self._explore(obs)
+            step = loop.step(self.scaler.to_env(actions))
+            self._store(step.valid, obs, actions, step.rewards, step.next_obs, step.terminated)
+            self.num_steps += obs.shape[0]
+            metrics: dict[str, float] = {}
+            if self.num_steps >= cfg.learning_starts and len(self.buffer) >= cfg.batch_size:
+                for _ in range(cfg.gradient_steps):
+                    out = self._update(self.buffer.sample(cfg.batch_size, self.generator))
+                    self.num_updates += 1
+                metrics = {k: float(v) for k, v in out.items()}
+            done = step.terminated | step.truncated
+            if done.any():
+                self._on_episode_end(torch.from_numpy(done))
+            if callback is not None:
+                info = LoopStep(
+                    self.num_steps, step.obs, step.actions, step.rewards, step.terminated,
+                    step.truncated, step.infos, metrics, checkpointable=True,
+                )  # fmt: skip
+                if callback(info) is False:
+                    break
+
+    def _store(
+        self,
+        valid: np.ndarray,
+        obs: torch.Tensor,
+        actions: torch.Tensor,
+        rewards: np.ndarray,
+        next_obs: np.ndarray,
+        terminated: np.ndarray,
+    ) -> None:
+        """Add the valid transitions; ``terminated`` (never ``truncated``) masks bootstrapping."""
+        fields = (
+            obs,
+            actions,
+            torch.from_numpy(rewards),
+            torch.from_numpy(next_obs),
+            torch.from_numpy(terminated.astype(np.float32)),
+        )
+        if not valid.all():
+            keep = torch.from_numpy(valid)
+            fields = tuple(f[keep] for f in fields)
+        self.buffer.add(*fields)
+
+    def _act(self, obs: torch.Tensor, deterministic: bool) -> torch.Tensor:
+        return self.actor(obs) if deterministic else self._explore(obs)
+
+    def _policy_parts(self) -> tuple[nn.Sequential, dict[str, Any] | None]:
+        return self.actor.deterministic_mlp(), None
+
+    def _components(self) -> dict[str, Any]:
+        return {
+            "actor": self.actor,
+            "critic": self.critic,
+            "critic_target": self.critic_target,
+            "actor_optim": self.actor_optim,
+            "critic_optim": self.critic_optim,
+        }
+
+    def _extra_state(self, include_buffer: bool) -> dict[str, Any]:
+        extra: dict[str, Any] = {"num_updates": self.num_updates}
+        if include_buffer:
+            extra["buffer"] = self.buffer.state_dict()
+        return extra
+
+    def _load_extra_state(self, state: dict[str, Any]) -> None:
+        self.num_updates = int(state["num_updates"])
+        if "buffer" in state:
+            self.buffer.load_state_dict(state["buffer"])

@@ -1,0 +1,94 @@
+"""The deterministic, inference-only policy a trained agent exports for playback and eval.
+
+A :class:`Policy` is an ``nn.Module`` holding a plain MLP (``Linear`` / ``ReLU`` / ``Tanh`` /
+``Hardtanh`` layers), optional observation normalisation and the map from [-1, 1] to the env's
+action bounds. It needs nothing from the agent that made it, and ``export_state`` /
+:func:`load_policy_state` round-trip it through ``torch.load(weights_only=True)``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+_ACTIVATIONS: dict[str, type[nn.Module]] = {
+    "relu": nn.ReLU,
+    "tanh": nn.Tanh,
+    "hardtanh": nn.Hardtanh,
+}
+
+
+class Policy(nn.Module):
+    """obs → action in env bounds: normalise obs, run the MLP (output in [-1, 1]), scale.
+
+    ``metadata`` holds the algorithm name, observation/action shapes and bounds, and the
+    observation normalisation statistics (``None`` when the agent did not normalise).
+    """
+
+    def __init__(self, net: nn.Sequential, metadata: dict[str, Any]) -> None:
+        super().__init__()
+        for layer in net:
+            if not isinstance(layer, nn.Linear) and _name(layer) not in _ACTIVATIONS:
+                raise ValueError(f"Policy: unsupported layer {layer!r}")
+        self.net = net
+        self.metadata = metadata
+        low = torch.as_tensor(metadata["action_low"], dtype=torch.float32)
+        high = torch.as_tensor(metadata["action_high"], dtype=torch.float32)
+        self.register_buffer("center", (high + low) / 2)
+        self.register_buffer("half_range", (high - low) / 2)
+        norm = metadata.get("obs_norm")
+        self.normalize = norm is not None
+        mean = torch.as_tensor(norm["mean"] if norm else [0.0], dtype=torch.float32)
+        std = torch.as_tensor(np.sqrt(np.asarray(norm["var"]) + 1e-8) if norm else [1.0])
+        self.register_buffer("obs_mean", mean)
+        self.register_buffer("obs_std", std.float())
+        self.obs_clip = float(norm["clip"]) if norm else 0.0
+        self.requires_grad_(False)
+        self.eval()
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if self.normalize:
+            obs = ((obs - self.obs_mean) / self.obs_std).clamp(-self.obs_clip, self.obs_clip)
+        return self.center + self.half_range * self.net(obs)
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Actions (float32) for a batch ``[B, d]`` or a single observation ``[d]``."""
+        with torch.no_grad():
+            return self(torch.as_tensor(obs, dtype=torch.float32)).numpy()
+
+    def export_state(self) -> dict[str, Any]:
+        """Layers and metadata as tensors and plain Python values only."""
+        layers: list[dict[str, Any]] = []
+        for layer in self.net:
+            if isinstance(layer, nn.Linear):
+                layers.append(
+                    {"kind": "linear", "weight": layer.weight.clone(), "bias": layer.bias.clone()}
+                )
+            else:
+                layers.append({"kind": _name(layer)})
+        return {"layers": layers, "metadata": self.metadata}
+
+
+def _name(layer: nn.Module) -> str:
+    return type(layer).__name__.lower()
+
+
+def load_policy_state(state: dict[str, Any]) -> Policy:
+    """Rebuild a :class:`Policy` from :meth:`Policy.export_state`'s output."""
+    layers: list[nn.Module] = []
+    for spec in state["layers"]:
+        if spec["kind"] == "linear":
+            out_dim, in_dim = spec["weight"].shape
+            linear = nn.Linear(in_dim, out_dim)
+            with torch.no_grad():
+                linear.weight.copy_(spec["weight"])
+                linear.bias.copy_(spec["bias"])
+            layers.append(linear)
+        elif spec["kind"] in _ACTIVATIONS:
+            layers.append(_ACTIVATIONS[spec["kind"]]())
+        else:
+            raise ValueError(f"policy state: unknown layer kind {spec['kind']!r}")
+    return Policy(nn.Sequential(*layers), state["metadata"])

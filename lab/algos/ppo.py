@@ -1,0 +1,232 @@
+"""PPO — Proximal Policy Optimization, clipped objective (Schulman et al. 2017, arXiv:1707.06347).
+
+Collects ``n_steps`` vector steps from all envs, computes GAE(λ) advantages, then runs
+``n_epochs`` passes of minibatch updates on the clipped surrogate. Observations and rewards are
+normalised with running statistics (as OpenAI Baselines' MuJoCo setup, VecNormalize); the
+statistics are part of the checkpoint and of the exported policy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from gymnasium import spaces
+from gymnasium.vector import VectorEnv
+from torch import nn
+
+from lab.algos.base import Agent, Callback, LoopStep, make_adam, seeded_build
+from lab.algos.buffers import RolloutBuffer
+from lab.algos.networks import GaussianActorCritic
+from lab.algos.normalize import RunningMeanStd
+
+OBS_CLIP = 10.0  # normalised observations and rewards are clipped to ±10 (VecNormalize's value)
+
+
+@dataclass
+class PPOConfig:
+    """The paper's MuJoCo values (table 3): horizon 2048, Adam 3e-4, 10 epochs, minibatch 64,
+    γ 0.99, λ 0.95, clip 0.2, 64×64 tanh networks; Adam ε 1e-5, gradient-norm clip 0.5 and
+    value coefficient 0.5 from OpenAI Baselines' ``ppo2``. ``n_steps`` is per env.
+    ``clip_range_vf`` (None = off) clips the value update as ``ppo2`` does."""
+
+    hidden: tuple[int, ...] = (64, 64)
+    learning_rate: float = 3e-4
+    n_steps: int = 2048
+    batch_size: int = 64
+    n_epochs: int = 10
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    clip_range_vf: float | None = None
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    adam_eps: float = 1e-5
+    normalize_advantage: bool = True
+    normalize_obs: bool = True
+    normalize_reward: bool = True
+
+
+def gaussian_log_prob(x: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
+    """log N(x; mean, exp(log_std)²), summed over the action dimensions."""
+    z = (x - mean) * torch.exp(-log_std)
+    return (-0.5 * z.square() - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+
+
+class PPO(Agent):
+    """Clipped-surrogate PPO with GAE. ``model`` (policy + value) may be passed in."""
+
+    name = "ppo"
+    Config = PPOConfig
+
+    def __init__(
+        self,
+        observation_space: spaces.Box,
+        action_space: spaces.Box,
+        *,
+        num_envs: int = 1,
+        seed: int = 0,
+        model: GaussianActorCritic | None = None,
+        **hparams: Any,
+    ) -> None:
+        super().__init__(observation_space, action_space, num_envs=num_envs, seed=seed, **hparams)
+        cfg = self.cfg
+        self.model = model or seeded_build(
+            seed, lambda: GaussianActorCritic(self.obs_dim, self.act_dim, cfg.hidden)
+        )
+        self.optim = make_adam(self.model, cfg.learning_rate, eps=cfg.adam_eps)
+        self.rollout = RolloutBuffer(cfg.n_steps, num_envs, self.obs_dim, self.act_dim)
+        self.obs_rms = RunningMeanStd((self.obs_dim,))
+        self.ret_rms = RunningMeanStd(())
+        self.returns = torch.zeros(num_envs, dtype=torch.float64)  # for reward scaling
+
+    # --- normalisation ------------------------------------------------------------------------
+    def _norm_obs(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.obs_rms.normalize(obs, OBS_CLIP) if self.cfg.normalize_obs else obs
+
+    def _scale_rewards(
+        self, rewards: torch.Tensor, done: torch.Tensor, valid: torch.Tensor
+    ) -> torch.Tensor:
+        """r / std(discounted return), the running-return scaling of Baselines' VecNormalize."""
+        self.returns = torch.where(valid, self.returns * self.cfg.gamma + rewards, self.returns)
+        self.ret_rms.update(self.returns[valid])
+        self.returns[done] = 0.0
+        scaled = rewards / torch.sqrt(self.ret_rms.var.float() + 1e-8)
+        return scaled.clamp(-OBS_CLIP, OBS_CLIP)
+
+    # --- acting -------------------------------------------------------------------------------
+    def _act(self, obs: torch.Tensor, deterministic: bool) -> torch.Tensor:
+        mean, log_std = self.model.distribution(self._norm_obs(obs))
+        if deterministic:
+            return mean.clamp(-1.0, 1.0)
+        noise = torch.randn(mean.shape, generator=self.generator)
+        return (mean + log_std.exp() * noise).clamp(-1.0, 1.0)
+
+    # --- learning -----------------------------------------------------------------------------
+    def learn(
+        self,
+        envs: VectorEnv,
+        total_steps: int,
+        callback: Callback | None = None,
+        reset: bool | None = None,
+    ) -> None:
+        """Train until ``num_steps >= total_steps``; one PPO update per full rollout.
+
+        The partial rollout is part of :meth:`state_dict`, so every step is checkpointable.
+        ``reset`` works as for the off-policy agents.
+        """
+        loop = self._env_loop(envs, reset)
+        cfg = self.cfg
+        while self.num_steps < total_steps:
+            raw = torch.from_numpy(loop.obs)
+            valid = torch.from_numpy(~loop.reset_pending)
+            if cfg.normalize_obs:
+                self.obs_rms.update(raw[valid])
+            obs = self._norm_obs(raw)
+            with torch.no_grad():
+                mean, log_std = self.model.distribution(obs)
+                actions = mean + log_std.exp() * torch.randn(mean.shape, generator=self.generator)
+                log_probs = gaussian_log_prob(actions, mean, log_std)
+                values = self.model.value(obs)
+            step = loop.step(self.scaler.to_env(actions.clamp(-1.0, 1.0)))
+            rewards = torch.from_numpy(step.rewards)
+            done = torch.from_numpy(step.terminated | step.truncated)
+            if cfg.normalize_reward:
+                rewards = self._scale_rewards(rewards, done, valid)
+            # A time limit is not a terminal state: bootstrap r + γ V(s_final) for truncations.
+            cut = torch.from_numpy(step.truncated & ~step.terminated) & valid
+            if cut.any():
+                with torch.no_grad():
+                    final_obs = self._norm_obs(torch.from_numpy(step.next_obs[cut.numpy()]))
+                    rewards = rewards.clone()
+                    rewards[cut] += cfg.gamma * self.model.value(final_obs)
+            self.rollout.add(
+                obs=obs, actions=actions, log_probs=log_probs, values=values,
+                rewards=rewards, dones=done.float(), valid=valid,
+            )  # fmt: skip
+            self.num_steps += raw.shape[0]
+            metrics: dict[str, float] = {}
+            if self.rollout.full:
+                with torch.no_grad():
+                    last_value = self.model.value(self._norm_obs(torch.from_numpy(loop.obs)))
+                metrics = self._update(last_value)
+                self.rollout.t = 0
+            if callback is not None:
+                info = LoopStep(
+                    self.num_steps, step.obs, step.actions, step.rewards, step.terminated,
+                    step.truncated, step.infos, metrics, checkpointable=True,
+                )  # fmt: skip
+                if callback(info) is False:
+                    break
+
+    def _update(self, last_value: torch.Tensor) -> dict[str, float]:
+        """``n_epochs`` passes of minibatch gradient steps on the clipped PPO objective."""
+        cfg, ro = self.cfg, self.rollout
+        advantages, returns = ro.advantages(last_value, cfg.gamma, cfg.gae_lambda)
+        keep = ro.valid.flatten()
+        obs, actions = ro.obs.flatten(0, 1)[keep], ro.actions.flatten(0, 1)[keep]
+        old_log_probs, old_values = ro.log_probs.flatten()[keep], ro.values.flatten()[keep]
+        advantages, returns = advantages.flatten()[keep], returns.flatten()[keep]
+        n_minibatches = max(1, len(obs) // cfg.batch_size)
+        for _ in range(cfg.n_epochs):
+            perm = torch.randperm(len(obs), generator=self.generator)
+            for idx in torch.tensor_split(perm, n_minibatches):
+                mean, log_std = self.model.distribution(obs[idx])
+                log_probs = gaussian_log_prob(actions[idx], mean, log_std)
+                ratio = torch.exp(log_probs - old_log_probs[idx])
+                adv = advantages[idx]
+                if cfg.normalize_advantage and len(idx) > 1:
+                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+                # Clipped surrogate: E[min(ρ A, clip(ρ, 1 ± ε) A)].
+                clipped_ratio = ratio.clamp(1 - cfg.clip_range, 1 + cfg.clip_range)
+                policy_loss = -torch.min(ratio * adv, clipped_ratio * adv).mean()
+                values = self.model.value(obs[idx])
+                value_loss = (values - returns[idx]).square()
+                if cfg.clip_range_vf is not None:
+                    delta = (values - old_values[idx]).clamp(-cfg.clip_range_vf, cfg.clip_range_vf)
+                    value_loss = torch.max(
+                        value_loss, (old_values[idx] + delta - returns[idx]).square()
+                    )
+                entropy = (log_std + 0.5 * math.log(2 * math.pi * math.e)).sum(-1).mean()
+                loss = policy_loss + cfg.vf_coef * value_loss.mean() - cfg.ent_coef * entropy
+                self.optim.zero_grad(set_to_none=True)
+                loss.backward()
+                nn.utils.clip_grad_norm_(self.model.parameters(), cfg.max_grad_norm)
+                self.optim.step()
+        with torch.no_grad():
+            clip_frac = ((ratio - 1).abs() > cfg.clip_range).float().mean()
+        return {
+            "policy_loss": float(policy_loss.detach()),
+            "value_loss": float(value_loss.detach().mean()),
+            "entropy": float(entropy.detach()),
+            "clip_fraction": float(clip_frac),
+        }
+
+    # --- checkpoints and export ---------------------------------------------------------------
+    def _components(self) -> dict[str, Any]:
+        return {
+            "model": self.model,
+            "optim": self.optim,
+            "obs_rms": self.obs_rms,
+            "ret_rms": self.ret_rms,
+            "rollout": self.rollout,
+        }
+
+    def _extra_state(self, include_buffer: bool) -> dict[str, Any]:
+        return {"returns": self.returns}
+
+    def _load_extra_state(self, state: dict[str, Any]) -> None:
+        self.returns = state["returns"].clone()
+
+    def _policy_parts(self) -> tuple[nn.Sequential, dict[str, Any] | None]:
+        norm = None
+        if self.cfg.normalize_obs:
+            norm = {
+                "mean": self.obs_rms.mean.tolist(),
+                "var": self.obs_rms.var.tolist(),
+                "clip": OBS_CLIP,
+            }
+        return self.model.deterministic_mlp(), norm

@@ -1,0 +1,106 @@
+"""SAC — Soft Actor-Critic with automatic temperature (Haarnoja et al. 2018, arXiv:1812.05905)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from gymnasium import spaces
+from torch import nn
+
+from lab.algos.base import frozen, make_adam, soft_update
+from lab.algos.buffers import Batch
+from lab.algos.networks import SquashedGaussianActor
+from lab.algos.offpolicy import OffPolicyAgent, OffPolicyConfig
+
+
+@dataclass
+class SACConfig(OffPolicyConfig):
+    """The paper's values (appendix D): the shared off-policy defaults, α learned from
+    ``init_alpha`` = 1.0 towards the target entropy −|A| (``target_entropy=None``)."""
+
+    init_alpha: float = 1.0
+    target_entropy: float | None = None
+
+
+class Temperature(nn.Module):
+    """SAC's entropy temperature α, learned as log α."""
+
+    def __init__(self, init_alpha: float) -> None:
+        super().__init__()
+        self.log_alpha = nn.Parameter(torch.tensor(float(init_alpha)).log())
+
+    def forward(self) -> torch.Tensor:
+        return self.log_alpha.exp()
+
+
+class SAC(OffPolicyAgent):
+    """Two independent soft Q-critics, a tanh-squashed Gaussian actor, learned temperature."""
+
+    name = "sac"
+    Config = SACConfig
+    n_critics = 2
+
+    def __init__(
+        self, observation_space: spaces.Box, action_space: spaces.Box, **kwargs: Any
+    ) -> None:
+        super().__init__(observation_space, action_space, **kwargs)
+        self.temperature = Temperature(self.cfg.init_alpha)
+        self.alpha_optim = make_adam(self.temperature, self.cfg.learning_rate)
+        te = self.cfg.target_entropy
+        self.target_entropy = -float(self.act_dim) if te is None else te
+
+    def _make_actor(self) -> nn.Module:
+        return SquashedGaussianActor(self.obs_dim, self.act_dim, self.cfg.hidden)
+
+    def _explore(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.actor.sample(obs, self.generator)[0]
+
+    def _update(self, batch: Batch) -> dict[str, torch.Tensor]:
+        cfg = self.cfg
+        alpha = self.temperature().detach()
+        # Soft Q: y = r + γ (1 − terminated) (min_i Q'_i(s', a') − α log π(a'|s')), a' ~ π(s').
+        with torch.no_grad():
+            next_actions, next_log_prob = self.actor.sample(batch.next_obs, self.generator)
+            next_q = self.critic_target(batch.next_obs, next_actions).min(dim=0).values
+            y = batch.rewards + cfg.gamma * (1.0 - batch.terminated) * (
+                next_q - alpha * next_log_prob
+            )
+        q = self.critic(batch.obs, batch.actions)  # [2, B]: both critics, each its own weights
+        critic_loss = (q - y).square().mean(dim=1).sum()
+        self.critic_optim.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_optim.step()
+
+        # Policy: minimise E[α log π(a|s) − min_i Q_i(s, a)], a reparameterised.
+        actions, log_prob = self.actor.sample(batch.obs, self.generator)
+        with frozen(self.critic):
+            q_pi = self.critic(batch.obs, actions).min(dim=0).values
+        actor_loss = (alpha * log_prob - q_pi).mean()
+        self.actor_optim.zero_grad(set_to_none=True)
+        actor_loss.backward()
+        self.actor_optim.step()
+
+        # Temperature: minimise E[−log α (log π(a|s) + H_target)] (in log α, as the authors' code).
+        alpha_loss = -(
+            self.temperature.log_alpha * (log_prob.detach() + self.target_entropy)
+        ).mean()
+        self.alpha_optim.zero_grad(set_to_none=True)
+        alpha_loss.backward()
+        self.alpha_optim.step()
+
+        soft_update(self.critic_target, self.critic, cfg.tau)
+        return {
+            "critic_loss": critic_loss.detach(),
+            "actor_loss": actor_loss.detach(),
+            "alpha": alpha,
+            "entropy": -log_prob.detach().mean(),
+        }
+
+    def _components(self) -> dict[str, Any]:
+        return {
+            **super()._components(),
+            "temperature": self.temperature,
+            "alpha_optim": self.alpha_optim,
+        }

@@ -1,0 +1,142 @@
+"""The shared agent API: construction, acting, smoke runs, checkpoints and policy export."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+import torch
+from conftest import ALGOS, FAST, IdentityEnv
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
+
+from lab.algos import ALGORITHMS, LoopStep, Policy, load_policy_state, make_agent
+
+
+def build(name, envs, seed=0, **extra):
+    hp = {**FAST[name], **extra}
+    return make_agent(
+        name, envs.single_observation_space, envs.single_action_space,
+        num_envs=envs.num_envs, seed=seed, **hp,
+    )  # fmt: skip
+
+
+def roundtrip(obj):
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    buf.seek(0)
+    return torch.load(buf, weights_only=True)
+
+
+def test_registry_defaults_are_the_papers():
+    assert set(ALGORITHMS) == {"ddpg", "td3", "sac", "ppo"}
+    td3 = ALGORITHMS["td3"].defaults
+    assert (td3["policy_noise"], td3["noise_clip"], td3["policy_delay"]) == (0.2, 0.5, 2)
+    assert ALGORITHMS["sac"].defaults["hidden"] == (256, 256)
+    assert ALGORITHMS["sac"].defaults["init_alpha"] == 1.0
+    ppo = ALGORITHMS["ppo"].defaults
+    assert (ppo["n_steps"], ppo["clip_range"], ppo["gae_lambda"]) == (2048, 0.2, 0.95)
+
+
+def test_bad_arguments_raise_value_errors(pendulum):
+    envs = pendulum(1)
+    obs, act = envs.single_observation_space, envs.single_action_space
+    with pytest.raises(ValueError, match="unknown 'a2c'"):
+        make_agent("a2c", obs, act)
+    with pytest.raises(ValueError, match="bad hyper-parameters"):
+        make_agent("sac", obs, act, learning_rat=1e-3)
+    with pytest.raises(ValueError, match="bounds must be finite"):
+        make_agent("td3", obs, spaces.Box(-np.inf, np.inf, (1,)))
+    with pytest.raises(ValueError, match="Box"):
+        make_agent("ppo", obs, spaces.Discrete(3))
+    with pytest.raises(ValueError, match="built for 2 envs"):
+        make_agent("sac", obs, act, num_envs=2).learn(envs, 10)
+
+
+@pytest.mark.parametrize("name", ALGOS)
+@pytest.mark.parametrize("num_envs", [1, 3])
+def test_smoke_learn_on_pendulum(name, num_envs, pendulum):
+    envs = pendulum(num_envs)
+    agent = build(name, envs)
+    steps: list[LoopStep] = []
+    agent.learn(envs, 200, steps.append)
+    assert agent.num_steps >= 200
+    assert [s.step for s in steps] == list(range(num_envs, agent.num_steps + 1, num_envs))
+    assert any(s.metrics for s in steps), "no update happened"
+    assert all(s.checkpointable for s in steps)
+    assert np.isfinite([v for s in steps for v in s.metrics.values()]).all()
+    assert steps[-1].actions.shape == (num_envs, 1)
+    assert (np.abs(np.concatenate([s.actions for s in steps])) <= 2.0).all()
+
+
+@pytest.mark.parametrize("name", ALGOS)
+def test_actions_cover_the_env_bounds(name, make_vec):
+    """Actions are scaled to [low, high] = [-2, 2], not clipped to [-1, 1]."""
+    envs = make_vec(lambda: IdentityEnv(dim=2))
+    agent = build(name, envs)
+    obs = np.random.default_rng(0).uniform(-1, 1, (2000, 2)).astype(np.float32)
+    actions = agent.act(obs)
+    assert actions.shape == (2000, 2) and actions.dtype == np.float32
+    assert (np.abs(actions) <= 2.0).all()
+    assert np.abs(actions).max() > 1.0
+    assert agent.act(obs[0]).shape == (1, 2)
+
+
+def test_callback_returning_false_stops(pendulum):
+    envs = pendulum(2)
+    agent = build("td3", envs)
+    agent.learn(envs, 1000, lambda s: s.step < 10)
+    assert agent.num_steps == 10
+
+
+@pytest.mark.parametrize("name", ALGOS)
+def test_state_dict_is_weights_only_safe(name, pendulum):
+    envs = pendulum(2)
+    agent = build(name, envs)
+    agent.learn(envs, 100)
+    state = roundtrip(agent.state_dict(include_buffer=True))
+    other = build(name, envs, seed=5)
+    other.load_state_dict(state)
+    obs = np.random.default_rng(1).normal(size=(8, 3)).astype(np.float32)
+    np.testing.assert_array_equal(
+        other.act(obs, deterministic=True), agent.act(obs, deterministic=True)
+    )
+    assert other.num_steps == agent.num_steps
+
+
+def test_loading_the_wrong_algorithm_raises(pendulum):
+    envs = pendulum(1)
+    state = build("sac", envs).state_dict()
+    with pytest.raises(ValueError, match="checkpoint is for 'sac'"):
+        build("td3", envs).load_state_dict(state)
+
+
+@pytest.mark.parametrize("name", ALGOS)
+def test_policy_export_matches_agent_and_round_trips(name, pendulum):
+    envs = pendulum(1)
+    agent = build(name, envs)
+    agent.learn(envs, 200)
+    policy = agent.policy()
+    assert isinstance(policy, Policy)
+    obs = np.random.default_rng(2).normal(size=(16, 3)).astype(np.float32) * 3
+    expected = agent.act(obs, deterministic=True)
+    np.testing.assert_allclose(policy.act(obs), expected, rtol=1e-5, atol=1e-6)
+    loaded = load_policy_state(roundtrip(policy.export_state()))
+    np.testing.assert_allclose(loaded.act(obs), expected, rtol=1e-5, atol=1e-6)
+    assert loaded.act(obs[0]).shape == (1,)
+    meta = loaded.metadata
+    assert meta["algo"] == name and meta["action_low"] == [-2.0] and meta["obs_shape"] == [3]
+    assert (meta["obs_norm"] is not None) == (name == "ppo")
+    # The export is a copy: training on does not change it.
+    agent.learn(envs, 400)
+    np.testing.assert_allclose(policy.act(obs), expected, rtol=1e-5, atol=1e-6)
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_same_step_autoreset_is_supported(mode, make_vec):
+    envs = make_vec(lambda: IdentityEnv(length=4), n=2, mode=mode)
+    agent = build("sac", envs)
+    agent.learn(envs, 40)
+    # NEXT_STEP spends one vector step per episode on resets, which are not stored.
+    assert len(agent.buffer) == (40 if mode is AutoresetMode.SAME_STEP else 32)

@@ -1,0 +1,124 @@
+"""Seeded determinism and bit-exact save → load → continue, for every algorithm."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+import torch
+from conftest import ALGOS
+from test_api import build
+
+
+def assert_state_equal(a, b, path="state"):
+    """Recursive exact equality of two state trees (tensors compared bit for bit)."""
+    if isinstance(a, torch.Tensor):
+        assert isinstance(b, torch.Tensor) and torch.equal(a, b), path
+    elif isinstance(a, dict):
+        assert a.keys() == b.keys(), path
+        for k in a:
+            assert_state_equal(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list | tuple):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_state_equal(x, y, f"{path}[{i}]")
+    else:
+        assert a == b, path
+
+
+def record(agent, envs, total, extra=None):
+    """Run ``learn`` and collect (actions, metrics) per step."""
+    log = []
+
+    def callback(step):
+        log.append((step.actions.copy(), dict(step.metrics)))
+        if extra is not None:
+            extra(step)
+
+    agent.learn(envs, total, callback)
+    return log
+
+
+@pytest.mark.parametrize("name", ALGOS)
+def test_same_seed_same_run_different_seed_different_run(name, pendulum):
+    runs = [record(build(name, pendulum(2), seed=s), pendulum(2), 300) for s in (3, 3, 4)]
+    a, b, c = runs
+    assert len(a) == len(b)
+    for (act_a, m_a), (act_b, m_b) in zip(a, b, strict=True):
+        np.testing.assert_array_equal(act_a, act_b)
+        assert m_a == m_b
+    assert any(m for _, m in a)
+    assert not all(np.array_equal(x, y) for (x, _), (y, _) in zip(a, c, strict=True))
+
+
+@pytest.mark.parametrize("name", ALGOS)
+def test_save_load_continue_equals_uninterrupted(name, pendulum):
+    """Checkpoint mid-learn (PPO: mid-rollout), load into a fresh agent, continue on the same
+    envs: final weights, optimiser state, RNG and buffer equal an uninterrupted run's."""
+    total, cut = 240, 130
+    straight = build(name, pendulum(2), seed=7)
+    straight_log = record(straight, pendulum(2), total)
+
+    first, envs = build(name, pendulum(2), seed=7), pendulum(2)
+    saved = {}
+
+    def stop_at_cut(step):
+        if step.step >= cut:
+            buf = io.BytesIO()
+            torch.save(first.state_dict(include_buffer=True), buf)
+            saved["bytes"] = buf.getvalue()
+            return False
+        return True
+
+    first.learn(envs, total, stop_at_cut)
+    resumed = build(name, pendulum(2), seed=99)  # a different seed: all must come from the file
+    resumed.load_state_dict(torch.load(io.BytesIO(saved["bytes"]), weights_only=True))
+    log = []
+    resumed.learn(
+        envs, total, lambda s: log.append((s.actions.copy(), dict(s.metrics))), reset=False
+    )
+    resumed_log = log
+
+    assert resumed.num_steps == straight.num_steps
+    assert_state_equal(
+        resumed.state_dict(include_buffer=True), straight.state_dict(include_buffer=True)
+    )
+    tail = straight_log[len(straight_log) - len(resumed_log) :]
+    for (act_a, m_a), (act_b, m_b) in zip(tail, resumed_log, strict=True):
+        np.testing.assert_array_equal(act_a, act_b)
+        assert m_a == m_b
+
+
+@pytest.mark.parametrize("name", ALGOS)
+def test_callback_may_inspect_the_agent_without_changing_training(name, pendulum):
+    """Evaluation and checkpointing from the callback leave the run bit-identical."""
+    plain = build(name, pendulum(1), seed=1)
+    plain_log = record(plain, pendulum(1), 200)
+    probed = build(name, pendulum(1), seed=1)
+    probe_obs = np.zeros((4, 3), np.float32)
+
+    def probe(step):
+        probed.act(probe_obs, deterministic=True)
+        probed.policy().act(probe_obs)
+        probed.state_dict()
+
+    probed_log = record(probed, pendulum(1), 200, extra=probe)
+    for (act_a, m_a), (act_b, m_b) in zip(plain_log, probed_log, strict=True):
+        np.testing.assert_array_equal(act_a, act_b)
+        assert m_a == m_b
+
+
+def test_learn_again_on_the_same_envs_continues(pendulum):
+    """Two learn calls on the same envs equal one call (no reset in between)."""
+    one, two = build("sac", pendulum(1), seed=2), build("sac", pendulum(1), seed=2)
+    envs_one, envs_two = pendulum(1), pendulum(1)
+    one.learn(envs_one, 200)
+    two.learn(envs_two, 90)
+    two.learn(envs_two, 200)
+    assert_state_equal(one.state_dict(include_buffer=True), two.state_dict(include_buffer=True))
+
+
+def test_reset_false_without_a_checkpoint_raises(pendulum):
+    with pytest.raises(ValueError, match="no saved observation"):
+        build("td3", pendulum(1)).learn(pendulum(1), 10, reset=False)
