@@ -33,8 +33,73 @@ def _run_bench(args: argparse.Namespace) -> int:
     raise ValueError(f"unknown benchmark {args.bench!r}")
 
 
+def _add_tune(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("tune", help="search hyper-parameters and reward weights with Optuna")
+    p.add_argument("experiment", nargs="?", help="experiment TOML (its [search] table, if any)")
+    p.add_argument("--trials", type=int, default=20, help="trials this command runs (default 20)")
+    p.add_argument("--study", help="study name (default: the experiment's name or file stem)")
+    p.add_argument("--storage", default="sqlite:///runs/optuna.db", help="Optuna storage URL")
+    p.add_argument("--sampler", default="tpe", choices=["tpe", "random", "cmaes"])
+    p.add_argument("--pruner", default="median", choices=["median", "halving", "none"])
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--timeout", type=float, help="start no trial after S seconds")
+    p.add_argument("--seed", type=int, help="base seed (default: the experiment's train.seed)")
+    p.add_argument("--objective", help="evaluation metric to optimise (default success_rate)")
+    p.add_argument("--startup-trials", type=int, default=5, help="random trials before TPE/pruning")
+    p.add_argument("--runs-dir", default="runs", help="where trial run folders go")
+    p.add_argument(
+        "--report", action="store_true", help="print the study's results, write best.toml"
+    )
+    p.add_argument("--top", type=int, default=10, help="best trials to list with --report")
+    p.add_argument("-o", "--output", default="best.toml", help="where --report writes best.toml")
+
+
+def _run_tune(args: argparse.Namespace) -> int:
+    from lab.server import tune as t
+
+    if args.report:
+        study = args.study or (
+            args.experiment and t.load_experiment(args.experiment).default_study_name
+        )
+        if not study:
+            raise ValueError("--report needs --study NAME (or the experiment file)")
+        report = t.study_report(study, args.storage, top=args.top)
+        print(report.format())
+        if report.best.empty:
+            return 1
+        print(f"\nwrote {t.write_best_config(study, args.storage, args.output)}")
+        return 0
+    if args.experiment is None:
+        raise ValueError("give an experiment file (or --report --study NAME)")
+    from tqdm import tqdm
+    from tqdm.contrib.logging import logging_redirect_tqdm
+
+    logging.getLogger("optuna").setLevel(logging.WARNING)  # the bar shows what Optuna would log
+    fields = t.TuneSettings.__dataclass_fields__
+    settings = t.TuneSettings(**{k: v for k, v in vars(args).items() if k in fields})
+    bars: list[tqdm] = []  # made on the first report, so that config errors come out alone
+
+    def show(p: t.StudyProgress) -> None:
+        if not bars:
+            bars.append(tqdm(total=p.target, unit="trial", desc=f"tune {p.study}"))
+        best = "-" if p.best_value is None else f"{p.best_value:.4g}"
+        eta = "?" if p.eta_s is None else t.format_duration(p.eta_s)
+        bars[0].n = p.done
+        bars[0].set_postfix_str(f"pruned {p.pruned} failed {p.failed} best {best} ETA {eta}")
+
+    try:
+        with logging_redirect_tqdm():
+            final = t.tune(settings, on_progress=show)
+    finally:
+        for bar in bars:
+            bar.close()
+    print(f"study {final.study!r}: {final.summary()}")
+    return 0 if final.complete + final.pruned else 1
+
+
 COMMANDS: dict[str, tuple[Callable, Callable]] = {
     "bench": (_add_bench, _run_bench),
+    "tune": (_add_tune, _run_tune),
 }
 
 

@@ -1,0 +1,99 @@
+"""One Optuna trial = one training run of the engine, scored by its evaluations.
+
+The trial's parameters are applied to the base experiment config as dotted-key overrides, the
+seed is ``base seed + trial number`` (so a trial is reproducible from its number alone), and
+the run is trained in-process with the same `train_run` that `lab train` uses, in its own run
+folder under runs/ (``<study>-t<number>``, linked from the trial's user attributes). Every
+evaluation is reported to Optuna at its env step and the pruner may stop the run there. A run
+whose loss diverges (`TrainingDiverged`) is pruned, not failed, with ``diverged`` recorded.
+The trial's value is the objective metric of the final evaluation.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import socket
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import optuna
+
+from lab.server import ExperimentConfig, TrainHooks, TrainingDiverged, create_run, train_run
+from lab.server.tune.search_space import SearchSpace
+
+log = logging.getLogger(__name__)
+
+# Evaluation metrics a study can optimise, with their direction.
+OBJECTIVES: dict[str, str] = {
+    "success_rate": "maximize",
+    "spl": "maximize",
+    "mean_return": "maximize",
+    "collision_rate": "minimize",
+    "timeout_rate": "minimize",
+}
+DEFAULT_OBJECTIVE = "success_rate"
+
+
+def direction_of(metric: str) -> str:
+    """``"maximize"`` or ``"minimize"`` for an objective metric; ValueError for unknown ones."""
+    if metric not in OBJECTIVES:
+        raise ValueError(
+            f"--objective: must be one of {', '.join(OBJECTIVES)} (an evaluation metric), "
+            f"got {metric!r}"
+        )
+    return OBJECTIVES[metric]
+
+
+@dataclass
+class TrialObjective:
+    """The callable handed to ``study.optimize``; holds what every trial shares."""
+
+    config: ExperimentConfig
+    space: SearchSpace
+    metric: str
+    study_name: str
+    base_seed: int
+    runs_dir: Path
+    session: str
+
+    def __call__(self, trial: optuna.Trial) -> float:
+        params = self.space.sample(trial)
+        seed = self.base_seed + trial.number
+        trial.set_user_attr("seed", seed)
+        trial.set_user_attr("session", self.session)
+        trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
+        cfg = self.config.with_overrides({**params, "train.seed": seed})
+        run = create_run(cfg, name=f"{self.study_name}-t{trial.number:04d}", runs_dir=self.runs_dir)
+        trial.set_user_attr("run_id", run.id)
+        trial.set_user_attr("run_dir", str(Path(run.path).resolve()))
+        pruned_at: list[int] = []
+
+        def on_eval(step: int, metrics: dict[str, Any]) -> bool:
+            value = metrics.get(self.metric)
+            if value is None or not math.isfinite(value):
+                return True
+            trial.report(float(value), step)
+            if trial.should_prune():
+                pruned_at.append(step)
+                return False
+            return True
+
+        try:
+            result = train_run(run, hooks=TrainHooks(on_eval=on_eval))
+        except TrainingDiverged as err:
+            trial.set_user_attr("diverged", True)
+            trial.set_user_attr("diverged_step", int(err.step))
+            trial.set_user_attr("diverged_metric", str(err.metric))
+            log.info(
+                "trial %d diverged (%s) at step %d: pruned", trial.number, err.metric, err.step
+            )
+            raise optuna.TrialPruned(f"diverged at step {err.step}: {err.metric}") from None
+        if pruned_at:
+            trial.set_user_attr("pruned_at_step", pruned_at[0])
+            raise optuna.TrialPruned(f"pruned at step {pruned_at[0]}")
+        if result.last_eval is None:
+            raise RuntimeError(f"run {run.id} finished without an evaluation")
+        return float(result.last_eval[self.metric])

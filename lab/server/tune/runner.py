@@ -1,0 +1,230 @@
+"""`tune`: run a command's share of a study — in this process, or in `--jobs` worker processes.
+
+The study is opened (created or resumed) here first, then ``jobs`` workers each load it from
+the same storage and run trials until the command's ``trials`` are used up (a shared counter
+hands out trial slots, so the command runs exactly that many) or ``timeout`` has passed (no
+trial starts after it; running ones finish). Workers are separate processes because training
+holds the GIL; with ``jobs == 1`` the trials run in this process. Other `lab tune` commands
+on other machines may work on the same study at the same time through a shared storage.
+
+Each worker's sampler is seeded from the base seed, its index and the study's size when it
+starts, so one command with one worker is reproducible and resumed or parallel workers do
+not replay each other's random start-up trials. Workers on other machines should be given
+their own ``--seed``.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+import time
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import optuna
+
+from lab.server.tune.experiment import TuneExperiment, load_experiment
+from lab.server.tune.objective import DEFAULT_OBJECTIVE, TrialObjective, direction_of
+from lab.server.tune.progress import StudyProgress, snapshot
+from lab.server.tune.study import (
+    ATTR_BASE_CONFIG,
+    ATTR_EXPERIMENT,
+    ATTR_OBJECTIVE,
+    ATTR_SPACE,
+    DEFAULT_STORAGE,
+    make_pruner,
+    make_sampler,
+    make_storage,
+    open_study,
+)
+
+log = logging.getLogger(__name__)
+POLL_S = 1.0
+
+
+@dataclass(frozen=True)
+class TuneSettings:
+    """Everything one `lab tune` command needs (picklable: it is sent to worker processes)."""
+
+    experiment: str
+    trials: int = 20
+    study: str | None = None  # default: the experiment's name or file stem
+    storage: str = DEFAULT_STORAGE
+    sampler: str = "tpe"
+    pruner: str = "median"
+    jobs: int = 1
+    timeout: float | None = None
+    seed: int | None = None  # default: the experiment's train.seed
+    objective: str | None = None  # default: the study's, else success_rate
+    startup_trials: int = 5  # random trials before TPE/CMA-ES model, and before pruning
+    runs_dir: str = "runs"
+
+
+ProgressCallback = Callable[[StudyProgress], None]
+
+
+def tune(settings: TuneSettings, on_progress: ProgressCallback | None = None) -> StudyProgress:
+    """Run ``settings.trials`` trials of the study; returns the final progress snapshot."""
+    if settings.trials < 1:
+        raise ValueError(f"--trials: must be >= 1, got {settings.trials}")
+    if settings.jobs < 1:
+        raise ValueError(f"--jobs: must be >= 1, got {settings.jobs}")
+    if settings.timeout is not None and settings.timeout <= 0:
+        raise ValueError(f"--timeout: must be > 0 seconds, got {settings.timeout}")
+    if settings.startup_trials < 0:
+        raise ValueError(f"--startup-trials: must be >= 0, got {settings.startup_trials}")
+    exp = load_experiment(settings.experiment)
+    settings = _resolve(settings, exp)
+    make_sampler(
+        settings.sampler, settings.seed, settings.startup_trials
+    )  # fail fast on a bad name
+    make_pruner(settings.pruner, settings.startup_trials)
+    study = open_study(
+        settings.study,
+        make_storage(settings.storage),
+        direction=direction_of(settings.objective),
+        attrs={
+            ATTR_OBJECTIVE: settings.objective,
+            ATTR_SPACE: exp.space.to_table(),
+            ATTR_BASE_CONFIG: exp.config.resolved().to_dict(),
+            ATTR_EXPERIMENT: str(Path(settings.experiment).resolve()),
+        },
+    )
+    session = uuid.uuid4().hex[:12]
+    started = time.time()
+    deadline = None if settings.timeout is None else started + settings.timeout
+    ctx = mp.get_context("spawn")
+    slots = ctx.Value("i", settings.trials)
+    first_seed = settings.seed + len(study.trials)
+
+    def report() -> StudyProgress:
+        progress = snapshot(
+            study, session=session, target=settings.trials, started=started, deadline=deadline
+        )
+        if on_progress is not None:
+            on_progress(progress)
+        return progress
+
+    log.info(
+        "study %r in %s: %d trials, %d job(s)",
+        settings.study,
+        settings.storage,
+        settings.trials,
+        settings.jobs,
+    )
+    if settings.jobs == 1:
+        last = [report()]
+
+        def after_trial(_study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
+            last[0] = report()
+            log.info("trial %d %s: %s", trial.number, trial.state.name.lower(), last[0].summary())
+
+        run_worker(settings, session, first_seed, slots, deadline, callbacks=[after_trial])
+        return last[0]
+    workers = [
+        ctx.Process(
+            target=_worker_main,
+            args=(
+                settings,
+                session,
+                first_seed + 7919 * i,
+                slots,
+                deadline,
+                logging.getLogger().level,
+            ),
+            name=f"lab-tune-{i}",
+        )
+        for i in range(settings.jobs)
+    ]
+    for w in workers:
+        w.start()
+    try:
+        done = -1
+        while any(w.is_alive() for w in workers):
+            time.sleep(POLL_S)
+            progress = report()
+            if progress.done != done:
+                done = progress.done
+                log.info("%s", progress.summary())
+    finally:
+        for w in workers:
+            w.join(timeout=None if w.exitcode is not None else 30)
+            if w.is_alive():
+                w.terminate()
+    crashed = [w.name for w in workers if w.exitcode not in (0, None)]
+    if crashed:
+        log.warning("worker(s) %s exited abnormally", ", ".join(crashed))
+    return report()
+
+
+def _resolve(settings: TuneSettings, exp: TuneExperiment) -> TuneSettings:
+    """Fill in defaults that depend on the experiment file and on an existing study."""
+    study = settings.study or exp.default_study_name
+    seed = exp.config.train.seed if settings.seed is None else settings.seed
+    objective = settings.objective
+    if objective is None:
+        objective = _stored_objective(settings.storage, study) or DEFAULT_OBJECTIVE
+    direction_of(objective)
+    return replace(settings, study=study, seed=seed, objective=objective)
+
+
+def _stored_objective(storage: str, study: str) -> str | None:
+    """The objective an existing study was created with (None if there is no such study)."""
+    store = make_storage(storage)
+    if study not in optuna.get_all_study_names(store):
+        return None
+    return optuna.load_study(study_name=study, storage=store).user_attrs.get(ATTR_OBJECTIVE)
+
+
+def run_worker(
+    settings: TuneSettings,
+    session: str,
+    sampler_seed: int,
+    slots: mp.sharedctypes.Synchronized,
+    deadline: float | None,
+    callbacks: list[Callable[[optuna.Study, optuna.trial.FrozenTrial], None]] | None = None,
+) -> None:
+    """Load the study and run trials while slots are left and the deadline has not passed."""
+    exp = load_experiment(settings.experiment)
+    study = optuna.load_study(
+        study_name=settings.study,
+        storage=make_storage(settings.storage),
+        sampler=make_sampler(settings.sampler, sampler_seed, settings.startup_trials),
+        pruner=make_pruner(settings.pruner, settings.startup_trials),
+    )
+    objective = TrialObjective(
+        config=exp.config,
+        space=exp.space,
+        metric=settings.objective,
+        study_name=settings.study,
+        base_seed=settings.seed,
+        runs_dir=Path(settings.runs_dir),
+        session=session,
+    )
+    while (deadline is None or time.time() < deadline) and _claim(slots):
+        study.optimize(objective, n_trials=1, catch=(Exception,), callbacks=callbacks)
+
+
+def _claim(slots: mp.sharedctypes.Synchronized) -> bool:
+    with slots.get_lock():
+        if slots.value <= 0:
+            return False
+        slots.value -= 1
+        return True
+
+
+def _worker_main(
+    settings: TuneSettings,
+    session: str,
+    sampler_seed: int,
+    slots: mp.sharedctypes.Synchronized,
+    deadline: float | None,
+    log_level: int,
+) -> None:
+    """Entry point of a worker process: logging like the parent's, Optuna's per-trial
+    messages left to the parent's progress reports."""
+    logging.basicConfig(level=log_level, format="%(levelname)s %(name)s: %(message)s")
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    run_worker(settings, session, sampler_seed, slots, deadline)
