@@ -97,9 +97,100 @@ def _run_tune(args: argparse.Namespace) -> int:
     return 0 if final.complete + final.pruned else 1
 
 
+def _add_train(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train runs from an experiment file (or resume one)")
+    p.add_argument("experiment", nargs="?", help="experiment TOML file")
+    p.add_argument("--seeds", type=int, default=1, help="N runs, seeds seed..seed+N-1 (default 1)")
+    p.add_argument("--name", help="run/group name (default: the experiment's name or file stem)")
+    p.add_argument("--resume", metavar="RUN", help="continue a run (folder, id or group)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config value, e.g. --set algo.learning_rate=1e-3")  # fmt: skip
+    p.add_argument("--jobs", type=int, default=1, help="train seeds in K parallel workers")
+    p.add_argument("--runs-dir", default="runs", help="where run folders go (default runs/)")
+
+
+def _run_train(args: argparse.Namespace) -> int:
+    from lab.server.console import train_cli
+
+    results = train_cli(args.experiment, seeds=args.seeds, name=args.name, resume=args.resume,
+                        runs_dir=args.runs_dir, jobs=args.jobs, overrides=args.set)  # fmt: skip
+    for r in results:
+        best = "-" if r["best_success_rate"] is None else f"{r['best_success_rate']:.3f}"
+        print(f"{r['run']}: {r['status']} at step {r['step']}, best success {best} ({r['path']})")
+    return 0 if all(r["status"] == "finished" for r in results) else 1
+
+
+def _add_eval(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("eval", help="evaluate a checkpoint's deterministic policy")
+    p.add_argument("--policy", required=True, help="checkpoint .pt (or a run folder: its best)")
+    p.add_argument("--world", action="append", help="preset, world JSON or folder (repeatable)")
+    p.add_argument("--episodes", type=int, default=100, help="episodes (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0)")
+    p.add_argument("--num-envs", type=int, default=8, help="episodes run side by side")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+
+
+def _run_eval(args: argparse.Namespace) -> int:
+    from lab.server.console import eval_cli
+
+    metrics = eval_cli(args.policy, worlds=args.world, episodes=args.episodes, seed=args.seed,
+                       num_envs=args.num_envs)  # fmt: skip
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        for key, value in metrics.items():
+            print(f"{key:>20}: {value if value is None else round(value, 4)}")
+    return 0
+
+
+def _add_runs(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("runs", help="list runs with status and best success rate")
+    p.add_argument("--runs-dir", default="runs", help="where run folders are (default runs/)")
+
+
+def _run_runs(args: argparse.Namespace) -> int:
+    from lab.server.console import runs_table
+
+    table = runs_table(args.runs_dir)
+    print(table.to_string(index=False) if not table.empty else f"no runs in {args.runs_dir}/")
+    return 0
+
+
+def _add_plot(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("plot", help="plot return and success-rate curves of runs or groups")
+    p.add_argument("runs", nargs="+", help="run folders, run ids or group names")
+    p.add_argument("-o", "--output", default="curves.png", help="PNG file (default curves.png)")
+    p.add_argument("--runs-dir", default="runs", help="where run folders are (default runs/)")
+
+
+def _run_plot(args: argparse.Namespace) -> int:
+    from lab.server import plot_runs
+
+    print(plot_runs(args.runs, args.output, runs_dir=args.runs_dir))
+    return 0
+
+
+def _add_export(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("export", help="write a checkpoint's deterministic policy as ONNX")
+    p.add_argument("checkpoint", help="checkpoint .pt file")
+    p.add_argument("-o", "--output", required=True, help="ONNX file to write")
+
+
+def _run_export(args: argparse.Namespace) -> int:
+    from lab.server import export_onnx
+
+    print(export_onnx(args.checkpoint, args.output))
+    return 0
+
+
 COMMANDS: dict[str, tuple[Callable, Callable]] = {
     "bench": (_add_bench, _run_bench),
     "tune": (_add_tune, _run_tune),
+    "train": (_add_train, _run_train),
+    "eval": (_add_eval, _run_eval),
+    "runs": (_add_runs, _run_runs),
+    "plot": (_add_plot, _run_plot),
+    "export": (_add_export, _run_export),
 }
 
 

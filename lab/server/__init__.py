@@ -1,0 +1,45 @@
+"""lab.server — the experiment engine: configs, runs on disk, training workers, checkpoints,
+metrics and evaluation. The UI, the CLI and `lab tune` use only the names exported here
+(docs/INTERFACES.md). Knows nothing of viser.
+"""
+
+from lab.server.checkpoint import StochasticPolicy, checkpoint_config, load_checkpoint, load_policy
+from lab.server.config import ConfigError, ExperimentConfig, load_config
+from lab.server.evaluate import SPIN_TURNS, EvalResult, evaluate
+from lab.server.export import export_onnx
+from lab.server.jobs import Job, JobManager
+from lab.server.metrics_io import MetricTail
+from lab.server.plotting import plot_runs
+from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
+from lab.server.runs import Run, create_run, create_runs, find_runs, list_runs, sanitize_name
+from lab.server.training import train_config, train_run
+
+__all__ = [
+    "SPIN_TURNS",
+    "ConfigError",
+    "EvalResult",
+    "ExperimentConfig",
+    "Job",
+    "JobManager",
+    "MetricTail",
+    "Progress",
+    "Run",
+    "StochasticPolicy",
+    "TrainHooks",
+    "TrainResult",
+    "TrainingDiverged",
+    "checkpoint_config",
+    "create_run",
+    "create_runs",
+    "evaluate",
+    "export_onnx",
+    "find_runs",
+    "list_runs",
+    "load_checkpoint",
+    "load_config",
+    "load_policy",
+    "plot_runs",
+    "sanitize_name",
+    "train_config",
+    "train_run",
+]

@@ -1,0 +1,103 @@
+"""Checkpoint files: one `torch.save` dict per file, written atomically, loaded weights-only.
+
+A checkpoint holds everything a resume needs (agent state, config, step, schedule, best
+evaluation so far, torch's global RNG state) and the exported deterministic policy, so playback
+and `lab eval` never have to rebuild the agent.
+"""
+
+from __future__ import annotations
+
+import io
+import pickle
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from lab.server.config import ExperimentConfig
+from lab.server.fsio import atomic_write_bytes
+
+FORMAT = 1
+_REQUIRED = ("format", "step", "config", "agent", "policy")
+
+
+def save_checkpoint(path: str | Path, state: dict[str, Any]) -> None:
+    """Write `state` (plus the format tag) to `path` atomically."""
+    buf = io.BytesIO()
+    torch.save({"format": FORMAT, **state}, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def load_checkpoint(path: str | Path) -> dict[str, Any]:
+    """Read a checkpoint with `torch.load(weights_only=True)` (no arbitrary code on load)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"checkpoint not found: {path}")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError) as err:
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise ValueError(f"{path}: not a readable checkpoint ({first})") from None
+    if not isinstance(state, dict) or any(k not in state for k in _REQUIRED):
+        raise ValueError(f"{path}: not a Mapless Lab checkpoint (missing keys)")
+    if state["format"] != FORMAT:
+        raise ValueError(
+            f"{path}: checkpoint format {state['format']} (this version reads {FORMAT})"
+        )
+    return state
+
+
+def checkpoint_config(path: str | Path) -> ExperimentConfig:
+    """The experiment config stored in a checkpoint (the env settings its policy expects)."""
+    return ExperimentConfig.from_dict(load_checkpoint(path)["config"])
+
+
+class StochasticPolicy:
+    """Playback of the trained action distribution: the rebuilt agent's `act(deterministic=False)`.
+
+    SAC/PPO sample their Gaussian, DDPG/TD3 add their exploration noise. Same `act` signature as
+    the deterministic Policy; `metadata` is the deterministic policy's.
+    """
+
+    def __init__(self, agent: Any, metadata: dict[str, Any]) -> None:
+        self._agent = agent
+        self.metadata = metadata
+
+    def act(self, obs):
+        """Sampled actions for a batch [B, d] or a single observation [d]."""
+        import numpy as np
+
+        obs = np.asarray(obs, dtype=np.float32)
+        single = obs.ndim == 1
+        actions = self._agent.act(obs[None] if single else obs, deterministic=False)
+        return actions[0] if single else actions
+
+
+def load_policy(path: str | Path, deterministic: bool = True):
+    """A checkpoint's policy: a lab.algos Policy, or a StochasticPolicy if not deterministic."""
+    from lab.algos import load_policy_state
+
+    state = load_checkpoint(path)
+    policy = load_policy_state(state["policy"])
+    if deterministic:
+        return policy
+    return StochasticPolicy(_rebuild_agent(state), policy.metadata)
+
+
+def _rebuild_agent(state: dict[str, Any]):
+    from lab.algos import make_agent
+    from lab.sim import NavEnv
+
+    cfg = ExperimentConfig.from_dict(state["config"])
+    env = NavEnv(world=cfg.make_world(), **cfg.env_kwargs())
+    agent = make_agent(
+        cfg.algo.name,
+        env.observation_space,
+        env.action_space,
+        num_envs=cfg.train.num_envs,
+        seed=cfg.train.seed,
+        **cfg.algo.hparams,
+    )
+    agent.load_state_dict(state["agent"])
+    env.close()
+    return agent

@@ -1,0 +1,244 @@
+"""Policy evaluation: success / collision / timeout rates, SPL, time to goal, return, spinning.
+
+A deterministic policy drives a fixed, seeded set of episodes: episode i runs in
+worlds[i % len(worlds)] after `reset(seed=episode_seed(seed, i))`, so the same seed always
+gives the same start/goal pairs (and procedural layouts) whatever the batch size. Episodes run
+in a pool of single NavEnvs stepped in lockstep, so the policy sees one batched forward pass
+per step while each episode keeps its own exact seed.
+
+SPL follows Anderson et al. 2018: mean of S_i · l_i / max(p_i, l_i) with l_i the sim's shortest
+collision-free path (info["shortest_path"]) and p_i the path driven (info["path_length"]).
+
+Spinning: an episode counts as a spin when the robot turns more than 2π·SPIN_TURNS in total
+(sum of |Δyaw|) while not getting SPIN_PROGRESS_M closer to the goal than its best distance so
+far — the in-place spinning and circling every TurtleBot3 DRL repo reports.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from lab.server.config import ExperimentConfig
+
+SPIN_TURNS = 2.0
+SPIN_PROGRESS_M = 0.1
+OUTCOMES = ("goal", "collision", "timeout")
+
+
+class ActsOnBatch(Protocol):
+    def act(self, obs: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass
+class EpisodeRecord:
+    """One evaluation episode."""
+
+    index: int
+    seed: int
+    world: int
+    outcome: str
+    ret: float
+    length: int
+    path_length: float
+    shortest_path: float
+    spun: bool
+
+
+@dataclass
+class EvalResult:
+    """Aggregate evaluation metrics plus the per-episode records behind them."""
+
+    episodes: int
+    success_rate: float
+    collision_rate: float
+    timeout_rate: float
+    spl: float
+    mean_return: float
+    mean_time_to_goal_s: float | None
+    spins: int
+    records: list[EpisodeRecord] = field(default_factory=list, repr=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The `lab eval --json` keys, exactly."""
+        d = asdict(self)
+        return {k: d[k] for k in _JSON_KEYS}
+
+    def to_row(self, step: int) -> dict[str, Any]:
+        """An evals.csv row (the JSON keys plus step and spins)."""
+        return {"step": step, **self.to_dict(), "spins": self.spins}
+
+
+_JSON_KEYS = (
+    "episodes",
+    "success_rate",
+    "collision_rate",
+    "timeout_rate",
+    "spl",
+    "mean_return",
+    "mean_time_to_goal_s",
+)
+
+
+def episode_seed(seed: int, index: int) -> int:
+    """The reset seed of evaluation episode `index` (a stream independent of training seeds)."""
+    return int(np.random.SeedSequence([seed, index, 0x5EED]).generate_state(1)[0])
+
+
+def resolve_worlds(worlds: Any) -> list:
+    """World | preset name | JSON path | folder of JSON files | dict | a list of those -> Worlds."""
+    from lab.sim import World
+
+    items = worlds if isinstance(worlds, list | tuple) else [worlds]
+    out: list = []
+    for item in items:
+        if isinstance(item, World):
+            out.append(item)
+        elif isinstance(item, dict):
+            out.append(World.from_dict(item))
+        elif isinstance(item, str | Path) and Path(item).is_dir():
+            files = sorted(Path(item).glob("*.json"))
+            if not files:
+                raise FileNotFoundError(f"no world files (*.json) in folder {item}")
+            out.extend(World.from_json(f) for f in files)
+        elif isinstance(item, str | Path) and (str(item).endswith(".json") or Path(item).exists()):
+            if not Path(item).is_file():
+                raise FileNotFoundError(f"world file not found: {item}")
+            out.append(World.from_json(Path(item)))
+        elif isinstance(item, str):
+            if item not in World.presets():
+                raise ValueError(
+                    f"unknown world {item!r}: not a file, folder or preset "
+                    f"({', '.join(World.presets())})"
+                )
+            out.append(World.preset(item))
+        else:
+            raise ValueError(f"cannot make a world from {type(item).__name__}")
+    if not out:
+        raise ValueError("no evaluation worlds given")
+    return out
+
+
+class _SpinTracker:
+    """Total turning since the last real progress towards the goal."""
+
+    def __init__(self, yaw: float, distance: float) -> None:
+        self.yaw, self.best, self.turned, self.spun = yaw, distance, 0.0, False
+
+    def update(self, yaw: float, distance: float) -> None:
+        self.turned += abs(math.remainder(yaw - self.yaw, 2 * math.pi))
+        self.yaw = yaw
+        if distance < self.best - SPIN_PROGRESS_M:
+            self.best, self.turned = distance, 0.0
+        if self.turned > 2 * math.pi * SPIN_TURNS:
+            self.spun = True
+
+
+class _Slot:
+    """One env of the pool and the episode it is running."""
+
+    def __init__(self, env) -> None:
+        self.env = env
+        self.index = -1
+        self.obs: np.ndarray | None = None
+
+    def start(self, index: int, seed: int, world_idx: int, world) -> None:
+        self.index, self.seed, self.world_idx = index, seed, world_idx
+        self.obs, info = self.env.reset(seed=seed, options={"world": world})
+        self.ret, self.length = 0.0, 0
+        dist = float(info.get("distance_to_goal", math.inf))
+        self.spin = _SpinTracker(float(self.env.unwrapped.pose[2]), dist)
+
+
+def evaluate(
+    policy: ActsOnBatch,
+    worlds: Any = None,
+    *,
+    episodes: int = 100,
+    seed: int = 0,
+    config: ExperimentConfig | None = None,
+    num_envs: int = 8,
+) -> EvalResult:
+    """Run `episodes` seeded episodes of `policy` and aggregate the navigation metrics.
+
+    `config` supplies the robot/LiDAR/episode/reward settings (they must match what the policy
+    was trained with); `worlds` defaults to the config's evaluation worlds.
+    """
+    from lab.sim import NavEnv
+
+    if episodes < 1:
+        raise ValueError(f"--episodes: must be >= 1, got {episodes}")
+    cfg = config if config is not None else ExperimentConfig()
+    world_list = resolve_worlds(worlds) if worlds is not None else cfg.make_eval_worlds()
+    kwargs = cfg.env_kwargs()
+    slots = [_Slot(NavEnv(world=world_list[0], **kwargs)) for _ in range(min(num_envs, episodes))]
+    records: list[EpisodeRecord] = []
+    next_index = 0
+    active: list[_Slot] = []
+    for slot in slots:
+        w = next_index % len(world_list)
+        slot.start(next_index, episode_seed(seed, next_index), w, world_list[w])
+        active.append(slot)
+        next_index += 1
+    while active:
+        actions = np.asarray(policy.act(np.stack([s.obs for s in active]).astype(np.float32)))
+        still: list[_Slot] = []
+        for slot, action in zip(active, actions, strict=True):
+            slot.obs, reward, terminated, truncated, info = slot.env.step(action)
+            slot.ret += float(reward)
+            slot.length += 1
+            slot.spin.update(float(info["pose"][2]), float(info["distance_to_goal"]))
+            if not (terminated or truncated):
+                still.append(slot)
+                continue
+            records.append(_record(slot, info, truncated))
+            if next_index < episodes:
+                w = next_index % len(world_list)
+                slot.start(next_index, episode_seed(seed, next_index), w, world_list[w])
+                next_index += 1
+                still.append(slot)
+        active = still
+    for slot in slots:
+        slot.env.close()
+    return summarise(sorted(records, key=lambda r: r.index), dt=cfg.env.dt)
+
+
+def _record(slot: _Slot, info: dict[str, Any], truncated: bool) -> EpisodeRecord:
+    outcome = info.get("outcome") or ("timeout" if truncated else "collision")
+    return EpisodeRecord(
+        index=slot.index,
+        seed=slot.seed,
+        world=slot.world_idx,
+        outcome=str(outcome),
+        ret=slot.ret,
+        length=slot.length,
+        path_length=float(info.get("path_length", math.nan)),
+        shortest_path=float(info.get("shortest_path", math.nan)),
+        spun=slot.spin.spun,
+    )
+
+
+def summarise(records: list[EpisodeRecord], dt: float) -> EvalResult:
+    """Aggregate per-episode records into an EvalResult."""
+    n = len(records)
+    counts = {o: sum(r.outcome == o for r in records) for o in OUTCOMES}
+    spl_terms = []
+    for r in records:
+        ok = r.outcome == "goal" and math.isfinite(r.shortest_path) and r.shortest_path > 0
+        spl_terms.append(r.shortest_path / max(r.path_length, r.shortest_path) if ok else 0.0)
+    times = [r.length * dt for r in records if r.outcome == "goal"]
+    return EvalResult(
+        episodes=n,
+        success_rate=counts["goal"] / n,
+        collision_rate=counts["collision"] / n,
+        timeout_rate=counts["timeout"] / n,
+        spl=float(np.mean(spl_terms)),
+        mean_return=float(np.mean([r.ret for r in records])),
+        mean_time_to_goal_s=float(np.mean(times)) if times else None,
+        spins=sum(r.spun for r in records),
+        records=records,
+    )

@@ -1,0 +1,29 @@
+"""ONNX export of a checkpoint's deterministic policy (the thesis shipped ONNX policies)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+from lab.server.checkpoint import load_policy
+
+
+def export_onnx(checkpoint: str | Path, out: str | Path) -> Path:
+    """Write `checkpoint`'s policy as ONNX: input "obs" [B, d] float32, output "action" [B, a]."""
+    out = Path(out)
+    if out.parent and not out.parent.is_dir():
+        raise FileNotFoundError(f"output folder does not exist: {out.parent}")
+    policy = load_policy(checkpoint)
+    obs_dim = int(policy.metadata["obs_shape"][0])
+    example = torch.zeros(1, obs_dim, dtype=torch.float32)
+    torch.onnx.export(
+        policy,
+        (example,),
+        str(out),
+        input_names=["obs"],
+        output_names=["action"],
+        dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}},
+        dynamo=False,
+    )
+    return out

@@ -1,0 +1,250 @@
+"""JobManager: training runs in worker processes that the caller starts, pauses, resumes, stops.
+
+Each job is one run trained by `train_run` in a "spawn" worker (torch limited to one thread).
+Workers report over one multiprocessing queue — progress snapshots, then a final message — so
+callers read live progress without touching files. Pause blocks the worker inside the learn
+callback; stop makes it checkpoint and exit; an exception in the worker becomes status
+"failed" with its traceback, a worker that dies without a word (killed, segfault) becomes
+"failed" with its exit code, and a NaN loss becomes "diverged". A worker whose parent died
+stops itself at its next progress report, so no orphan trains on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import multiprocessing as mp
+import os
+import queue
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from lab.server.config import ExperimentConfig
+from lab.server.progress import Progress, TrainHooks, TrainingDiverged
+from lab.server.runs import Run, create_run, create_runs
+
+log = logging.getLogger(__name__)
+
+TERMINAL = ("finished", "stopped", "failed", "diverged")
+
+
+@dataclass
+class Job:
+    """One worker process training one run (`id` is the run id)."""
+
+    id: str
+    run: Run
+    process: Any = field(repr=False)
+    pause_event: Any = field(repr=False)
+    stop_event: Any = field(repr=False)
+    progress: Progress = field(repr=False)
+    reported: str = "starting"
+    error: str | None = None
+    result: dict[str, Any] | None = None
+
+    @property
+    def status(self) -> str:
+        """starting|running|paused|stopping|finished|stopped|failed|diverged."""
+        if self.reported in TERMINAL:
+            return self.reported
+        if self.stop_event.is_set():
+            return "stopping"
+        if self.pause_event.is_set():
+            return "paused"
+        return self.reported
+
+    @property
+    def alive(self) -> bool:
+        return self.process.is_alive()
+
+
+class _StopFlag:
+    """The worker's stop signal: the manager's event, or the worker noticing it is orphaned."""
+
+    def __init__(self, event: Any) -> None:
+        self.event = event
+        self.orphaned = False
+
+    def is_set(self) -> bool:
+        return self.orphaned or self.event.is_set()
+
+
+def _worker(run_path: str, resume: bool, q: Any, pause: Any, stop: Any, parent: int) -> None:
+    """Entry point of a worker process: train, then post one final message."""
+    import torch
+
+    torch.set_num_threads(1)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    from lab.server.training import train_run
+
+    run_id = Path(run_path).name
+    flag = _StopFlag(stop)
+
+    def on_progress(p: Progress) -> None:
+        if os.getppid() != parent:
+            flag.orphaned = True
+        q.put(("progress", run_id, dataclasses.asdict(p)))
+
+    hooks = TrainHooks(on_progress=on_progress, stop_event=flag, pause_event=pause)
+    try:
+        res = train_run(run_path, resume=resume, hooks=hooks)
+        q.put(("done", run_id, {"status": res.status, "reason": res.reason, "step": res.step,
+                                "last_eval": res.last_eval, "best_eval": res.best_eval,
+                                "wall_s": res.wall_s}))  # fmt: skip
+    except TrainingDiverged as err:
+        q.put(("diverged", run_id, str(err)))
+    except BaseException:
+        text = traceback.format_exc()
+        Run(run_path).write_status(status="failed", error=text)
+        q.put(("failed", run_id, text))
+
+
+class JobManager:
+    """Starts and controls training workers; see the module docstring. Use as a context manager."""
+
+    def __init__(self, runs_dir: str | Path = "runs") -> None:
+        self.runs_dir = Path(runs_dir)
+        self._ctx = mp.get_context("spawn")
+        self._queue = self._ctx.Queue()
+        self._jobs: dict[str, Job] = {}
+
+    def __enter__(self) -> JobManager:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.shutdown()
+
+    # -- starting -------------------------------------------------------------------------------
+
+    def start(self, config: ExperimentConfig, name: str | None = None) -> Job:
+        """Create a run for `config` and start training it in a new worker."""
+        return self._launch(create_run(config, name=name, runs_dir=self.runs_dir), resume=False)
+
+    def start_group(
+        self, config: ExperimentConfig, seeds: int, name: str | None = None
+    ) -> list[Job]:
+        """N runs of `config` with seeds seed..seed+N-1, all started at once."""
+        runs = create_runs(config, seeds=seeds, name=name, runs_dir=self.runs_dir)
+        return [self._launch(r, resume=False) for r in runs]
+
+    def start_run(self, run: Run | str | Path) -> Job:
+        """Start training an existing, not yet trained run folder (e.g. from `create_runs`)."""
+        return self._launch(run if isinstance(run, Run) else Run(run), resume=False)
+
+    def resume_run(self, run: Run | str | Path) -> Job:
+        """Continue a stopped or interrupted run from its latest checkpoint in a new worker."""
+        run = run if isinstance(run, Run) else Run(run)
+        old = self._jobs.get(run.id)
+        if old is not None and old.alive:
+            raise ValueError(f"run {run.id} is already being trained by a live worker")
+        return self._launch(run, resume=True)
+
+    def _launch(self, run: Run, resume: bool) -> Job:
+        pause, stop = self._ctx.Event(), self._ctx.Event()
+        proc = self._ctx.Process(
+            target=_worker,
+            args=(str(run.path), resume, self._queue, pause, stop, os.getpid()),
+            name=f"lab-train-{run.id}",
+            daemon=True,
+        )
+        total = run.config.train.total_steps
+        job = Job(run.id, run, proc, pause, stop, Progress(run.id, "starting", 0, total))
+        self._jobs[run.id] = job
+        proc.start()
+        return job
+
+    # -- control ---------------------------------------------------------------------------------
+
+    def pause(self, job_id: str) -> None:
+        """Make the worker block at its next step (until `resume`)."""
+        self.get(job_id).pause_event.set()
+
+    def resume(self, job_id: str) -> None:
+        """Un-pause a paused worker (to continue a finished/stopped run, use `resume_run`)."""
+        self.get(job_id).pause_event.clear()
+
+    def stop(self, job_id: str, wait: bool = False, timeout: float | None = None) -> Job:
+        """Ask the worker to checkpoint and exit; with wait=True block until it has."""
+        job = self.get(job_id)
+        job.stop_event.set()
+        return self.wait(job_id, timeout) if wait else job
+
+    # -- observing -------------------------------------------------------------------------------
+
+    def get(self, job_id: str) -> Job:
+        self.poll()
+        if job_id not in self._jobs:
+            raise KeyError(f"no job {job_id!r}")
+        return self._jobs[job_id]
+
+    def jobs(self) -> list[Job]:
+        self.poll()
+        return list(self._jobs.values())
+
+    def progress(self, job_id: str) -> Progress:
+        """The latest progress of a job, with its current status."""
+        job = self.get(job_id)
+        return dataclasses.replace(job.progress, status=job.status)
+
+    def wait(self, job_id: str, timeout: float | None = None) -> Job:
+        """Block until the job's worker has ended (or `timeout` seconds passed)."""
+        job = self.get(job_id)
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while job.status not in TERMINAL:
+            if deadline is not None and time.monotonic() >= deadline:
+                break
+            job.process.join(0.05)
+            self.poll()
+        return job
+
+    def poll(self) -> None:
+        """Apply every message the workers have sent; detect workers that died silently."""
+        dead = [
+            j
+            for j in self._jobs.values()
+            if j.reported not in TERMINAL and not j.process.is_alive()
+        ]
+        while True:
+            try:
+                kind, job_id, payload = self._queue.get_nowait()
+            except queue.Empty:
+                break
+            job = self._jobs.get(job_id)
+            if job is not None:
+                self._apply(job, kind, payload)
+        for job in dead:
+            if job.reported not in TERMINAL:
+                job.reported = "failed"
+                job.error = (
+                    f"worker process exited with code {job.process.exitcode} without a result"
+                )
+
+    @staticmethod
+    def _apply(job: Job, kind: str, payload: Any) -> None:
+        if kind == "progress":
+            job.progress = Progress(**payload)
+            if job.reported not in TERMINAL:
+                job.reported = payload["status"] if payload["status"] != "paused" else "running"
+        elif kind == "done":
+            job.result = payload
+            job.reported = payload["status"]
+        elif kind in ("failed", "diverged"):
+            job.reported, job.error = kind, payload
+            log.warning("job %s %s: %s", job.id, kind, payload.strip().splitlines()[-1])
+
+    def shutdown(self, timeout: float = 30.0) -> None:
+        """Stop every live worker (they checkpoint), terminating any that overrun `timeout`."""
+        live = [j for j in self._jobs.values() if j.process.is_alive()]
+        for job in live:
+            job.stop_event.set()
+        deadline = time.monotonic() + timeout
+        for job in live:
+            job.process.join(max(deadline - time.monotonic(), 0.1))
+            if job.process.is_alive():
+                log.warning("worker %s did not stop in time; terminating it", job.id)
+                job.process.terminate()
+                job.process.join(5)
+        self.poll()

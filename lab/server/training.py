@@ -1,0 +1,336 @@
+"""Training one run in this process: build envs and agent, learn with the recorder callback,
+evaluate and checkpoint on schedule, resume from the latest checkpoint.
+
+Schedule: evaluations and checkpoints happen at the first step >= each multiple of
+`eval_every` / `checkpoint_every` at which the agent is checkpointable (every step off-policy,
+rollout boundaries for PPO), and once more at the end. An evaluation that sets a new best also
+writes a checkpoint at that step, so `best.pt` is always a copy of some `step_<N>.pt` and a
+resume can restore it exactly.
+
+Resume: load the latest checkpoint, drop metric rows with step > its step (atomic rewrite),
+rebuild the envs (the agent reseeds their resets from (seed, step)) and continue learning.
+Episodes that were in progress at the checkpoint are restarted, not continued. The replay buffer
+is saved only with `train.save_replay_buffer` (large files; without it a resumed off-policy
+agent refills its buffer from scratch, which changes — but does not break — learning).
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from lab.server.checkpoint import load_checkpoint, save_checkpoint
+from lab.server.config import ExperimentConfig
+from lab.server.evaluate import evaluate
+from lab.server.fsio import remove_temp_files
+from lab.server.metrics_io import EVAL_COLUMNS, CsvLog, truncate_after
+from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
+from lab.server.recorder import Recorder
+from lab.server.runs import Run, create_run
+
+log = logging.getLogger(__name__)
+
+
+def _next_multiple(step: int, every: int) -> int:
+    return (step // every + 1) * every
+
+
+class _Trainer:
+    """State of one train_run call; `__call__` is the learn callback."""
+
+    def __init__(self, run: Run, hooks: TrainHooks) -> None:
+        self.run = run
+        self.cfg: ExperimentConfig = run.config
+        self.hooks = hooks
+        self.tc = self.cfg.train
+        self.best: dict[str, Any] | None = None
+        self.last_eval: dict[str, Any] | None = None
+        self.last_eval_step = -1
+        self.last_ckpt_step = -1
+        self.stop_reason: str | None = None
+        self.eval_worlds = self.cfg.make_eval_worlds()
+        self._last_progress = 0.0
+        self._sps = 0.0
+        self._sps_mark: tuple[float, int] | None = None
+
+    # -- setup ------------------------------------------------------------------------------
+
+    def setup(self, resume: bool) -> None:
+        from lab.algos import make_agent
+        from lab.sim import NavVecEnv
+
+        ckpt = self._latest_state() if resume else None
+        if not resume and (self.run.checkpoints() or self.run.episodes().shape[0]):
+            raise ValueError(f"run {self.run.id} already has progress; resume it instead")
+        step = int(ckpt["step"]) if ckpt else 0
+        self._restore_files(step, ckpt)
+        tc = self.tc
+        self.envs = NavVecEnv(
+            num_envs=tc.num_envs,
+            worlds=self.cfg.make_world(),
+            seed=tc.seed,
+            **self.cfg.env_kwargs(),
+        )
+        self.agent = make_agent(
+            self.cfg.algo.name,
+            self.envs.single_observation_space,
+            self.envs.single_action_space,
+            num_envs=tc.num_envs,
+            seed=tc.seed,
+            **self.cfg.algo.hparams,
+        )
+        sched = ckpt["schedule"] if ckpt else {}
+        self.next_eval = sched.get("next_eval", tc.eval_every)
+        self.next_ckpt = sched.get("next_ckpt", tc.checkpoint_every)
+        self.recorder = Recorder(
+            self.run.path, tc.num_envs, tc.log_every, step, sched.get("next_log", tc.log_every)
+        )
+        self.evals_log = CsvLog(self.run.path / "evals.csv", EVAL_COLUMNS)
+        if ckpt:
+            self.agent.load_state_dict(ckpt["agent"])
+            torch.set_rng_state(ckpt["torch_rng"])
+            self.best, self.last_eval = ckpt["best"], ckpt["last_eval"]
+            self.recorder.active_s = float(ckpt["elapsed_s"])
+            self.last_ckpt_step = step
+            self.last_eval_step = sched.get("last_eval_step", -1)
+            ep = self.run.episodes().tail(100)
+            self.recorder.seed_history(
+                ep["return"].tolist()[-20:], ep["outcome"].tolist(), int(ckpt["episodes"])
+            )
+            log.info("%s: resuming from step %d", self.run.id, step)
+        self.start_step = step
+
+    def _latest_state(self) -> dict[str, Any] | None:
+        for _, path in reversed(self.run.checkpoints()):
+            try:
+                return load_checkpoint(path)
+            except ValueError as err:
+                log.warning("skipping unreadable checkpoint %s: %s", path, err)
+        return None
+
+    def _restore_files(self, step: int, ckpt: dict[str, Any] | None) -> None:
+        """Make the run folder consistent with `step`: rows, later checkpoints, best.pt."""
+        remove_temp_files(self.run.path)
+        remove_temp_files(self.run.checkpoint_dir)
+        for name in ("episodes", "evals", "train"):
+            truncate_after(self.run.path / f"{name}.csv", step)
+        for s, path in self.run.checkpoints():
+            if s > step:
+                path.unlink()
+        best_path = self.run.checkpoint_dir / "best.pt"
+        best = ckpt["best"] if ckpt else None
+        if best is None:
+            best_path.unlink(missing_ok=True)
+        else:
+            source = self.run.checkpoint_dir / f"step_{int(best['step'])}.pt"
+            shutil.copyfile(source, best_path)
+
+    # -- the learn callback -------------------------------------------------------------------
+
+    def __call__(self, ls) -> bool:
+        rec = self.recorder
+        rec.record(ls.step, ls.rewards, ls.terminated, ls.truncated, ls.infos)
+        if ls.metrics:
+            rec.add_metrics(ls.step, ls.metrics)
+        rec.maybe_log(ls.step)
+        keep_going = True
+        if ls.checkpointable:
+            if ls.step >= self.next_eval:
+                self.next_eval = _next_multiple(ls.step, self.tc.eval_every)
+                keep_going = self.evaluate(ls.step)
+            if ls.step >= self.next_ckpt:
+                self.next_ckpt = _next_multiple(ls.step, self.tc.checkpoint_every)
+                self.checkpoint(ls.step)
+            if self._stop_requested():
+                self.stop_reason = self.stop_reason or "stop_event"
+                keep_going = False
+            if not keep_going:
+                self.checkpoint(ls.step)
+                return False
+        rec.flush_if_due()
+        self._maybe_progress(ls.step)
+        self._maybe_pause(ls.step)
+        return True
+
+    def _stop_requested(self) -> bool:
+        ev = self.hooks.stop_event
+        return ev is not None and ev.is_set()
+
+    def _maybe_pause(self, step: int) -> None:
+        ev = self.hooks.pause_event
+        if ev is None or not ev.is_set() or self._stop_requested():
+            return
+        self.recorder.flush()
+        self.run.write_status(status="paused", step=step)
+        self._emit(step, "paused")
+        t0 = time.monotonic()
+        while ev.is_set() and not self._stop_requested():
+            time.sleep(0.05)
+        paused = time.monotonic() - t0
+        self.recorder.exclude_pause(paused)
+        self._sps_mark = None
+        self.run.write_status(status="running", step=step)
+        self._emit(step, "running")
+
+    def _maybe_progress(self, step: int) -> None:
+        now = time.monotonic()
+        if now - self._last_progress >= self.hooks.progress_interval_s:
+            self._emit(step, "running")
+
+    def _emit(self, step: int, status: str) -> None:
+        now = time.monotonic()
+        self._last_progress = now
+        if self._sps_mark is not None and now > self._sps_mark[0]:
+            sps = (step - self._sps_mark[1]) / (now - self._sps_mark[0])
+            self._sps = sps if self._sps == 0.0 else 0.5 * self._sps + 0.5 * sps
+        self._sps_mark = (now, step)
+        if self.hooks.on_progress is None:
+            return
+        remaining = max(self.tc.total_steps - step, 0)
+        rec = self.recorder
+        self.hooks.on_progress(
+            Progress(
+                run_id=self.run.id,
+                status=status,
+                step=step,
+                total_steps=self.tc.total_steps,
+                steps_per_s=self._sps,
+                eta_s=remaining / self._sps if self._sps > 0 else None,
+                elapsed_s=rec.elapsed(),
+                episodes=rec.episodes,
+                mean_return=rec.mean_return(),
+                success_rate=rec.success_rate(),
+                last_eval=self.last_eval,
+            )
+        )
+
+    # -- evaluation and checkpoints -----------------------------------------------------------
+
+    def evaluate(self, step: int) -> bool:
+        """Evaluate the current policy; returns False when on_eval asks to stop."""
+        self.last_eval_step = step
+        if self.tc.eval_episodes == 0:
+            return True
+        result = evaluate(
+            self.agent.policy(),
+            self.eval_worlds,
+            episodes=self.tc.eval_episodes,
+            seed=self.tc.eval_seed,
+            config=self.cfg,
+        )
+        row = result.to_row(step)
+        self.evals_log.append(row)
+        self.evals_log.flush()
+        self.last_eval = row
+        if self.best is None or (row["success_rate"], row["mean_return"]) > (
+            self.best["success_rate"],
+            self.best["mean_return"],
+        ):
+            self.best = row
+            self.checkpoint(step)
+            shutil.copyfile(
+                self.run.checkpoint_dir / f"step_{step}.pt", self.run.checkpoint_dir / "best.pt"
+            )
+        if self.hooks.on_eval is not None and self.hooks.on_eval(step, dict(row)) is False:
+            self.stop_reason = "on_eval"
+            return False
+        return True
+
+    def checkpoint(self, step: int) -> None:
+        if step == self.last_ckpt_step:
+            return
+        self.recorder.flush()
+        state = {
+            "step": step,
+            "config": self.cfg.to_dict(),
+            "agent": self.agent.state_dict(include_buffer=self.tc.save_replay_buffer),
+            "policy": self.agent.policy().export_state(),
+            "torch_rng": torch.get_rng_state(),
+            "best": self.best,
+            "last_eval": self.last_eval,
+            "episodes": self.recorder.episodes,
+            "elapsed_s": self.recorder.elapsed(),
+            "schedule": {
+                "next_eval": self.next_eval,
+                "next_ckpt": self.next_ckpt,
+                "next_log": self.recorder.next_log,
+                "last_eval_step": self.last_eval_step,
+            },
+        }
+        save_checkpoint(self.run.checkpoint_dir / f"step_{step}.pt", state)
+        self.last_ckpt_step = step
+        self.run.write_status(status="running", step=step, checkpoint_step=step)
+
+    # -- driver -------------------------------------------------------------------------------
+
+    def train(self) -> TrainResult:
+        tc = self.tc
+        t0 = time.monotonic()
+        self.run.write_status(status="running", step=self.start_step, total_steps=tc.total_steps)
+        self._emit(self.start_step, "running")
+        try:
+            if self.agent.num_steps < tc.total_steps:
+                self.agent.learn(self.envs, tc.total_steps, callback=self)
+            step = self.agent.num_steps
+            if self.stop_reason is None:
+                if self.last_eval_step != step and step > 0:
+                    self.evaluate(step)
+                self.checkpoint(step)
+            self.recorder.maybe_log(step)
+            self.recorder.flush()
+        except TrainingDiverged as err:
+            self.recorder.flush()
+            self.run.write_status(status="diverged", step=err.step, error=str(err))
+            raise
+        except KeyboardInterrupt:
+            self.recorder.flush()
+            self.run.write_status(status="interrupted")
+            raise
+        except Exception as err:
+            self.recorder.flush()
+            self.run.write_status(status="failed", error=f"{type(err).__name__}: {err}")
+            raise
+        finally:
+            self.envs.close()
+        status = "finished" if self.stop_reason is None else "stopped"
+        self.run.write_status(status=status, step=step, error=None)
+        self._emit(step, status)
+        return TrainResult(
+            run=self.run,
+            status=status,
+            reason=self.stop_reason or "done",
+            step=step,
+            last_eval=self.last_eval,
+            best_eval=self.best,
+            wall_s=time.monotonic() - t0,
+        )
+
+
+def train_run(
+    run: Run | str | Path, *, resume: bool = False, hooks: TrainHooks | None = None
+) -> TrainResult:
+    """Train `run` in this process until its budget, a stop, or on_eval returning False.
+
+    resume=True continues from the latest checkpoint (or starts over when there is none).
+    Raises TrainingDiverged on a NaN/inf loss (the run's status becomes "diverged").
+    """
+    run = run if isinstance(run, Run) else Run(run)
+    trainer = _Trainer(run, hooks or TrainHooks())
+    trainer.setup(resume)
+    return trainer.train()
+
+
+def train_config(
+    config: ExperimentConfig,
+    *,
+    runs_dir: str | Path = "runs",
+    name: str | None = None,
+    hooks: TrainHooks | None = None,
+) -> TrainResult:
+    """Make a run for `config` and train it in this process (what `lab tune` calls per trial)."""
+    return train_run(create_run(config, name=name, runs_dir=runs_dir), hooks=hooks)

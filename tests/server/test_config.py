@@ -1,0 +1,106 @@
+"""Config validation: every bad value names its dotted key; round trips keep the config."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from lab.server import ConfigError, ExperimentConfig, load_config
+
+EXAMPLES = sorted((Path(__file__).parents[2] / "experiments" / "nav").glob("*.toml"))
+
+
+@pytest.mark.parametrize(
+    ("data", "expected"),
+    [
+        ({"train": {"num_envs": 0}}, "train.num_envs: must be greater than or equal to 1, got 0"),
+        ({"train": {"total_steps": "x"}}, "train.total_steps: must be a valid integer"),
+        ({"train": {"foo": 1}}, "train.foo: unknown key (allowed: total_steps,"),
+        ({"trian": {}}, "trian: unknown key (allowed: name, world,"),
+        ({"lidar": {"beams": 0}}, "lidar.beams: must be greater than or equal to 1"),
+        ({"lidar": {"range_min": 4.0}}, "lidar: range_min must be < range_max"),
+        ({"env": {"dt": 0}}, "env.dt: must be greater than 0"),
+        ({"world": {"preset": "moon"}}, "world.preset: unknown value 'moon' (allowed: cluttered,"),
+        ({"world": {"preset": "empty", "path": "w.json"}}, "world: give exactly one of"),
+        ({"world": {"inline": {"arena": {"width": -1, "height": 3}}}}, "world: arena.width"),
+        ({"robot": {"preset": "car"}}, "robot.preset: unknown value 'car' (allowed: burger"),
+        ({"reward": {"preset": "nope"}}, "reward.preset: unknown value 'nope'"),
+        ({"reward": {"weights": {"speed": 1.0}}}, "reward.weights: unknown term 'speed'"),
+        ({"algo": {"name": "dqn"}}, "algo.name: unknown value 'dqn' (allowed: ddpg, ppo, sac, td3)"),
+        ({"algo": {"name": "sac", "lr": 1e-3}}, "algo.lr: unknown hyper-parameter for sac"),
+        ({"algo": {"batch_size": 2.5}}, "algo.batch_size: must be an integer, got 2.5"),
+        ({"algo": {"learning_rate": -1.0}}, "algo.learning_rate: must be > 0, got -1.0"),
+        ({"algo": {"gamma": 1.5}}, "algo.gamma: must be in (0, 1], got 1.5"),
+        ({"algo": {"name": "ppo", "normalize_obs": 1}}, "algo.normalize_obs: must be true or false"),
+    ],
+)
+def test_bad_values_name_the_key(data, expected):
+    with pytest.raises(ConfigError) as err:
+        ExperimentConfig.from_dict(data)
+    assert str(err.value).startswith(expected), str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_defaults_and_toml_round_trip(tmp_path, tiny_config):
+    path = tmp_path / "exp.toml"
+    path.write_text(tiny_config.to_toml())
+    assert load_config(path) == tiny_config
+    assert tiny_config.algo.hparams == {"hidden": [16, 16], "learning_starts": 100, "batch_size": 32}
+    assert ExperimentConfig.from_dict({}).algo.name == "sac"
+
+
+def test_inline_world_round_trips_through_toml(tmp_path):
+    from lab.sim import World
+
+    world = World.preset("escape").to_dict()
+    cfg = ExperimentConfig.from_dict({"world": {"inline": world}})
+    path = tmp_path / "exp.toml"
+    path.write_text(cfg.to_toml())
+    assert load_config(path).make_world().to_dict() == World.from_dict(world).to_dict()
+
+
+def test_overrides_use_dotted_keys_and_validate(tiny_config):
+    cfg = tiny_config.with_overrides({"algo.learning_rate": 1e-3, "reward.weights.progress": 20})
+    assert cfg.algo.hparams["learning_rate"] == 1e-3
+    assert cfg.reward.weights == {"progress": 20.0}
+    assert cfg.env_kwargs()["reward"]["progress"] == 20.0
+    assert tiny_config.algo.hparams.get("learning_rate") is None  # the original is unchanged
+    with pytest.raises(ConfigError, match=r"^train\.num_envs: must be greater"):
+        tiny_config.with_overrides({"train.num_envs": -2})
+    with pytest.raises(ConfigError, match=r"^algo\.name: is a value, not a table"):
+        tiny_config.with_overrides({"algo.name.x": 1})
+
+
+def test_world_path_is_relative_to_the_toml_and_inlined_when_resolved(tmp_path):
+    from lab.sim import World
+
+    (tmp_path / "worlds").mkdir()
+    World.preset("escape").save(tmp_path / "worlds" / "w.json")
+    (tmp_path / "exp.toml").write_text('[world]\npath = "worlds/w.json"\n')
+    cfg = load_config(tmp_path / "exp.toml")
+    assert Path(cfg.world.path).is_absolute()
+    resolved = cfg.resolved()
+    assert resolved.world.path is None
+    assert resolved.world.inline == json.loads(World.preset("escape").to_json())
+
+
+def test_file_errors_are_one_line(tmp_path):
+    with pytest.raises(FileNotFoundError, match="experiment file not found"):
+        load_config(tmp_path / "missing.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[train\n")
+    with pytest.raises(ConfigError, match="invalid TOML"):
+        load_config(bad)
+    missing_world = tmp_path / "w.toml"
+    missing_world.write_text('[world]\npath = "nowhere.json"\n')
+    with pytest.raises(ConfigError, match=r"w\.toml: world"):
+        load_config(missing_world)
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=[p.name for p in EXAMPLES])
+def test_shipped_examples_load(path):
+    cfg = load_config(path)
+    assert cfg.train.total_steps > 0
+    cfg.make_world()
