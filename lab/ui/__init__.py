@@ -1,0 +1,8 @@
+"""lab.ui — the Mapless Lab browser app (viser): live 3D view, world editing, training control,
+live curves, checkpoint scrubbing. ``lab serve`` runs `serve`; `LabApp` builds the app on a given
+viser server (what the tests use). Talks to training only through lab.server.
+"""
+
+from lab.ui.app import LabApp, load_world, serve
+
+__all__ = ["LabApp", "load_world", "serve"]

@@ -1,0 +1,187 @@
+"""Which policy drives: the checkpoint slider, latest / best, follow latest, evaluate here.
+
+The slider runs over the selected run's step checkpoints (oldest to newest); "Latest" and "Best"
+jump to the newest one and to ``best.pt``. Whatever is chosen is loaded through lab.server
+(``load_policy``, weights-only, CPU) and handed to the `Player`, together with the env settings
+it was trained with (``checkpoint_config(path).env_kwargs()``: robot, LiDAR, reward), so the
+robot starts driving with it at once, in the world being edited. With no run selected the
+shipped policy drives (experiments/policies/default.pt); if that file is missing the lab says so
+and the robot stands still.
+
+"Evaluate here" runs N episodes of the chosen checkpoint's deterministic policy in the edited
+world (a background thread; lab.server's ``evaluate``) and reports the outcome rates.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from pathlib import Path
+from typing import Any
+
+import viser
+
+from lab.server import Run, checkpoint_config, evaluate, load_policy
+from lab.ui.notify import guarded, notify
+from lab.ui.playback import Player
+from lab.ui.world_doc import WorldDoc
+
+log = logging.getLogger(__name__)
+
+MAX_EVAL_EPISODES = 1000
+
+
+class CheckpointPanel:
+    """The "Policy" folder: choose a checkpoint, toggle stochastic, evaluate in this world."""
+
+    def __init__(
+        self, server: viser.ViserServer, player: Player, doc: WorldDoc, shipped: Path
+    ) -> None:
+        self._server = server
+        self._player = player
+        self._doc = doc
+        self._shipped = shipped
+        self._run: Run | None = None
+        self._steps: list[tuple[int, Path]] = []
+        self.path: Path | None = None  # the checkpoint driving now
+        self._label = ""
+        self.last_result: dict[str, Any] | None = None  # the last "Evaluate here" rates
+        self._syncing = False
+        gui = server.gui
+        with gui.add_folder("Policy"):
+            self.driving_md = gui.add_markdown("")
+            self.slider = gui.add_slider("Checkpoint", 0, 1, 1, 0, disabled=True)
+            self.jump = gui.add_button_group("Jump to", ("Latest", "Best"))
+            self.follow = gui.add_checkbox("Follow latest", True)
+            self.deterministic = gui.add_checkbox("Deterministic", True)
+            self.episodes = gui.add_number("Eval episodes", 20, step=1)
+            self.eval_button = gui.add_button("Evaluate here", icon=viser.Icon.CHART_BAR)
+            self.eval_md = gui.add_markdown("")
+        self.slider.on_update(guarded(server, "Checkpoint")(self._on_slider))
+        self.jump.on_click(guarded(server, "Checkpoint")(self._on_jump))
+        self.deterministic.on_update(guarded(server, "Deterministic")(lambda _: self._reload()))
+        self.eval_button.on_click(guarded(server, "Evaluate")(self._on_evaluate))
+
+    # --- choosing --------------------------------------------------------------------------
+
+    def show(self, run: Run | None) -> None:
+        """Offer ``run``'s checkpoints (None: the shipped policy) and drive with its newest."""
+        self._run = run
+        self._steps = []
+        if run is None:
+            self._set_slider_range()
+            self.load(self._shipped if self._shipped.is_file() else None, "shipped")
+            return
+        self.poll(force=True)
+        if not self._steps:
+            self.load(None, "none yet")
+
+    def poll(self, force: bool = False) -> None:
+        """Pick up new checkpoints of the run; with "Follow latest" drive the newest."""
+        if self._run is None:
+            return
+        steps = self._run.checkpoints()
+        if steps == self._steps and not force:
+            return
+        grew = len(steps) > len(self._steps)
+        self._steps = steps
+        self._set_slider_range()
+        if steps and (force or (grew and self.follow.value)):
+            self._move_slider(len(steps) - 1)
+
+    def _set_slider_range(self) -> None:
+        n = len(self._steps)
+        self._syncing = True
+        try:
+            self.slider.disabled = n == 0
+            self.slider.max = max(n - 1, 0)
+        finally:
+            self._syncing = False
+
+    def _move_slider(self, index: int) -> None:
+        if self.slider.value == index:
+            self._on_slider(None)  # same position, new file list: load it anyway
+        else:
+            self.slider.value = index  # fires _on_slider
+
+    def _on_slider(self, _: Any) -> None:
+        if self._syncing or not self._steps:
+            return
+        index = int(min(max(self.slider.value, 0), len(self._steps) - 1))
+        step, path = self._steps[index]
+        latest = " (latest)" if index == len(self._steps) - 1 else ""
+        self.load(path, f"step {step:,}{latest}")
+
+    def _on_jump(self, _: Any) -> None:
+        if self._run is None:
+            raise ValueError("Jump to: select a run first (the shipped policy has one checkpoint)")
+        if self.jump.value == "Latest":
+            if not self._steps:
+                raise ValueError(f"Jump to: run {self._run.id} has no checkpoints yet")
+            self._move_slider(len(self._steps) - 1)
+            return
+        best = self._run.best_checkpoint()
+        if best is None:
+            raise ValueError(f"Jump to: run {self._run.id} has no best.pt yet (no evaluation)")
+        self.follow.value = False
+        self.load(best, "best")
+
+    def _reload(self) -> None:
+        if self.path is not None:
+            self.load(self.path, self._label)
+
+    def load(self, path: Path | None, label: str) -> None:
+        """Drive with the checkpoint at ``path`` (None: stand still) and say so in the panel."""
+        self.path, self._label = path, label
+        source = "shipped policy" if self._run is None else f"run **{self._run.id}**"
+        if path is None:
+            self._player.set_policy(None, "none")
+            if self._run is None:
+                self.driving_md.content = f"No shipped policy at `{self._shipped}`: train one."
+                notify(
+                    self._server,
+                    "No policy",
+                    f"{self._shipped} is missing; the robot stands still until you train one.",
+                    seconds=10,
+                )
+            else:
+                self.driving_md.content = f"{source}: no checkpoint yet; the robot waits."
+            return
+        deterministic = bool(self.deterministic.value)
+        policy = load_policy(path, deterministic=deterministic)
+        env_kwargs = checkpoint_config(path).env_kwargs()
+        name = f"{self._run.id if self._run else 'shipped'}:{path.name}"
+        self._player.set_policy(policy, name, env_kwargs)
+        mode = "deterministic" if deterministic else "stochastic"
+        self.driving_md.content = f"Driving: {source} · {label} · {mode}"
+
+    # --- evaluating ------------------------------------------------------------------------
+
+    def _on_evaluate(self, event: Any) -> None:
+        if self.path is None:
+            raise ValueError("Evaluate here: no policy is driving (train or pick a checkpoint)")
+        n = self.episodes.value
+        if n != int(n) or not 1 <= n <= MAX_EVAL_EPISODES:
+            raise ValueError(f"Eval episodes: must be a whole number in 1..{MAX_EVAL_EPISODES}")
+        path, world, client = self.path, self._doc.world, event.client
+        self.eval_md.content = f"Evaluating {int(n)} episodes…"
+        threading.Thread(
+            target=self._evaluate, args=(path, world, int(n), client), daemon=True
+        ).start()
+
+    def _evaluate(self, path: Path, world: Any, episodes: int, client: Any) -> None:
+        try:
+            res = evaluate(
+                load_policy(path), world, episodes=episodes, seed=0, config=checkpoint_config(path)
+            ).to_dict()
+        except Exception as err:  # reported in the tab; the lab carries on
+            log.exception("evaluation failed")
+            self.eval_md.content = ""
+            notify(self._server, "Evaluate", str(err), client=client, error=True)
+            return
+        self.eval_md.content = (
+            f"**{path.name}** here, {res['episodes']} episodes (deterministic): "
+            f"goal {res['success_rate']:.0%} · collision {res['collision_rate']:.0%} · "
+            f"timeout {res['timeout_rate']:.0%} · SPL {res['spl']:.2f}"
+        )
+        self.last_result = res

@@ -1,0 +1,271 @@
+"""The world editor: select, drag, add, delete, resize, undo; presets, files, random start/goal.
+
+Click an obstacle (or the start arrow, or the goal disk) to select it: a gizmo appears on it that
+moves it on the floor plane (x/y arrows, the xy square) and turns it about the vertical axis (the
+ring) — nothing else, since the sim is 2-D. Each gizmo update is applied to the `WorldDoc` at
+once, so the playing robot sees the obstacle move while you drag; the whole drag is one undo step.
+"Add circle / box / wall" arms a placement: the next click on the floor puts one there. The size
+fields edit the selected obstacle; a bad value (a negative radius) is reported by name and range
+and changes nothing.
+
+Selection and the gizmo are shared by all tabs, like the world itself (see lab/ui/app.py).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import viser
+
+from lab.sim import World
+from lab.ui.notify import guarded, notify
+from lab.ui.scene import SceneView
+from lab.ui.shapes import obstacle_pose, quaternion_yaw, yaw_quaternion
+from lab.ui.world_doc import WorldDoc
+
+log = logging.getLogger(__name__)
+
+SIZE_FIELDS = ("radius", "width", "height", "thickness")
+ADD_KINDS = {"Add circle": "circle", "Add box": "box", "Add wall": "segment"}
+
+
+class Editor:
+    """The editor panel and the gizmo, bound to one `WorldDoc` and one `SceneView`."""
+
+    def __init__(
+        self, server: viser.ViserServer, doc: WorldDoc, view: SceneView, worlds_dir: Path
+    ) -> None:
+        self._server = server
+        self._doc = doc
+        self._view = view
+        self._worlds_dir = worlds_dir
+        self.selected: str | None = None
+        self.armed: str | None = None  # obstacle kind the next floor click adds
+        self._gizmo: viser.TransformControlsHandle | None = None
+        self._dragging = False
+        self._syncing = False
+        self._build_gui()
+        server.scene.on_click()(guarded(server, "Add obstacle")(self._on_scene_click))
+        doc.subscribe(self._on_world_changed)
+
+    # --- the panel -------------------------------------------------------------------------
+
+    def _build_gui(self) -> None:
+        gui, server = self._server.gui, self._server
+        with gui.add_folder("World"):
+            self.preset = gui.add_dropdown("Preset", World.presets(), initial_value="cluttered")
+            self.random_start_goal = gui.add_checkbox("Random start/goal", False)
+            self.file = gui.add_text("File", str(self._worlds_dir / "my_world.json"))
+            with gui.add_folder("File actions", expand_by_default=False):
+                self.save_button = gui.add_button("Save to file", icon=viser.Icon.DEVICE_FLOPPY)
+                self.load_button = gui.add_button("Load from file", icon=viser.Icon.FOLDER_OPEN)
+                self.download_button = gui.add_button("Download JSON", icon=viser.Icon.DOWNLOAD)
+                self.upload_button = gui.add_upload_button(
+                    "Upload JSON", icon=viser.Icon.UPLOAD, mime_type="application/json"
+                )
+        with gui.add_folder("Edit"):
+            self.add_buttons = gui.add_button_group("Add at click", tuple(ADD_KINDS))
+            self.selection_md = gui.add_markdown("Nothing selected: click an obstacle.")
+            self.size_inputs = {
+                name: gui.add_number(name.capitalize() + " (m)", 0.1, step=0.01, visible=False)
+                for name in SIZE_FIELDS
+            }
+            self.delete_button = gui.add_button("Delete selected", color="red", disabled=True)
+            self.undo_button = gui.add_button("Undo", icon=viser.Icon.ARROW_BACK_UP)
+
+        self.preset.on_update(guarded(server, "Preset")(self._on_preset))
+        self.random_start_goal.on_update(guarded(server, "Random start/goal")(self._on_random))
+        self.save_button.on_click(guarded(server, "Save world")(self._on_save))
+        self.load_button.on_click(guarded(server, "Load world")(self._on_load))
+        self.download_button.on_click(guarded(server, "Download world")(self._on_download))
+        self.upload_button.on_upload(guarded(server, "Upload world")(self._on_upload))
+        self.add_buttons.on_click(guarded(server, "Add obstacle")(self._on_add))
+        self.delete_button.on_click(guarded(server, "Delete")(self._on_delete))
+        self.undo_button.on_click(guarded(server, "Undo")(self._on_undo))
+        for name, handle in self.size_inputs.items():
+            handle.on_update(guarded(server, f"Size: {name}")(self._size_handler(name)))
+
+    def _on_preset(self, _: Any) -> None:
+        if self._syncing:
+            return
+        self.select(None)
+        self._doc.load(World.preset(self.preset.value))
+        self._sync_random_checkbox()
+
+    def _on_random(self, _: Any) -> None:
+        if not self._syncing:
+            self._doc.set_random_start_goal(self.random_start_goal.value)
+
+    def _on_save(self, event: Any) -> None:
+        path = Path(self.file.value).expanduser()
+        if path.suffix != ".json":
+            raise ValueError(f"File: must end in .json, got {path.name!r}")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._doc.world.save(path)
+        notify(self._server, "World saved", str(path), client=event.client)
+
+    def _on_load(self, _: Any) -> None:
+        self.select(None)
+        self._doc.load(World.from_json(Path(self.file.value).expanduser()))
+        self._sync_random_checkbox()
+
+    def _on_download(self, event: Any) -> None:
+        target = event.client if event.client is not None else self._server
+        name = (self._doc.world.name or "world") + ".json"
+        target.send_file_download(name, self._doc.world.to_json().encode())
+
+    def _on_upload(self, _: Any) -> None:
+        self.select(None)
+        self._doc.load(World.from_json(self.upload_button.value.content.decode()))
+        self._sync_random_checkbox()
+
+    def _on_add(self, _: Any) -> None:
+        self.armed = ADD_KINDS[self.add_buttons.value]
+        self.selection_md.content = f"Click the floor to place a {self.armed}."
+
+    def _on_delete(self, _: Any) -> None:
+        if self.selected is not None and self.selected.startswith("obstacle:"):
+            key = self.selected
+            self.select(None)
+            self._doc.delete(key)
+
+    def _on_undo(self, _: Any) -> None:
+        if not self._doc.undo():
+            raise ValueError("Undo: nothing to undo")
+        if self.selected is not None and self._doc.item(self.selected) is None:
+            self.select(None)
+
+    def _size_handler(self, name: str) -> Any:
+        def on_size(_: Any) -> None:
+            if self._syncing or self.selected is None:
+                return
+            try:
+                self._doc.set_field(self.selected, name, float(self.size_inputs[name].value))
+            finally:
+                self._refresh_selection()  # on a bad value, show the value still in force
+
+        return on_size
+
+    def _sync_random_checkbox(self) -> None:
+        data = self._doc.data
+        self._syncing = True
+        try:
+            self.random_start_goal.value = data["start"] is None and data["goal"] is None
+        finally:
+            self._syncing = False
+
+    # --- selection and the gizmo -----------------------------------------------------------
+
+    def pick(self, key: str) -> None:
+        """A scene item was clicked: select it (the scene's ``on_pick``)."""
+        if self.armed is None:
+            self.select(key)
+
+    def select(self, key: str | None) -> None:
+        """Select ``key`` ("obstacle:<i>", "start", "goal") or nothing, and move the gizmo."""
+        if key is not None and self._doc.item(key) is None:
+            key = None
+        self.selected = key
+        self._view.select(key)
+        if self._gizmo is not None:
+            self._gizmo.remove()
+            self._gizmo = None
+        if key is not None:
+            self._gizmo = self._make_gizmo(key)
+        self._refresh_selection()
+
+    def _make_gizmo(self, key: str) -> viser.TransformControlsHandle:
+        x, y, yaw = self._pose_of(key)
+        gizmo = self._server.scene.add_transform_controls(
+            "/gizmo",
+            scale=0.45,
+            active_axes=(True, True, False),  # x/y arrows, the xy square, the ring about z
+            disable_rotations=key == "goal",
+            depth_test=False,
+            position=(x, y, 0.26),
+            wxyz=yaw_quaternion(yaw),
+        )
+        gizmo.on_drag_start(lambda _: self._drag_started())
+        gizmo.on_update(guarded(self._server, "Drag")(lambda _: self._dragged(key, gizmo)))
+        gizmo.on_drag_end(lambda _: self._drag_ended())
+        return gizmo
+
+    def _drag_started(self) -> None:
+        self._dragging = True
+        self._doc.begin_drag()
+
+    def _dragged(self, key: str, gizmo: viser.TransformControlsHandle) -> None:
+        x, y, _ = gizmo.position
+        self._doc.place(key, float(x), float(y), quaternion_yaw(gizmo.wxyz), record=False)
+
+    def _drag_ended(self) -> None:
+        self._dragging = False
+        self._refresh_selection()
+
+    def _pose_of(self, key: str) -> tuple[float, float, float]:
+        item = self._doc.item(key)
+        if item is None:
+            raise ValueError(f"selection: {key!r} no longer exists")
+        if key in ("start", "goal"):
+            return float(item["x"]), float(item["y"]), float(item.get("yaw", 0.0))
+        return obstacle_pose(item)
+
+    def _refresh_selection(self) -> None:
+        key = self.selected
+        item = self._doc.item(key) if key is not None else None
+        self._syncing = True
+        try:
+            for name, handle in self.size_inputs.items():
+                shown = item is not None and key not in ("start", "goal") and name in item
+                handle.visible = shown
+                if shown:
+                    handle.value = round(float(item[name]), 4)
+        finally:
+            self._syncing = False
+        self.delete_button.disabled = item is None or key in ("start", "goal")
+        if item is None:
+            self.selection_md.content = "Nothing selected: click an obstacle."
+        elif key in ("start", "goal"):
+            self.selection_md.content = f"Selected: the **{key}**. Drag the gizmo to move it."
+        else:
+            index = key.partition(":")[2]
+            self.selection_md.content = f"Selected: **{item['kind']} #{index}**."
+        if self._gizmo is not None and item is not None and not self._dragging:
+            x, y, yaw = self._pose_of(key)
+            self._gizmo.position = (x, y, 0.26)
+            self._gizmo.wxyz = yaw_quaternion(yaw)
+
+    def _on_world_changed(self, world: World, data: dict[str, Any]) -> None:
+        if self.selected is not None and self._doc.item(self.selected) is None:
+            self.select(None)
+        elif not self._dragging:
+            self._refresh_selection()
+
+    # --- adding at a clicked point ---------------------------------------------------------
+
+    def _on_scene_click(self, event: viser.SceneClickEvent) -> None:
+        if self.armed is None:
+            return
+        hit = floor_point(np.asarray(event.ray_origin), np.asarray(event.ray_direction))
+        if hit is None:
+            return
+        kind, self.armed = self.armed, None
+        self.add_at(kind, *hit)
+
+    def add_at(self, kind: str, x: float, y: float) -> str:
+        """Add an obstacle of ``kind`` at (x, y) and select it (what a floor click does)."""
+        key = self._doc.add(kind, x, y)
+        self.select(key)
+        return key
+
+
+def floor_point(origin: np.ndarray, direction: np.ndarray) -> tuple[float, float] | None:
+    """Where a click ray meets the floor (z = 0), or None when it points away from it."""
+    if direction[2] >= -1e-9:
+        return None
+    t = -origin[2] / direction[2]
+    hit = origin + t * direction
+    return float(hit[0]), float(hit[1])

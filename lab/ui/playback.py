@@ -1,0 +1,301 @@
+"""Playback: a policy drives one lab.sim NavEnv in the edited world, in real time × speed.
+
+`Player` runs in its own thread in the UI process (inference is a tiny MLP on the CPU). It keeps a
+simulation clock: each view frame (``FRAME_HZ``) advances it by the frame's wall time × speed,
+takes as many env steps as fit, and renders the robot at the pose interpolated between the last
+two steps, so the view moves smoothly at the frame rate even at 1× (a 0.1 s control period).
+Rendering is a callback (`Frame` in, nothing out): the app draws it into the viser scene inside
+one ``server.atomic()`` block. The player knows nothing of viser, so tests drive it directly.
+
+World edits reach the env through ``env.unwrapped.set_world`` between two steps (the robot stays
+where it is), which is how dragging an obstacle into the robot's path works while it drives.
+When an episode ends the outcome is counted, shown for ``OUTCOME_HOLD_S`` and a new one starts.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from lab.sim import NavEnv, World
+from lab.ui.shapes import obstacle_pose
+
+log = logging.getLogger(__name__)
+
+FRAME_HZ = 30.0
+OUTCOME_HOLD_S = 1.0
+SPEEDS = (1.0, 10.0)
+OUTCOMES = ("goal", "collision", "timeout")
+
+
+class ActsOnObs(Protocol):
+    """Anything with ``act(obs) -> action`` (a lab.algos Policy, a scripted controller)."""
+
+    def act(self, obs: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass
+class Frame:
+    """What the view shows for one frame."""
+
+    pose: tuple[float, float, float]
+    ranges: np.ndarray
+    beam_angles: np.ndarray
+    radius: float
+    range_limits: tuple[float, float]
+    step: int
+    new_episode: bool = False  # first frame of an episode: clear the trail, move the markers
+    start: dict[str, float] | None = None
+    goal: dict[str, float] | None = None
+    goal_radius: float = 0.3
+    outcome: str | None = None  # set on the frame an episode ended
+    world: dict[str, Any] | None = None  # a procedural world's fresh layout, on new_episode
+    obstacle_poses: list[tuple[float, float, float]] | None = None  # moving obstacles
+    counts: dict[str, int] = field(default_factory=dict)
+
+
+def goal_from_obs(
+    obs: np.ndarray, pose: tuple[float, float, float], world: World
+) -> dict[str, float]:
+    """The episode's goal (x, y) recovered from the observation NavEnv documents: after the n
+    ranges come the goal distance / arena diagonal and the goal bearing's (sin, cos)."""
+    n = len(obs) - 5
+    distance = float(obs[n]) * math.hypot(world.arena.width, world.arena.height)
+    bearing = pose[2] + math.atan2(float(obs[n + 1]), float(obs[n + 2]))
+    return {
+        "x": pose[0] + distance * math.cos(bearing),
+        "y": pose[1] + distance * math.sin(bearing),
+    }
+
+
+class Player:
+    """Drives a policy in a NavEnv in its own thread and renders frames through a callback."""
+
+    def __init__(
+        self,
+        world: World,
+        render: Callable[[Frame], None],
+        env_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        self._render = render
+        self._lock = threading.RLock()
+        self._env_kwargs = dict(env_kwargs or {})
+        self._world = world
+        self._env = NavEnv(world=world, **self._env_kwargs)
+        self._policy: ActsOnObs | None = None
+        self.policy_name = "none"
+        self.speed = 1.0
+        self.playing = False
+        self.counts = dict.fromkeys(OUTCOMES, 0)
+        self._episode_seed = 0
+        self._frame_times: list[float] = []
+        self._stop = threading.Event()
+        self._wake = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._hold_until = 0.0
+        self._reset_env()
+
+    # --- control (called from UI handlers, any thread) -----------------------------------
+
+    def start(self) -> None:
+        """Start the playback thread (idempotent)."""
+        if self._thread is None:
+            self._thread = threading.Thread(target=self._loop, name="lab-playback", daemon=True)
+            self._thread.start()
+
+    def close(self) -> None:
+        """Stop the playback thread and wait for it."""
+        self._stop.set()
+        self._wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+            self._thread = None
+
+    def set_policy(
+        self, policy: ActsOnObs | None, name: str, env_kwargs: dict[str, Any] | None = None
+    ) -> None:
+        """Drive with ``policy`` from now on; new ``env_kwargs`` (robot, LiDAR...) rebuild the
+        env and start a new episode, otherwise the robot carries on where it is."""
+        with self._lock:
+            self._policy, self.policy_name = policy, name
+            if env_kwargs is not None and env_kwargs != self._env_kwargs:
+                self._env_kwargs = dict(env_kwargs)
+                self._env = NavEnv(world=self._world, **self._env_kwargs)
+                self._reset_env()
+
+    @property
+    def policy(self) -> ActsOnObs | None:
+        """The policy driving now (None: the robot stands still)."""
+        return self._policy
+
+    def set_world(self, world: World) -> None:
+        """Apply an edited world between two steps; the robot keeps its place. A moved fixed
+        goal restarts the episode from where the robot stands, so it heads for the new goal."""
+        with self._lock:
+            goal_moved = world.goal is not None and world.goal != self._world.goal
+            self._world = world
+            self._env.unwrapped.set_world(world)
+            if goal_moved:
+                x, y, yaw = self._pose()
+                self._reset_env(
+                    {"start": {"x": x, "y": y, "yaw": yaw}, "goal": world.goal.to_dict()}
+                )
+
+    def play(self) -> None:
+        """Run (or continue) in real time × speed."""
+        self.playing = True
+        self._wake.set()
+
+    def pause(self) -> None:
+        """Freeze the robot where it is."""
+        self.playing = False
+
+    def set_speed(self, speed: float) -> None:
+        """Playback speed, clipped to 1×–10×."""
+        self.speed = float(min(max(speed, SPEEDS[0]), SPEEDS[1]))
+
+    def step_once(self) -> None:
+        """Take exactly one env step (for the Step button while paused)."""
+        with self._lock:
+            self._advance(1)
+            self._emit(alpha=1.0)
+
+    def reset_episode(self) -> None:
+        """Start a new episode now."""
+        with self._lock:
+            self._reset_env()
+            self._emit(alpha=1.0)
+
+    def reset_counts(self) -> None:
+        """Zero the goal / collision / timeout counters."""
+        with self._lock:
+            self.counts = dict.fromkeys(OUTCOMES, 0)
+
+    @property
+    def frame_rate(self) -> float:
+        """View updates per second over the last ~2 s (0 when not playing)."""
+        times = self._frame_times
+        if len(times) < 2 or time.monotonic() - times[-1] > 0.5:
+            return 0.0
+        return (len(times) - 1) / (times[-1] - times[0])
+
+    @property
+    def env(self) -> NavEnv:
+        """The env being played (tests read its world and pose)."""
+        return self._env
+
+    # --- the loop --------------------------------------------------------------------------
+
+    def _loop(self) -> None:
+        period = 1.0 / FRAME_HZ
+        last = time.monotonic()
+        while not self._stop.is_set():
+            if not self.playing:
+                self._wake.wait(0.2)
+                self._wake.clear()
+                last = time.monotonic()
+                continue
+            now = time.monotonic()
+            elapsed, last = min(now - last, 0.25), now
+            try:
+                with self._lock:
+                    self._tick(elapsed, now)
+            except Exception:  # a bad edit or policy must not kill playback: log and pause
+                log.exception("playback stopped")
+                self.playing = False
+            self._frame_times.append(time.monotonic())
+            del self._frame_times[: -int(2 * FRAME_HZ)]
+            time.sleep(max(0.0, period - (time.monotonic() - now)))
+
+    def _tick(self, elapsed: float, now: float) -> None:
+        if now < self._hold_until:
+            return
+        if self._ended:
+            self._reset_env()
+            self._emit(alpha=1.0)
+            return
+        self._sim_time += elapsed * self.speed
+        dt = self._dt
+        steps = int(self._sim_time // dt)
+        self._sim_time -= steps * dt
+        if steps:
+            self._advance(steps)
+        if self._ended:
+            self._hold_until = now + OUTCOME_HOLD_S
+            self._emit(alpha=1.0)
+        else:
+            self._emit(alpha=self._sim_time / dt)
+
+    def _advance(self, steps: int) -> None:
+        for _ in range(steps):
+            if self._ended:
+                return
+            self._prev_pose = self._pose()
+            action = self._action()
+            self._obs, _, terminated, truncated, self._info = self._env.step(action)
+            self._step += 1
+            if terminated or truncated:
+                outcome = self._info.get("outcome") or ("timeout" if truncated else "collision")
+                self._ended = outcome
+                self.counts[outcome] = self.counts.get(outcome, 0) + 1
+
+    def _action(self) -> np.ndarray:
+        if self._policy is None:
+            return np.array([-1.0, 0.0], dtype=np.float32)  # v = v_min (standing), ω = 0
+        return np.asarray(self._policy.act(self._obs), dtype=np.float32).reshape(-1)
+
+    def _reset_env(self, options: dict[str, Any] | None = None) -> None:
+        self._episode_seed += 1
+        self._obs, self._info = self._env.reset(seed=self._episode_seed, options=options)
+        self._step = 0
+        self._ended: str | None = None
+        self._sim_time = 0.0
+        self._prev_pose = self._pose()
+        self._new_episode = True
+        self._hold_until = 0.0
+
+    # --- rendering -------------------------------------------------------------------------
+
+    @property
+    def _dt(self) -> float:
+        return float(self._env_kwargs.get("dt", 0.1))
+
+    def _pose(self) -> tuple[float, float, float]:
+        x, y, yaw = self._env.unwrapped.pose
+        return float(x), float(y), float(yaw)
+
+    def _emit(self, alpha: float) -> None:
+        env = self._env.unwrapped
+        (x0, y0, a0), (x1, y1, a1) = self._prev_pose, self._pose()
+        da = math.remainder(a1 - a0, 2 * math.pi)
+        pose = (x0 + (x1 - x0) * alpha, y0 + (y1 - y0) * alpha, a0 + da * alpha)
+        frame = Frame(
+            pose=pose,
+            ranges=np.asarray(self._info["ranges"]),
+            beam_angles=np.asarray(env.beam_angles),
+            radius=float(env.robot.radius),
+            range_limits=tuple(self._env_kwargs.get("lidar_range", (0.12, 3.5))),
+            step=self._step,
+            outcome=self._ended if alpha == 1.0 else None,
+            counts=dict(self.counts),
+            goal_radius=float(self._env_kwargs.get("goal_radius", 0.3)),
+        )
+        world = env.world
+        if self._new_episode:
+            self._new_episode = False
+            frame.new_episode = True
+            fixed = self._world.start
+            frame.start = fixed.to_dict() if fixed is not None else {"x": x1, "y": y1, "yaw": a1}
+            frame.goal = goal_from_obs(self._obs, (x1, y1, a1), world)
+            if world.procedural:
+                frame.world = world.to_dict()
+        if world.moving:
+            frame.obstacle_poses = [obstacle_pose(ob.to_dict()) for ob in env.current_obstacles()]
+        self._render(frame)

@@ -1,0 +1,238 @@
+"""The training panel: a run's settings, start / pause / resume / stop, progress, the runs list.
+
+Training never runs in the UI process: Start turns the form and the world in the editor into an
+``ExperimentConfig`` (the world goes in inline, so the run's config.toml holds exactly what was
+on screen) and hands it to lab.server's ``JobManager``, which spawns a worker process. The panel
+only polls ``JobManager.progress`` a few times per second (`poll`, driven by the app), so a
+click stays quick however hard the worker trains. A bad value comes back from the config's
+validation as a ``ConfigError`` naming the dotted key and its range, and is shown as a
+notification; a crashed worker's error is shown the same way, once.
+
+The runs dropdown lists every run under the runs folder plus ``SHIPPED``, the policy the lab
+opens with; choosing one calls ``on_select(run_id | None)`` (the curves and the checkpoint
+slider follow it).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import viser
+
+from lab.algos import ALGORITHMS
+from lab.server import ConfigError, ExperimentConfig, Job, JobManager, list_runs
+from lab.sim import REWARD_PRESETS, REWARD_TERMS
+from lab.ui.notify import guarded, notify
+from lab.ui.world_doc import WorldDoc
+
+log = logging.getLogger(__name__)
+
+SHIPPED = "shipped policy"
+ALGOS = ("ddpg", "td3", "sac", "ppo")
+CHECKPOINTS_PER_RUN = 10
+LIVE = ("starting", "running", "paused", "stopping")
+
+
+def _hparam_key(algo: str, *names: str) -> str | None:
+    """The first of ``names`` that ``algo`` has as a hyper-parameter."""
+    defaults = ALGORITHMS[algo].defaults
+    return next((n for n in names if n in defaults), None)
+
+
+class TrainingPanel:
+    """The "Train" folder of the control panel."""
+
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        jobs: JobManager,
+        doc: WorldDoc,
+        runs_dir: Path,
+        on_select: Callable[[str | None], None],
+    ) -> None:
+        self._server = server
+        self._jobs = jobs
+        self._doc = doc
+        self._runs_dir = runs_dir
+        self._on_select = on_select
+        self._reported: set[str] = set()
+        self._syncing = False
+        self._build_gui()
+
+    def _build_gui(self) -> None:
+        gui, server = self._server.gui, self._server
+        with gui.add_folder("Train"):
+            self.algo = gui.add_dropdown("Algorithm", ALGOS, initial_value="sac")
+            self.reward = gui.add_dropdown("Reward", tuple(REWARD_PRESETS), initial_value="default")
+            with gui.add_folder("Reward weights", expand_by_default=False):
+                self.weights = {
+                    term: gui.add_slider(term, -200.0, 200.0, 0.01, 0.0, hint=text)
+                    for term, text in REWARD_TERMS.items()
+                }
+            self.lr = gui.add_number("Learning rate", 3e-4, step=1e-5)
+            self.batch = gui.add_number("Batch size", 256, step=1)
+            self.total_steps = gui.add_number("Total steps", 20_000, step=1000)
+            self.num_envs = gui.add_number("Parallel envs", 4, step=1)
+            self.seed = gui.add_number("Seed", 0, step=1)
+            self.start_button = gui.add_button("Start", color="green", icon=viser.Icon.PLAYER_PLAY)
+            self.control = gui.add_button_group("Run", ("Pause", "Resume", "Stop"))
+            self.progress = gui.add_progress_bar(0.0, animated=False)
+            self.status_md = gui.add_markdown("No run yet.")
+            self.runs = gui.add_dropdown("Runs", (SHIPPED,), initial_value=SHIPPED)
+        self._apply_preset()
+        self.reward.on_update(lambda _: self._apply_preset())
+        self.algo.on_update(lambda _: self._apply_algo_defaults())
+        self.start_button.on_click(guarded(server, "Start training")(self._on_start))
+        self.control.on_click(guarded(server, "Run control")(self._on_control))
+        self.runs.on_update(guarded(server, "Runs")(self._on_run_chosen))
+        self.refresh_runs()
+
+    # --- form ------------------------------------------------------------------------------
+
+    def _apply_preset(self) -> None:
+        weights = REWARD_PRESETS[self.reward.value]
+        for term, slider in self.weights.items():
+            slider.value = float(weights.get(term, 0.0))
+
+    def _apply_algo_defaults(self) -> None:
+        defaults = ALGORITHMS[self.algo.value].defaults
+        lr_key = _hparam_key(self.algo.value, "learning_rate", "lr")
+        batch_key = _hparam_key(self.algo.value, "batch_size", "minibatch_size")
+        if lr_key is not None:
+            self.lr.value = float(defaults[lr_key])
+        if batch_key is not None:
+            self.batch.value = int(defaults[batch_key])
+
+    def build_config(self) -> ExperimentConfig:
+        """The experiment the form and the edited world describe (raises ConfigError)."""
+        algo = self.algo.value
+        hparams: dict[str, Any] = {}
+        lr_key = _hparam_key(algo, "learning_rate", "lr")
+        batch_key = _hparam_key(algo, "batch_size", "minibatch_size")
+        if lr_key is not None:
+            hparams[lr_key] = float(self.lr.value)
+        if batch_key is not None:
+            hparams[batch_key] = _as_int("algo." + batch_key, self.batch.value)
+        total = _as_int("train.total_steps", self.total_steps.value)
+        every = max(1, total // CHECKPOINTS_PER_RUN)
+        preset = REWARD_PRESETS[self.reward.value]
+        weights = {
+            t: float(s.value) for t, s in self.weights.items() if s.value != preset.get(t, 0.0)
+        }
+        return ExperimentConfig.from_dict(
+            {
+                "name": f"{algo}-{self._doc.world.name}",
+                "world": {"inline": self._doc.data},
+                "reward": {"preset": self.reward.value, "weights": weights},
+                "algo": {"name": algo, **hparams},
+                "train": {
+                    "total_steps": total,
+                    "num_envs": _as_int("train.num_envs", self.num_envs.value),
+                    "seed": _as_int("train.seed", self.seed.value),
+                    "checkpoint_every": every,
+                    "eval_every": every,
+                    "eval_episodes": 10,
+                    "log_every": max(1, min(1000, every // 2)),
+                },
+            }
+        )
+
+    # --- buttons ---------------------------------------------------------------------------
+
+    def _on_start(self, event: Any) -> None:
+        cfg = self.build_config()
+        job = self._jobs.start(cfg)
+        notify(self._server, "Training started", f"run {job.id}", client=event.client, seconds=3)
+        self.refresh_runs()
+        self.runs.value = job.id  # fires _on_run_chosen
+
+    def _on_control(self, _: Any) -> None:
+        job = self.selected_job()
+        if job is None:
+            raise ValueError("Run: select a run that is training in this lab session")
+        action = self.control.value
+        if action == "Pause":
+            self._jobs.pause(job.id)
+        elif action == "Resume":
+            self._jobs.resume(job.id)
+        else:
+            self._jobs.stop(job.id)
+        self.poll()
+
+    def _on_run_chosen(self, _: Any) -> None:
+        if not self._syncing:
+            run_id = None if self.runs.value == SHIPPED else self.runs.value
+            self._on_select(run_id)
+            self.poll()
+
+    # --- polled by the app -----------------------------------------------------------------
+
+    @property
+    def selected_run_id(self) -> str | None:
+        """The run the panels show (None: the shipped policy)."""
+        return None if self.runs.value == SHIPPED else self.runs.value
+
+    def selected_job(self) -> Job | None:
+        """The JobManager's job for the selected run, if it was started in this session."""
+        run_id = self.selected_run_id
+        return next((j for j in self._jobs.jobs() if j.id == run_id), None)
+
+    def refresh_runs(self) -> None:
+        """Re-read the runs folder into the dropdown (keeps the selection)."""
+        ids = [r.id for r in list_runs(self._runs_dir)] if self._runs_dir.is_dir() else []
+        for job in self._jobs.jobs():
+            if job.id not in ids:
+                ids.append(job.id)
+        options = (SHIPPED, *ids)
+        if tuple(self.runs.options) != options:
+            self._syncing = True
+            try:
+                self.runs.options = options
+            finally:
+                self._syncing = False
+
+    def poll(self) -> None:
+        """Refresh progress and status from the JobManager; report crashed workers once."""
+        for job in self._jobs.jobs():
+            self._jobs.progress(job.id)
+            if job.status in ("failed", "diverged") and job.id not in self._reported:
+                self._reported.add(job.id)
+                reason = (job.error or job.status).strip().splitlines()[-1]
+                notify(self._server, f"Run {job.id} {job.status}", reason, error=True, seconds=15)
+        job = self.selected_job()
+        if job is None:
+            self.progress.value = 0.0
+            self.status_md.content = (
+                "Showing the shipped policy."
+                if self.selected_run_id is None
+                else f"Run **{self.selected_run_id}** (on disk; not training in this session)."
+            )
+            return
+        p = job.progress
+        if p is None:
+            self.status_md.content = f"**{job.id}**: {job.status}"
+            return
+        total = max(int(p.total_steps), 1)
+        self.progress.value = float(min(100.0, 100.0 * p.step / total))
+        self.progress.animated = job.status == "running"
+        eta = "–" if p.eta_s is None or job.status not in LIVE else _clock(p.eta_s)
+        ret = "–" if p.mean_return is None else f"{p.mean_return:.1f}"
+        self.status_md.content = (
+            f"**{job.id}**: {job.status} · step {p.step:,} / {total:,} · "
+            f"{p.steps_per_s:,.0f} steps/s · ETA {eta} · return {ret}"
+        )
+
+
+def _as_int(key: str, value: float) -> int:
+    """A whole number from a number field, or a ConfigError naming ``key``."""
+    if float(value) != int(value):
+        raise ConfigError(f"{key}: must be a whole number, got {value}")
+    return int(value)
+
+
+def _clock(seconds: float) -> str:
+    seconds = int(max(0.0, seconds))
+    return f"{seconds // 60}:{seconds % 60:02d}"
