@@ -21,6 +21,9 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     sim = which.add_parser("sim", help="batched simulator env-steps/s against a per-env reference")
     sim.add_argument("--json", action="store_true", help="print JSON instead of a table")
     sim.add_argument("--seconds", type=float, default=1.0, help="time per case (default 1.0)")
+    train = which.add_parser("train", help="SAC/TD3 training steps/s against Stable-Baselines3")
+    train.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    train.add_argument("--steps", type=int, default=1000, help="timed steps per case (default 1000)")
 
 
 def _run_bench(args: argparse.Namespace) -> int:
@@ -28,6 +31,12 @@ def _run_bench(args: argparse.Namespace) -> int:
         from lab.sim.benchmark import format_table, run_sim_benchmark
 
         rows = run_sim_benchmark(seconds=args.seconds)
+        print(json.dumps(rows, indent=2) if args.json else format_table(rows))
+        return 0
+    if args.bench == "train":
+        from lab.server.bench_train import format_table, run_train_benchmark
+
+        rows = run_train_benchmark(steps=args.steps)
         print(json.dumps(rows, indent=2) if args.json else format_table(rows))
         return 0
     raise ValueError(f"unknown benchmark {args.bench!r}")

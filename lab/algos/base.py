@@ -221,12 +221,17 @@ class Agent(ABC):
 
     # --- export -------------------------------------------------------------------------------
     @abstractmethod
-    def _policy_parts(self) -> tuple[nn.Sequential, dict[str, Any] | None]:
-        """The deterministic actor as a plain Sequential and the obs normalisation stats."""
+    def _policy_parts(self) -> tuple[nn.Sequential, dict[str, Any]]:
+        """The actor's pre-squash MLP and the policy metadata it needs: ``squash``, ``noise``
+        and ``obs_norm`` (see :class:`~lab.algos.policy.Policy`)."""
 
-    def policy(self) -> Policy:
-        """A stand-alone deterministic copy of the current actor, for playback and evaluation."""
-        net, obs_norm = self._policy_parts()
+    def policy(self, deterministic: bool = True) -> Policy:
+        """A stand-alone copy of the current actor, for playback and evaluation.
+
+        ``deterministic=False`` gives a policy that samples like training does (SAC, PPO: their
+        Gaussian; DDPG, TD3: the exploration noise, taken as Gaussian with its std).
+        """
+        net, parts = self._policy_parts()
         metadata = {
             "algo": self.name,
             "obs_shape": list(self.observation_space.shape),
@@ -235,10 +240,10 @@ class Agent(ABC):
             "action_shape": list(self.action_space.shape),
             "action_low": np.asarray(self.action_space.low, np.float64).tolist(),
             "action_high": np.asarray(self.action_space.high, np.float64).tolist(),
-            "obs_norm": obs_norm,
             "num_steps": self.num_steps,
+            **parts,
         }
-        return Policy(copy.deepcopy(net), metadata)
+        return Policy(copy.deepcopy(net), metadata, deterministic=deterministic)
 
 
 def seeded_build(seed: int, build: Callable[[], Any]) -> Any:

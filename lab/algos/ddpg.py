@@ -52,6 +52,9 @@ class DDPG(OffPolicyAgent):
         actions = self.actor(obs)
         return (actions + self.noise(actions.shape, self.generator)).clamp(-1.0, 1.0)
 
+    def _policy_noise(self) -> dict[str, Any]:
+        return {"kind": "post", "std": [self.noise.std] * self.act_dim}
+
     def _on_episode_end(self, done: torch.Tensor) -> None:
         self.noise.reset(done)
 

@@ -45,9 +45,9 @@ class DeterministicActor(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(obs)
 
-    def deterministic_mlp(self) -> nn.Sequential:
-        """The deterministic action path as a plain Sequential (for :class:`Policy` export)."""
-        return nn.Sequential(*self.net)
+    def policy_head(self) -> tuple[nn.Sequential, str]:
+        """(pre-squash MLP, squash) for :class:`~lab.algos.policy.Policy`: μ(s) = tanh(net(s))."""
+        return nn.Sequential(*self.net[:-1]), "tanh"
 
 
 class SquashedGaussianActor(nn.Module):
@@ -81,14 +81,9 @@ class SquashedGaussianActor(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.distribution(obs)[0])
 
-    def deterministic_mlp(self) -> nn.Sequential:
-        """tanh(μ(s)) as a plain Sequential: the head's mean rows only (for :class:`Policy`)."""
-        act_dim = self.head.out_features // 2
-        mean_head = nn.Linear(self.head.in_features, act_dim)
-        with torch.no_grad():
-            mean_head.weight.copy_(self.head.weight[:act_dim])
-            mean_head.bias.copy_(self.head.bias[:act_dim])
-        return nn.Sequential(*self.trunk, mean_head, nn.Tanh())
+    def policy_head(self) -> tuple[nn.Sequential, str]:
+        """(MLP giving [mean, log σ], squash) for :class:`~lab.algos.policy.Policy`."""
+        return nn.Sequential(*self.trunk, self.head), "tanh"
 
 
 class EnsembleLinear(nn.Module):
@@ -163,6 +158,6 @@ class GaussianActorCritic(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.pi(obs).clamp(-1.0, 1.0)
 
-    def deterministic_mlp(self) -> nn.Sequential:
-        """The deterministic action path μ(s) clipped to [-1, 1], as a plain Sequential."""
-        return nn.Sequential(*self.pi, nn.Hardtanh())
+    def policy_head(self) -> tuple[nn.Sequential, str]:
+        """(mean MLP, squash) for :class:`~lab.algos.policy.Policy`: actions clip(μ(s), ±1)."""
+        return nn.Sequential(*self.pi), "clip"

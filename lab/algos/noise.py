@@ -17,6 +17,11 @@ class GaussianNoise:
     def __init__(self, sigma: float = 0.1) -> None:
         self.sigma = sigma
 
+    @property
+    def std(self) -> float:
+        """Standard deviation of one perturbation."""
+        return self.sigma
+
     def __call__(self, shape: torch.Size, generator: torch.Generator) -> torch.Tensor:
         return self.sigma * torch.randn(shape, generator=generator)
 
@@ -38,6 +43,12 @@ class OrnsteinUhlenbeckNoise:
     def __init__(self, sigma: float = 0.2, theta: float = 0.15, dt: float = 1.0) -> None:
         self.sigma, self.theta, self.dt = sigma, theta, dt
         self.x: torch.Tensor | None = None
+
+    @property
+    def std(self) -> float:
+        """Stationary standard deviation of the discretised process, σ√dt / √(θ dt (2 − θ dt))."""
+        a = self.theta * self.dt
+        return self.sigma * self.dt**0.5 / (a * (2 - a)) ** 0.5
 
     def __call__(self, shape: torch.Size, generator: torch.Generator) -> torch.Tensor:
         if self.x is None or self.x.shape != shape:

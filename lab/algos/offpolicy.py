@@ -152,8 +152,13 @@ class OffPolicyAgent(Agent):
     def _act(self, obs: torch.Tensor, deterministic: bool) -> torch.Tensor:
         return self.actor(obs) if deterministic else self._explore(obs)
 
-    def _policy_parts(self) -> tuple[nn.Sequential, dict[str, Any] | None]:
-        return self.actor.deterministic_mlp(), None
+    def _policy_parts(self) -> tuple[nn.Sequential, dict[str, Any]]:
+        net, squash = self.actor.policy_head()
+        return net, {"squash": squash, "noise": self._policy_noise(), "obs_norm": None}
+
+    @abstractmethod
+    def _policy_noise(self) -> dict[str, Any]:
+        """How the exported policy samples when asked to be stochastic."""
 
     def _components(self) -> dict[str, Any]:
         return {

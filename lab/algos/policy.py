@@ -1,9 +1,18 @@
-"""The deterministic, inference-only policy a trained agent exports for playback and eval.
+"""The inference-only policy a trained agent exports for playback, evaluation and ONNX.
 
-A :class:`Policy` is an ``nn.Module`` holding a plain MLP (``Linear`` / ``ReLU`` / ``Tanh`` /
-``Hardtanh`` layers), optional observation normalisation and the map from [-1, 1] to the env's
-action bounds. It needs nothing from the agent that made it, and ``export_state`` /
+A :class:`Policy` is an ``nn.Module`` holding a plain MLP (``Linear`` / ``ReLU`` / ``Tanh``
+layers), optional observation normalisation, a squashing function into [-1, 1] and the map to
+the env's action bounds. It needs nothing from the agent that made it, and ``export_state`` /
 :func:`load_policy_state` round-trip it through ``torch.load(weights_only=True)``.
+
+``metadata`` describes it: algorithm, observation/action shapes and bounds, ``obs_norm``
+(``{"mean", "var", "clip"}`` or None), ``squash`` ("tanh" or "clip") and ``noise`` — how a
+*stochastic* policy samples, in normalised units:
+
+* ``{"kind": "state"}`` — the MLP outputs [mean, log σ] (SAC): a = tanh(mean + σ ε);
+* ``{"kind": "pre", "std": [...]}`` — fixed σ before squashing (PPO): a = clip(mean + σ ε);
+* ``{"kind": "post", "std": [...]}`` — exploration noise after squashing (DDPG, TD3):
+  a = clip(tanh(mean) + σ ε).
 """
 
 from __future__ import annotations
@@ -14,27 +23,29 @@ import numpy as np
 import torch
 from torch import nn
 
-_ACTIVATIONS: dict[str, type[nn.Module]] = {
-    "relu": nn.ReLU,
-    "tanh": nn.Tanh,
-    "hardtanh": nn.Hardtanh,
-}
+from lab.algos.networks import LOG_STD_MAX, LOG_STD_MIN
+
+_ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh}
 
 
 class Policy(nn.Module):
-    """obs → action in env bounds: normalise obs, run the MLP (output in [-1, 1]), scale.
+    """obs → action in env bounds. Deterministic unless built with ``deterministic=False``;
+    a stochastic policy draws from its own ``generator`` (reseed with ``seed(n)``)."""
 
-    ``metadata`` holds the algorithm name, observation/action shapes and bounds, and the
-    observation normalisation statistics (``None`` when the agent did not normalise).
-    """
-
-    def __init__(self, net: nn.Sequential, metadata: dict[str, Any]) -> None:
+    def __init__(
+        self, net: nn.Sequential, metadata: dict[str, Any], deterministic: bool = True
+    ) -> None:
         super().__init__()
         for layer in net:
             if not isinstance(layer, nn.Linear) and _name(layer) not in _ACTIVATIONS:
                 raise ValueError(f"Policy: unsupported layer {layer!r}")
+        if metadata["squash"] not in ("tanh", "clip"):
+            raise ValueError(f"Policy: unknown squash {metadata['squash']!r}")
         self.net = net
         self.metadata = metadata
+        self.deterministic = deterministic
+        self.generator = torch.Generator().manual_seed(0)
+        self.act_dim = int(np.prod(metadata["action_shape"]))
         low = torch.as_tensor(metadata["action_low"], dtype=torch.float32)
         high = torch.as_tensor(metadata["action_high"], dtype=torch.float32)
         self.register_buffer("center", (high + low) / 2)
@@ -49,10 +60,31 @@ class Policy(nn.Module):
         self.requires_grad_(False)
         self.eval()
 
+    def seed(self, seed: int) -> None:
+        """Restart the sampling RNG of a stochastic policy."""
+        self.generator.manual_seed(seed)
+
+    def _squash(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(x) if self.metadata["squash"] == "tanh" else x.clamp(-1.0, 1.0)
+
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         if self.normalize:
             obs = ((obs - self.obs_mean) / self.obs_std).clamp(-self.obs_clip, self.obs_clip)
-        return self.center + self.half_range * self.net(obs)
+        out = self.net(obs)
+        noise = self.metadata["noise"]
+        mean = out[..., : self.act_dim]
+        if self.deterministic:
+            action = self._squash(mean)
+        else:
+            eps = torch.randn(mean.shape, generator=self.generator)
+            if noise["kind"] == "state":
+                log_std = out[..., self.act_dim :].clamp(LOG_STD_MIN, LOG_STD_MAX)
+                action = self._squash(mean + log_std.exp() * eps)
+            elif noise["kind"] == "pre":
+                action = self._squash(mean + torch.tensor(noise["std"]) * eps)
+            else:
+                action = (self._squash(mean) + torch.tensor(noise["std"]) * eps).clamp(-1.0, 1.0)
+        return self.center + self.half_range * action
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Actions (float32) for a batch ``[B, d]`` or a single observation ``[d]``."""
@@ -76,7 +108,7 @@ def _name(layer: nn.Module) -> str:
     return type(layer).__name__.lower()
 
 
-def load_policy_state(state: dict[str, Any]) -> Policy:
+def load_policy_state(state: dict[str, Any], deterministic: bool = True) -> Policy:
     """Rebuild a :class:`Policy` from :meth:`Policy.export_state`'s output."""
     layers: list[nn.Module] = []
     for spec in state["layers"]:
@@ -91,4 +123,4 @@ def load_policy_state(state: dict[str, Any]) -> Policy:
             layers.append(_ACTIVATIONS[spec["kind"]]())
         else:
             raise ValueError(f"policy state: unknown layer kind {spec['kind']!r}")
-    return Policy(nn.Sequential(*layers), state["metadata"])
+    return Policy(nn.Sequential(*layers), state["metadata"], deterministic=deterministic)

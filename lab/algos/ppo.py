@@ -221,7 +221,7 @@ class PPO(Agent):
     def _load_extra_state(self, state: dict[str, Any]) -> None:
         self.returns = state["returns"].clone()
 
-    def _policy_parts(self) -> tuple[nn.Sequential, dict[str, Any] | None]:
+    def _policy_parts(self) -> tuple[nn.Sequential, dict[str, Any]]:
         norm = None
         if self.cfg.normalize_obs:
             norm = {
@@ -229,4 +229,6 @@ class PPO(Agent):
                 "var": self.obs_rms.var.tolist(),
                 "clip": OBS_CLIP,
             }
-        return self.model.deterministic_mlp(), norm
+        net, squash = self.model.policy_head()
+        noise = {"kind": "pre", "std": self.model.log_std.detach().exp().tolist()}
+        return net, {"squash": squash, "noise": noise, "obs_norm": norm}

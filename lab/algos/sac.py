@@ -57,6 +57,9 @@ class SAC(OffPolicyAgent):
     def _explore(self, obs: torch.Tensor) -> torch.Tensor:
         return self.actor.sample(obs, self.generator)[0]
 
+    def _policy_noise(self) -> dict[str, Any]:
+        return {"kind": "state"}
+
     def _update(self, batch: Batch) -> dict[str, torch.Tensor]:
         cfg = self.cfg
         alpha = self.temperature().detach()

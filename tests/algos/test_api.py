@@ -140,3 +140,20 @@ def test_same_step_autoreset_is_supported(mode, make_vec):
     agent.learn(envs, 40)
     # NEXT_STEP spends one vector step per episode on resets, which are not stored.
     assert len(agent.buffer) == (40 if mode is AutoresetMode.SAME_STEP else 32)
+
+
+@pytest.mark.parametrize("name", ALGOS)
+def test_stochastic_policy_samples_around_the_deterministic_one(name, pendulum):
+    envs = pendulum(1)
+    agent = build(name, envs)
+    agent.learn(envs, 200)
+    obs = np.tile(np.array([[0.5, -0.5, 1.0]], np.float32), (4000, 1))
+    det = agent.policy().act(obs[:1])
+    stochastic = load_policy_state(roundtrip(agent.policy().export_state()), deterministic=False)
+    stochastic.seed(3)
+    a = stochastic.act(obs)
+    stochastic.seed(3)
+    np.testing.assert_array_equal(stochastic.act(obs), a)
+    assert a.std() > 0.05 and (np.abs(a) <= 2.0).all()
+    if name in ("ddpg", "td3"):  # small additive noise: centred on the deterministic action
+        assert abs(np.median(a) - det[0, 0]) < 0.05

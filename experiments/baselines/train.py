@@ -1,0 +1,147 @@
+"""Train one (cell, library, seed) and write its evaluation curve as CSV.
+
+Every ``cell.eval_every`` env steps the current policy runs 10 deterministic episodes on a
+separate env (seeds 10 000 + i, the same for both libraries); each row of the CSV is
+``step, mean_return, std_return, wall_s``. The file is written as ``*.part`` and renamed when
+the run finishes, so a finished run is exactly a ``.csv`` that exists.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from experiments.baselines.cells import Cell
+
+EVAL_EPISODES = 10
+EVAL_SEED = 10_000
+
+
+def evaluate(act: Callable[[np.ndarray], np.ndarray], env_id: str) -> tuple[float, float]:
+    """Mean and std of the undiscounted return over ``EVAL_EPISODES`` fixed-seed episodes."""
+    env = gym.make(env_id)
+    returns = []
+    for i in range(EVAL_EPISODES):
+        obs, _ = env.reset(seed=EVAL_SEED + i)
+        total, done = 0.0, False
+        while not done:
+            obs, reward, terminated, truncated, _ = env.step(act(obs[None])[0])
+            total += float(reward)
+            done = terminated or truncated
+        returns.append(total)
+    env.close()
+    return float(np.mean(returns)), float(np.std(returns))
+
+
+class CurveWriter:
+    """Appends evaluation rows to ``path.part``; ``finish`` renames it to ``path``."""
+
+    def __init__(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path, self.part = path, path.with_suffix(".csv.part")
+        self.file = self.part.open("w", newline="")
+        self.writer = csv.writer(self.file)
+        self.writer.writerow(["step", "mean_return", "std_return", "wall_s"])
+        self.start = time.perf_counter()
+
+    def row(self, step: int, mean: float, std: float) -> None:
+        self.writer.writerow(
+            [step, f"{mean:.3f}", f"{std:.3f}", f"{time.perf_counter() - self.start:.1f}"]
+        )
+        self.file.flush()
+
+    def finish(self) -> None:
+        self.file.close()
+        self.part.rename(self.path)
+
+
+def train_lab(cell: Cell, seed: int, out: Path) -> None:
+    from lab.algos import make_agent
+
+    envs = gym.make_vec(cell.env, num_envs=cell.num_envs, vectorization_mode="sync")
+    agent = make_agent(
+        cell.algo, envs.single_observation_space, envs.single_action_space,
+        num_envs=cell.num_envs, seed=seed, **cell.hparams,
+    )  # fmt: skip
+    writer = CurveWriter(out)
+    next_eval = cell.eval_every
+
+    def callback(step: Any) -> None:
+        nonlocal next_eval
+        if step.step >= next_eval:
+            writer.row(step.step, *evaluate(agent.policy().act, cell.env))
+            next_eval += cell.eval_every
+
+    agent.learn(envs, cell.steps, callback)
+    writer.finish()
+
+
+def _sb3_model(cell: Cell, seed: int) -> tuple[Any, Any]:
+    """The SB3 model for ``cell`` with lab's hyper-parameters mapped, and its VecNormalize."""
+    from stable_baselines3 import DDPG, PPO, SAC, TD3
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    hp = dict(cell.hparams)
+    common = {"seed": seed, "device": "cpu", "verbose": 0}
+    venv = make_vec_env(cell.env, n_envs=cell.num_envs, seed=seed)
+    if cell.algo == "ppo":
+        defaults = {"n_steps": 2048, "gamma": 0.99}
+        hp = {**defaults, **hp}
+        hidden = list(hp.pop("hidden", (64, 64)))
+        venv = VecNormalize(venv, gamma=hp["gamma"])
+        model = PPO(
+            "MlpPolicy",
+            venv,
+            policy_kwargs={"net_arch": {"pi": hidden, "vf": hidden}},
+            **hp,
+            **common,
+        )
+        return model, venv
+    hidden = list(hp.pop("hidden", (256, 256)))
+    n_act = venv.action_space.shape[0]
+    noise = 0.1  # lab's exploration σ, in SB3's (and lab's) normalised action units
+    kwargs = {"policy_kwargs": {"net_arch": hidden}, "train_freq": 1, "gradient_steps": 1, **hp}
+    if cell.algo in ("td3", "ddpg"):
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(n_act), noise * np.ones(n_act))
+    cls = {"sac": SAC, "td3": TD3, "ddpg": DDPG}[cell.algo]
+    return cls("MlpPolicy", venv, **kwargs, **common), None
+
+
+def train_sb3(cell: Cell, seed: int, out: Path) -> None:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    model, vecnorm = _sb3_model(cell, seed)
+    writer = CurveWriter(out)
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        if vecnorm is not None:
+            obs = vecnorm.normalize_obs(obs)
+        return model.predict(obs, deterministic=True)[0]
+
+    class Evaluate(BaseCallback):
+        next_eval = cell.eval_every
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next_eval:
+                writer.row(self.num_timesteps, *evaluate(act, cell.env))
+                self.next_eval += cell.eval_every
+            return True
+
+    model.learn(cell.steps, callback=Evaluate())
+    writer.finish()
+
+
+def train(cell: Cell, lib: str, seed: int, out: Path) -> Path:
+    """Run one training job in this process (torch at 1 thread)."""
+    torch.set_num_threads(1)
+    (train_lab if lib == "lab" else train_sb3)(cell, seed, out)
+    return out

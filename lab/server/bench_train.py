@@ -1,0 +1,117 @@
+"""`lab bench train`: lab.algos training throughput against Stable-Baselines3's, same run.
+
+For SAC and TD3 on Pendulum-v1 and on the navigation env, both libraries train with identical
+settings — 256×256 networks, batch 256, one gradient update per env step, one env, the same
+random warm-up — and the timed part is ``steps`` env steps *after* the warm-up, so it measures
+the update loop, in alternating chunks. Both run in this process with torch at 1 thread.
+Stable-Baselines3 is a dev dependency, imported only here.
+Rows: ``{"algo", "env", "lab_sps", "sb3_sps", "ratio"}``.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+log = logging.getLogger(__name__)
+
+ENVS = ("Pendulum-v1", "lab/MaplessNav-v0")
+ALGOS = ("sac", "td3")
+WARMUP = 256  # random-action steps before updates start (both libraries); ≥ one batch
+
+
+def _make_env(env_id: str, seed: int) -> gym.Env:
+    if env_id.startswith("lab/"):
+        import lab.sim  # noqa: F401  (registers lab/MaplessNav-v0)
+    env = gym.make(env_id)
+    env.reset(seed=seed)
+    return env
+
+
+def _lab_trainer(algo: str, env_id: str, seed: int) -> Callable[[int], None]:
+    """lab.algos agent after warm-up; calling it with n trains n more env steps."""
+    from lab.algos import make_agent
+
+    envs = gym.vector.SyncVectorEnv([lambda: _make_env(env_id, seed)])
+    agent = make_agent(
+        algo, envs.single_observation_space, envs.single_action_space,
+        seed=seed, hidden=(256, 256), batch_size=256, learning_starts=WARMUP,
+    )  # fmt: skip
+    agent.learn(envs, WARMUP)
+    return lambda n: agent.learn(envs, agent.num_steps + n)
+
+
+def _sb3_trainer(algo: str, env_id: str, seed: int) -> Callable[[int], None]:
+    """The same for Stable-Baselines3 (its default MlpPolicy at 256×256)."""
+    from stable_baselines3 import SAC, TD3
+    from stable_baselines3.common.noise import NormalActionNoise
+
+    env = _make_env(env_id, seed)
+    kwargs: dict[str, Any] = {
+        "policy_kwargs": {"net_arch": [256, 256]}, "batch_size": 256, "learning_starts": WARMUP,
+        "train_freq": 1, "gradient_steps": 1, "seed": seed, "device": "cpu", "verbose": 0,
+    }  # fmt: skip
+    if algo == "td3":
+        n = env.action_space.shape[0]
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(n), 0.1 * np.ones(n))
+    model = (SAC if algo == "sac" else TD3)("MlpPolicy", env, **kwargs)
+    model.learn(WARMUP)
+    return lambda n: model.learn(n, reset_num_timesteps=False)
+
+
+def _timed(train: Callable[[int], None], n: int) -> float:
+    start = time.perf_counter()
+    train(n)
+    return time.perf_counter() - start
+
+
+def run_train_benchmark(
+    steps: int = 1000,
+    algos: tuple[str, ...] = ALGOS,
+    envs: tuple[str, ...] = ENVS,
+    seed: int = 0,
+    rounds: int = 4,
+) -> list[dict[str, Any]]:
+    """Measure both libraries on every (algo, env) pair.
+
+    The ``steps`` are split into ``rounds`` alternating chunks (lab, SB3, lab, SB3, ...) so a
+    change in machine load during the run affects both sides alike.
+    """
+    torch.set_num_threads(1)
+    rows = []
+    chunk = max(1, steps // rounds)
+    for env_id in envs:
+        for algo in algos:
+            lab, sb3 = _lab_trainer(algo, env_id, seed), _sb3_trainer(algo, env_id, seed)
+            lab_s = sb3_s = 0.0
+            for _ in range(rounds):
+                lab_s += _timed(lab, chunk)
+                sb3_s += _timed(sb3, chunk)
+            lab_sps, sb3_sps = chunk * rounds / lab_s, chunk * rounds / sb3_s
+            rows.append(
+                {
+                    "algo": algo,
+                    "env": env_id,
+                    "lab_sps": round(lab_sps, 1),
+                    "sb3_sps": round(sb3_sps, 1),
+                    "ratio": round(lab_sps / sb3_sps, 2),
+                }
+            )
+            log.info("%s on %s: %.0f vs %.0f steps/s", algo, env_id, lab_sps, sb3_sps)
+    return rows
+
+
+def format_table(rows: list[dict[str, Any]]) -> str:
+    """A fixed-width text table of the benchmark rows."""
+    lines = [f"{'algo':<6}{'env':<20}{'lab sps':>10}{'sb3 sps':>10}{'ratio':>8}"]
+    for r in rows:
+        lines.append(
+            f"{r['algo']:<6}{r['env']:<20}{r['lab_sps']:>10.1f}{r['sb3_sps']:>10.1f}{r['ratio']:>8.2f}"
+        )
+    return "\n".join(lines)
