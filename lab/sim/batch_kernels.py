@@ -1,0 +1,383 @@
+"""The batched step: move obstacles, drive every robot, sense, score — one compiled call.
+
+``step_batch`` advances all active envs of a batch by one control period; ``observe_batch``
+fills the observation of freshly reset envs. Both loop over envs inside numba, so a batch of
+1024 costs one Python call. Layouts of ``state``, ``params`` and the outputs are the
+constants in ``kernels.py``.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from lab.sim.kernels import (
+    _JIT,
+    OUT_COLLISION,
+    OUT_GOAL,
+    OUT_NONE,
+    OUT_TIMEOUT,
+    P_DT,
+    P_FIRST,
+    P_FULL,
+    P_GOAL,
+    P_MAXSTEPS,
+    P_RADIUS,
+    P_RMAX,
+    P_RMIN,
+    P_SPACING,
+    P_VMAX,
+    P_VMIN,
+    P_WMAX,
+    S_A0,
+    S_A1,
+    S_DPREV,
+    S_GX,
+    S_GY,
+    S_PATH,
+    S_STEPS,
+    S_X,
+    S_Y,
+    S_YAW,
+    T_ANGULAR,
+    T_COLLISION,
+    T_FORWARD,
+    T_GOAL,
+    T_PROGRESS,
+    T_PROXIMITY,
+    T_TIME,
+    _cast,
+    _clearance,
+    wrap,
+)
+
+
+@njit(**_JIT)
+def _contact(
+    px, py, rb, m, circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm
+):
+    """Deepest overlap of body m's bounding circle at (px, py) with any other shape:
+    (overlap depth > 0 if touching, unit normal pointing towards the body)."""
+    depth, nx, ny = 0.0, 0.0, 0.0
+    for j in range(nc):
+        if circ_body[j] < 0:
+            dx, dy = px - circles[j, 0], py - circles[j, 1]
+            d = math.hypot(dx, dy)
+            if rb + circles[j, 2] - d > depth and d > 0:
+                depth, nx, ny = rb + circles[j, 2] - d, dx / d, dy / d
+    for j in range(nb):
+        if box_body[j] < 0:
+            c, s = boxes[j, 2], boxes[j, 3]
+            rx, ry = px - boxes[j, 0], py - boxes[j, 1]
+            lx, ly = c * rx + s * ry, -s * rx + c * ry
+            qx = min(max(lx, -boxes[j, 4]), boxes[j, 4])
+            qy = min(max(ly, -boxes[j, 5]), boxes[j, 5])
+            dx, dy = lx - qx, ly - qy
+            d = math.hypot(dx, dy)
+            if rb - d > depth and d > 0:
+                depth, nx, ny = rb - d, (c * dx - s * dy) / d, (s * dx + c * dy) / d
+    for j in range(ns):
+        if seg_body[j] < 0:
+            ax, ay = segs[j, 0], segs[j, 1]
+            ex, ey = segs[j, 2] - ax, segs[j, 3] - ay
+            t = min(
+                max(((px - ax) * ex + (py - ay) * ey) / max(ex * ex + ey * ey, 1e-300), 0.0), 1.0
+            )
+            dx, dy = px - ax - t * ex, py - ay - t * ey
+            d = math.hypot(dx, dy)
+            if rb - d > depth and d > 0:
+                depth, nx, ny = rb - d, dx / d, dy / d
+    for k in range(nm):
+        if k != m:
+            dx, dy = px - bodies[k, 0], py - bodies[k, 1]
+            d = math.hypot(dx, dy)
+            if rb + bodies[k, 4] - d > depth and d > 0:
+                depth, nx, ny = rb + bodies[k, 4] - d, dx / d, dy / d
+    return depth, nx, ny
+
+
+@njit(**_JIT)
+def _move_bodies(
+    circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm, hw, hh, dt
+):
+    """Advance moving obstacles: reflect off walls (exact extents) and off other shapes
+    (bounding circle vs exact shape); a blocked body stays put and bounces."""
+    for m in range(nm):
+        ox, oy, vx, vy = bodies[m, 0], bodies[m, 1], bodies[m, 2], bodies[m, 3]
+        rb, ex, ey = bodies[m, 4], bodies[m, 5], bodies[m, 6]
+        x, y = ox + vx * dt, oy + vy * dt
+        if x + ex > hw:
+            x, vx = max(2.0 * (hw - ex) - x, -hw + ex), -abs(vx)
+        elif x - ex < -hw:
+            x, vx = min(2.0 * (-hw + ex) - x, hw - ex), abs(vx)
+        if y + ey > hh:
+            y, vy = max(2.0 * (hh - ey) - y, -hh + ey), -abs(vy)
+        elif y - ey < -hh:
+            y, vy = min(2.0 * (-hh + ey) - y, hh - ey), abs(vy)
+        depth, nx, ny = _contact(
+            x, y, rb, m, circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm
+        )
+        if depth > 0.0:
+            dot = vx * nx + vy * ny
+            if dot < 0.0:
+                vx, vy = vx - 2.0 * dot * nx, vy - 2.0 * dot * ny
+            x, y = ox, oy
+        bodies[m, 0], bodies[m, 1], bodies[m, 2], bodies[m, 3] = x, y, vx, vy
+        ddx, ddy = x - ox, y - oy
+        if ddx == 0.0 and ddy == 0.0:
+            continue
+        for j in range(nc):
+            if circ_body[j] == m:
+                circles[j, 0] += ddx
+                circles[j, 1] += ddy
+        for j in range(nb):
+            if box_body[j] == m:
+                boxes[j, 0] += ddx
+                boxes[j, 1] += ddy
+        for j in range(ns):
+            if seg_body[j] == m:
+                segs[j, 0] += ddx
+                segs[j, 1] += ddy
+                segs[j, 2] += ddx
+                segs[j, 3] += ddy
+
+
+@njit(**_JIT)
+def _sense(
+    i,
+    state,
+    circles,
+    boxes,
+    segs,
+    seg_poly,
+    counts,
+    arena,
+    params,
+    cos_a,
+    sin_a,
+    noise,
+    scratch,
+    ranges_out,
+    obs_out,
+):
+    """Cast the LiDAR and write env i's ranges and observation; returns (clearance to
+    anything, noise-free nearest range)."""
+    n = cos_a.shape[0]
+    x, y, yaw = state[i, S_X], state[i, S_Y], state[i, S_YAW]
+    hw, hh = arena[i, 0], arena[i, 1]
+    nc, nb, ns = counts[i, 0], counts[i, 1], counts[i, 2]
+    rmin, rmax = params[P_RMIN], params[P_RMAX]
+    clear, clear_obs = _clearance(
+        x, y, circles[i], nc, boxes[i], nb, segs[i], seg_poly[i], ns, hw, hh
+    )
+    t = scratch[2]
+    nearest = _cast(
+        x,
+        y,
+        yaw,
+        circles[i],
+        nc,
+        boxes[i],
+        nb,
+        segs[i],
+        ns,
+        hw,
+        hh,
+        cos_a,
+        sin_a,
+        params[P_FIRST],
+        params[P_SPACING],
+        params[P_FULL] > 0.5,
+        rmax,
+        scratch[0],
+        scratch[1],
+        t,
+    )
+    if clear_obs <= 0.0:
+        nearest = 0.0
+    for k in range(n):
+        r = 0.0 if clear_obs <= 0.0 else t[k]
+        if r < rmax:
+            r = r + noise[i, k]
+        r = min(max(r, rmin), rmax)
+        ranges_out[i, k] = r
+        obs_out[i, k] = r / rmax
+    gx, gy = state[i, S_GX] - x, state[i, S_GY] - y
+    d = math.hypot(gx, gy)
+    c, s = math.cos(yaw), math.sin(yaw)
+    obs_out[i, n] = min(d / math.hypot(2.0 * hw, 2.0 * hh), 1.0)
+    obs_out[i, n + 1] = (-s * gx + c * gy) / d if d > 0 else 0.0
+    obs_out[i, n + 2] = (c * gx + s * gy) / d if d > 0 else 1.0
+    obs_out[i, n + 3] = state[i, S_A0]
+    obs_out[i, n + 4] = state[i, S_A1]
+    return clear, nearest
+
+
+@njit(**_JIT)
+def observe_batch(
+    idx,
+    state,
+    circles,
+    boxes,
+    segs,
+    seg_poly,
+    counts,
+    arena,
+    params,
+    cos_a,
+    sin_a,
+    noise,
+    scratch,
+    ranges_out,
+    obs_out,
+):
+    """Observation of the envs listed in ``idx`` (after a reset)."""
+    for i in idx:
+        _sense(
+            i,
+            state,
+            circles,
+            boxes,
+            segs,
+            seg_poly,
+            counts,
+            arena,
+            params,
+            cos_a,
+            sin_a,
+            noise,
+            scratch,
+            ranges_out,
+            obs_out,
+        )
+
+
+@njit(**_JIT)
+def step_batch(
+    active,
+    actions,
+    state,
+    circles,
+    boxes,
+    segs,
+    seg_poly,
+    circ_body,
+    box_body,
+    seg_body,
+    bodies,
+    counts,
+    arena,
+    params,
+    weights,
+    cos_a,
+    sin_a,
+    noise,
+    scratch,
+    ranges_out,
+    obs_out,
+    terms_out,
+    reward_out,
+    outcome_out,
+):
+    """One control period for every env with ``active[i]``: obstacles move, the robot drives
+    the exact arc of (v, ω) — checked for contact every half radius along the way — then
+    the LiDAR, the goal test, the reward terms and the outcome."""
+    vmin, vmax, wmax, radius, dt = (
+        params[P_VMIN],
+        params[P_VMAX],
+        params[P_WMAX],
+        params[P_RADIUS],
+        params[P_DT],
+    )
+    for i in range(state.shape[0]):
+        if not active[i]:
+            continue
+        a0 = min(max(actions[i, 0], -1.0), 1.0)
+        a1 = min(max(actions[i, 1], -1.0), 1.0)
+        v = vmin + (a0 + 1.0) * 0.5 * (vmax - vmin)
+        w = a1 * wmax
+        hw, hh = arena[i, 0], arena[i, 1]
+        nc, nb, ns, nm = counts[i, 0], counts[i, 1], counts[i, 2], counts[i, 3]
+        if nm > 0:
+            _move_bodies(
+                circles[i],
+                circ_body[i],
+                nc,
+                boxes[i],
+                box_body[i],
+                nb,
+                segs[i],
+                seg_body[i],
+                ns,
+                bodies[i],
+                nm,
+                hw,
+                hh,
+                dt,
+            )
+        x0, y0, yaw0 = state[i, S_X], state[i, S_Y], state[i, S_YAW]
+        n_sub = max(1, int(math.ceil(abs(v) * dt / (0.5 * radius))))  # noqa: RUF046 (numba: float)
+        collided = False
+        x, y, yaw, travelled = x0, y0, yaw0, 0.0
+        for sub in range(1, n_sub + 1):
+            h = dt * sub / n_sub
+            half = 0.5 * w * h
+            sinc = math.sin(half) / half if abs(half) > 1e-9 else 1.0 - half * half / 6.0
+            chord = v * h * sinc
+            x = x0 + chord * math.cos(yaw0 + half)
+            y = y0 + chord * math.sin(yaw0 + half)
+            yaw = wrap(yaw0 + w * h)
+            travelled = abs(v) * h
+            if sub < n_sub:
+                clear, _ = _clearance(
+                    x, y, circles[i], nc, boxes[i], nb, segs[i], seg_poly[i], ns, hw, hh
+                )
+                if clear <= radius:
+                    collided = True
+                    break
+        state[i, S_X], state[i, S_Y], state[i, S_YAW] = x, y, yaw
+        state[i, S_A0], state[i, S_A1] = a0, a1
+        state[i, S_PATH] += travelled
+        state[i, S_STEPS] += 1.0
+        clear, nearest = _sense(
+            i,
+            state,
+            circles,
+            boxes,
+            segs,
+            seg_poly,
+            counts,
+            arena,
+            params,
+            cos_a,
+            sin_a,
+            noise,
+            scratch,
+            ranges_out,
+            obs_out,
+        )
+        collided = collided or clear <= radius
+        d = math.hypot(state[i, S_GX] - x, state[i, S_GY] - y)
+        reached = (not collided) and d < params[P_GOAL]
+        for k in range(terms_out.shape[1]):
+            terms_out[i, k] = 0.0
+        if collided:
+            terms_out[i, T_COLLISION] = 1.0
+            outcome_out[i] = OUT_COLLISION
+        elif reached:
+            terms_out[i, T_GOAL] = 1.0
+            outcome_out[i] = OUT_GOAL
+        else:
+            terms_out[i, T_PROGRESS] = state[i, S_DPREV] - d
+            terms_out[i, T_TIME] = 1.0
+            terms_out[i, T_PROXIMITY] = max(0.0, 1.0 - nearest)
+            terms_out[i, T_ANGULAR] = abs(w) / wmax
+            terms_out[i, T_FORWARD] = v / vmax
+            limit = params[P_MAXSTEPS]
+            outcome_out[i] = OUT_TIMEOUT if limit > 0 and state[i, S_STEPS] >= limit else OUT_NONE
+        state[i, S_DPREV] = d
+        r = 0.0
+        for k in range(terms_out.shape[1]):
+            r += weights[k] * terms_out[i, k]
+        reward_out[i] = r

@@ -1,0 +1,290 @@
+"""The batch simulator both envs share: arrays for B robots in B worlds, one kernel call a step.
+
+``NavEnv`` is a batch of one and ``NavVecEnv`` a batch of B, so a vector env and B single
+envs run the very same code and agree to the last bit given the same seeds. Each env keeps
+its own RNG (start/goal sampling, procedural layouts, LiDAR noise), seeded as Gymnasium
+seeds sub-envs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lab.sim.batch_kernels import observe_batch, step_batch
+from lab.sim.episodes import choose_start_goal
+from lab.sim.geometry import Geometry, compile_world
+from lab.sim.kernels import S_A0, S_A1, S_DPREV, S_GX, S_GY, S_PATH, S_STEPS, STATE_COLS
+from lab.sim.lidar import LidarSpec
+from lab.sim.planning import shortest_path_length
+from lab.sim.rewards import TERM_NAMES, RewardSpec
+from lab.sim.robot import RobotSpec, wrap_angle
+from lab.sim.shapes import Obstacle, Point, Pose, WorldError, translated
+from lab.sim.world import World
+
+OUTCOMES = (None, "goal", "collision", "timeout")
+
+
+def resolve_world(world: str | Path | Mapping[str, Any] | World) -> World:
+    """A World from a preset name, a JSON file path, a version-1 dict or a World."""
+    if isinstance(world, World):
+        return world
+    if isinstance(world, Mapping):
+        return World.from_dict(dict(world))
+    if isinstance(world, str) and world in World.presets():
+        return World.preset(world)
+    if isinstance(world, str | Path):
+        return World.from_json(Path(world))
+    raise WorldError(
+        f"world: must be a preset name {World.presets()}, a path, a dict or a "
+        f"World, got {type(world).__name__}"
+    )
+
+
+class BatchSim:
+    """State and geometry of B envs; ``reset_env`` starts an episode, ``step`` advances all."""
+
+    def __init__(
+        self,
+        num_envs: int,
+        robot: RobotSpec,
+        lidar: LidarSpec,
+        reward: RewardSpec,
+        dt: float,
+        goal_radius: float,
+        max_episode_steps: int | None,
+        shortest_path: bool = True,
+    ) -> None:
+        if not dt > 0:
+            raise ValueError(f"dt: must be > 0, got {dt}")
+        if not goal_radius > 0:
+            raise ValueError(f"goal_radius: must be > 0, got {goal_radius}")
+        if max_episode_steps is not None and (
+            not isinstance(max_episode_steps, int) or max_episode_steps < 1
+        ):
+            raise ValueError(
+                f"max_episode_steps: must be a positive integer or None, got {max_episode_steps!r}"
+            )
+        self.num_envs, self.robot, self.lidar, self.reward = num_envs, robot, lidar, reward
+        self.shortest_path = shortest_path
+        n = lidar.beams
+        spacing = lidar.spacing if n > 1 else 2.0 * math.pi
+        self.params = np.array(
+            [
+                robot.v_min,
+                robot.v_max,
+                robot.w_max,
+                robot.radius,
+                dt,
+                lidar.range_min,
+                lidar.range_max,
+                goal_radius,
+                lidar.first_angle,
+                spacing,
+                float(lidar.full_circle or n == 1),
+                float(max_episode_steps or 0),
+            ],
+            dtype=np.float64,
+        )
+        self.weights = reward.vector()
+        self.angles = lidar.angles()
+        self.cos_a, self.sin_a = np.cos(self.angles), np.sin(self.angles)
+        self.state = np.zeros((num_envs, STATE_COLS))
+        self.noise = np.zeros((num_envs, n))
+        self.scratch = np.zeros((3, n))
+        self.ranges = np.zeros((num_envs, n), dtype=np.float32)
+        self.obs = np.zeros((num_envs, n + 5), dtype=np.float32)
+        self.terms = np.zeros((num_envs, len(TERM_NAMES)))
+        self.rewards = np.zeros(num_envs)
+        self.outcomes = np.zeros(num_envs, dtype=np.int8)
+        self.shortest = np.full(num_envs, math.nan)
+        self.counts = np.zeros((num_envs, 4), dtype=np.int64)
+        self.arena = np.ones((num_envs, 2))
+        self._alloc((1, 1, 1, 1))
+        self.worlds: list[World | None] = [None] * num_envs  # the world each env was given
+        self.episode_worlds: list[World | None] = [None] * num_envs  # this episode's layout
+        self._cache: dict[tuple[int, ...], tuple[World, Geometry, Geometry]] = {}
+
+    def _alloc(self, cap: tuple[int, int, int, int]) -> None:
+        """(Re)allocate the padded geometry arrays for capacities (C, O, S, M), keeping rows."""
+        b = self.num_envs
+        new = {
+            "circles": np.zeros((b, cap[0], 3)),
+            "boxes": np.zeros((b, cap[1], 6)),
+            "segs": np.zeros((b, cap[2], 4)),
+            "seg_poly": np.full((b, cap[2]), -1),
+            "circ_body": np.full((b, cap[0]), -1),
+            "box_body": np.full((b, cap[1]), -1),
+            "seg_body": np.full((b, cap[2]), -1),
+            "bodies": np.zeros((b, cap[3], 7)),
+        }
+        for name, arr in new.items():
+            old = getattr(self, name, None)
+            if old is not None:
+                arr[:, : old.shape[1]] = old
+            setattr(self, name, arr)
+        self.capacity = cap
+
+    def _compiled(self, world: World) -> tuple[Geometry, Geometry]:
+        """(all obstacles, static obstacles) of ``world``, compiled once per layout; a layout
+        is identified by the world, arena and obstacle objects (shapes are immutable)."""
+        key = (id(world), id(world.arena), *map(id, world.obstacles))
+        hit = self._cache.get(key)
+        if hit is None or hit[0] is not world:
+            if len(self._cache) >= 4 * self.num_envs + 16:
+                self._cache.clear()
+            hit = (world, compile_world(world), compile_world(world, static_only=True))
+            self._cache[key] = hit
+        return hit[1], hit[2]
+
+    def load_world(self, i: int, world: World) -> None:
+        """Put ``world``'s obstacles into env i's arrays (the robot stays where it is)."""
+        if world is self.episode_worlds[i] and not world.moving:
+            return  # already there, and nothing in it has moved
+        g = self._compiled(world)[0]
+        need = (len(g.circles), len(g.boxes), len(g.segs), len(g.bodies))
+        if any(n > c for n, c in zip(need, self.capacity, strict=True)):
+            self._alloc(tuple(max(n, c) for n, c in zip(need, self.capacity, strict=True)))
+        nc, nb, ns, nm = need
+        self.circles[i, :nc], self.boxes[i, :nb], self.segs[i, :ns] = g.circles, g.boxes, g.segs
+        self.seg_poly[i, :ns], self.seg_body[i, :ns] = g.seg_poly, g.seg_body
+        self.circ_body[i, :nc], self.box_body[i, :nb] = g.circ_body, g.box_body
+        self.bodies[i, :nm] = g.bodies
+        self.counts[i] = need
+        self.arena[i] = g.half
+        self.episode_worlds[i] = world
+
+    def reset_envs(
+        self, idx: list[int], rngs: list[np.random.Generator], options: Mapping[str, Any]
+    ) -> None:
+        """Start new episodes in envs ``idx`` (each drawing from its own RNG) and observe."""
+        for i, rng in zip(idx, rngs, strict=True):
+            self._begin(i, rng, options)
+        self._draw_noise(idx, rngs)
+        observe_batch(
+            np.asarray(idx, dtype=np.int64),
+            self.state,
+            self.circles,
+            self.boxes,
+            self.segs,
+            self.seg_poly,
+            self.counts,
+            self.arena,
+            self.params,
+            self.cos_a,
+            self.sin_a,
+            self.noise,
+            self.scratch,
+            self.ranges,
+            self.obs,
+        )
+
+    def _begin(self, i: int, rng: np.random.Generator, options: Mapping[str, Any]) -> None:
+        """Env i's world (procedural ones regenerated), start, goal and shortest path."""
+        if options.get("world") is not None:
+            self.worlds[i] = resolve_world(options["world"])
+        world = self.worlds[i]
+        if world is None:
+            raise WorldError("world: no world given")
+        episode_world = world.regenerate(rng) if world.procedural else world
+        self.load_world(i, episode_world)
+        radius = self.robot.radius
+        static = self._compiled(episode_world)[1]
+
+        def planner(s: Pose, g: Point) -> float:
+            return shortest_path_length(static, s, g, radius)
+
+        start, goal, length = choose_start_goal(
+            episode_world,
+            self._compiled(episode_world)[0],
+            rng,
+            radius,
+            options,
+            planner if self.shortest_path else None,
+        )
+        row = self.state[i]
+        row[:] = 0.0
+        row[:3] = start.x, start.y, wrap_angle(start.yaw)
+        row[S_GX], row[S_GY] = goal.x, goal.y
+        row[S_DPREV] = math.hypot(goal.x - start.x, goal.y - start.y)
+        self.shortest[i] = length
+
+    def _draw_noise(self, idx: Any, rngs: Any) -> None:
+        sigma = self.lidar.noise_std
+        if sigma > 0:
+            for i, rng in zip(idx, rngs, strict=True):
+                self.noise[i] = rng.normal(0.0, sigma, self.lidar.beams)
+
+    def step(
+        self, actions: np.ndarray, active: np.ndarray, rngs: list[np.random.Generator]
+    ) -> None:
+        """Advance every env with ``active[i]``; results land in obs/rewards/terms/outcomes."""
+        if self.lidar.noise_std > 0:
+            idx = np.flatnonzero(active)
+            self._draw_noise(idx, [rngs[i] for i in idx])
+        step_batch(
+            active,
+            actions,
+            self.state,
+            self.circles,
+            self.boxes,
+            self.segs,
+            self.seg_poly,
+            self.circ_body,
+            self.box_body,
+            self.seg_body,
+            self.bodies,
+            self.counts,
+            self.arena,
+            self.params,
+            self.weights,
+            self.cos_a,
+            self.sin_a,
+            self.noise,
+            self.scratch,
+            self.ranges,
+            self.obs,
+            self.terms,
+            self.rewards,
+            self.outcomes,
+        )
+
+    def set_world(self, i: int, world: World) -> None:
+        """Replace env i's world mid-episode, keeping the robot and goal where they are."""
+        self.worlds[i] = world
+        self.load_world(i, world)
+
+    def current_obstacles(self, i: int) -> list[Obstacle]:
+        """Env i's obstacles where they are now (moving ones displaced and re-aimed)."""
+        world = self.episode_worlds[i]
+        if world is None:
+            return []
+        out, m = [], 0
+        for ob in world.obstacles:
+            if ob.velocity is None:
+                out.append(ob)
+                continue
+            body = self.bodies[i, m]
+            cx, cy = ob.centre
+            out.append(translated(ob, body[0] - cx, body[1] - cy, (body[2], body[3])))
+            m += 1
+        return out
+
+    def pose(self, i: int) -> tuple[float, float, float]:
+        return float(self.state[i, 0]), float(self.state[i, 1]), float(self.state[i, 2])
+
+    def path_length(self, i: int) -> float:
+        return float(self.state[i, S_PATH])
+
+    def steps(self, i: int) -> int:
+        return int(self.state[i, S_STEPS])
+
+    def previous_action(self, i: int) -> tuple[float, float]:
+        return float(self.state[i, S_A0]), float(self.state[i, S_A1])
+
+    def distance_to_goal(self, i: int) -> float:
+        return float(self.state[i, S_DPREV])

@@ -1,0 +1,228 @@
+"""``NavEnv`` — mapless navigation of a differential-drive robot with a 2-D LiDAR."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+from lab.sim.core import OUTCOMES, BatchSim, resolve_world
+from lab.sim.lidar import LidarSpec
+from lab.sim.rewards import TERM_NAMES, RewardSpec
+from lab.sim.robot import RobotSpec, resolve_robot
+from lab.sim.world import World
+
+_OPTION_KEYS = {"start", "goal", "world"}
+
+
+def observation_space(beams: int) -> gym.spaces.Box:
+    """Box of the observation layout documented on NavEnv."""
+    low = np.concatenate([np.zeros(beams + 1), -np.ones(4)]).astype(np.float32)
+    return gym.spaces.Box(low, np.ones(beams + 5, dtype=np.float32), dtype=np.float32)
+
+
+def action_space() -> gym.spaces.Box:
+    return gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+
+def build_sim(
+    num_envs: int,
+    robot: str | RobotSpec,
+    lidar_beams: int,
+    lidar_fov: float,
+    lidar_range: tuple[float, float],
+    lidar_noise_std: float,
+    reward: str | Mapping[str, float] | RewardSpec,
+    max_episode_steps: int | None,
+    dt: float,
+    goal_radius: float,
+    allow_reverse: bool,
+    shortest_path: bool,
+) -> BatchSim:
+    """The shared batch simulator both envs wrap, from the envs' keyword arguments."""
+    if not isinstance(lidar_range, tuple | list) or len(lidar_range) != 2:
+        raise ValueError(f"lidar_range: must be (min, max) in metres, got {lidar_range!r}")
+    lidar = LidarSpec(
+        int(lidar_beams),
+        float(lidar_fov),
+        float(lidar_range[0]),
+        float(lidar_range[1]),
+        float(lidar_noise_std),
+    )
+    return BatchSim(
+        num_envs,
+        resolve_robot(robot, allow_reverse),
+        lidar,
+        RewardSpec.from_config(reward),
+        float(dt),
+        float(goal_radius),
+        max_episode_steps,
+        shortest_path,
+    )
+
+
+class NavEnv(gym.Env):
+    """Drive a TurtleBot3-like robot to a goal through a walled arena, seeing only a LiDAR.
+
+    ## Action space
+    ``Box(-1, 1, (2,), float32)``: a[0] maps linearly onto the linear velocity
+    [v_min, v_max] (v_min = 0, or −v_max with ``allow_reverse``), a[1] onto the angular velocity
+    [−ω_max, ω_max]. Out-of-range actions are clipped. The robot drives the exact arc of
+    constant (v, ω) for ``dt`` seconds.
+
+    ## Observation space
+    ``Box(float32, (n + 5,))`` for n beams, every entry in [0, 1] or [−1, 1]:
+
+    | index    | meaning                                                    | range   |
+    |----------|------------------------------------------------------------|---------|
+    | 0..n−1   | LiDAR range / range_max, beam i at ``beam_angles[i]``      | [0, 1]  |
+    | n        | goal distance / arena diagonal (clipped)                   | [0, 1]  |
+    | n+1, n+2 | sin, cos of the goal bearing in the robot frame            | [−1, 1] |
+    | n+3, n+4 | previous action (a0, a1) as applied (clipped); 0 at reset  | [−1, 1] |
+
+    Beams start at the robot's centre; 360° scans put beam 0 straight ahead and go
+    counter-clockwise at 2π·i/n. Readings are clipped to [range_min, range_max]; a beam that
+    hits nothing reads range_max; noise (``lidar_noise_std``) is added to hits only.
+
+    ## Rewards
+    A weighted sum of named terms (``lab.sim.REWARD_TERMS``): ``reward`` is a preset name
+    (``thesis``, ``sparse``, ``cimurs``, ``progress_time``, ``default``) or a dict of weights.
+    A terminal step pays only its terminal term; d_{t−1} restarts every episode.
+
+    ## Starting state
+    The world's start and goal, or ``options["start"]``/``options["goal"]`` in ``reset``;
+    missing ones are sampled from the env's RNG, collision-free with 0.1 m clearance and
+    at least 1 m apart. Procedural worlds (``random``) get a fresh layout each reset.
+
+    ## Episode end
+    ``terminated`` when the robot is within ``goal_radius`` of the goal or its footprint
+    touches an obstacle or wall (exact geometry, the same shapes the rays see; a collision
+    wins over reaching the goal); ``truncated`` after ``max_episode_steps``.
+
+    ## Info
+    ``outcome`` ("goal", "collision", "timeout" or None), ``ranges`` (float32[n], metres),
+    ``path_length`` (m driven), ``shortest_path`` (m, the collision-free optimum from start to
+    goal for this robot's radius, ignoring moving obstacles; nan with
+    ``shortest_path=False``), ``distance_to_goal``, ``pose`` (x, y, yaw), ``reward_terms``.
+
+    ## Arguments
+    ``world`` (preset name, JSON path, dict or World), ``robot`` ("burger", "waffle_pi" or
+    a RobotSpec), ``lidar_beams``, ``lidar_fov`` (rad), ``lidar_range`` (min, max) m,
+    ``lidar_noise_std`` m, ``reward``, ``max_episode_steps`` (None: no limit), ``dt`` s,
+    ``goal_radius`` m, ``allow_reverse``, ``shortest_path`` (plan the optimum each reset).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "render_fps": 10}
+
+    def __init__(
+        self,
+        world: str | Path | Mapping[str, Any] | World = "cluttered",
+        robot: str | RobotSpec = "burger",
+        lidar_beams: int = 36,
+        lidar_fov: float = 2.0 * math.pi,
+        lidar_range: tuple[float, float] = (0.12, 3.5),
+        lidar_noise_std: float = 0.0,
+        reward: str | Mapping[str, float] | RewardSpec = "default",
+        max_episode_steps: int | None = 500,
+        dt: float = 0.1,
+        goal_radius: float = 0.3,
+        allow_reverse: bool = False,
+        shortest_path: bool = True,
+        render_mode: str | None = None,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(
+                f"render_mode: NavEnv does not render (the UI draws it), got {render_mode!r}"
+            )
+        self.sim = build_sim(
+            1,
+            robot,
+            lidar_beams,
+            lidar_fov,
+            lidar_range,
+            lidar_noise_std,
+            reward,
+            max_episode_steps,
+            dt,
+            goal_radius,
+            allow_reverse,
+            shortest_path,
+        )
+        self.sim.worlds[0] = resolve_world(world)
+        self.observation_space = observation_space(self.sim.lidar.beams)
+        self.action_space = action_space()
+        self.beam_angles = self.sim.angles.astype(np.float32)
+        self._action = np.zeros((1, 2))
+        self._active = np.ones(1, dtype=np.bool_)
+
+    @property
+    def world(self) -> World:
+        """The world being simulated (this episode's layout for procedural worlds)."""
+        return self.sim.episode_worlds[0] or self.sim.worlds[0]
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        return self.sim.pose(0)
+
+    @property
+    def robot(self) -> RobotSpec:
+        return self.sim.robot
+
+    def set_world(self, world: str | Path | Mapping[str, Any] | World) -> None:
+        """Swap the world between steps, keeping the robot and goal where they are."""
+        self.sim.set_world(0, resolve_world(world))
+
+    def current_obstacles(self) -> list:
+        """Obstacles where they are now (moving ones displaced)."""
+        return self.sim.current_obstacles(0)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        options = options or {}
+        unknown = set(options) - _OPTION_KEYS
+        if unknown:
+            raise ValueError(f"options.{sorted(unknown)[0]}: unknown; allowed {_OPTION_KEYS}")
+        self.sim.reset_envs([0], [self.np_random], options)
+        return self.sim.obs[0].copy(), self._info(None)
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        self._action[0] = action
+        sim = self.sim
+        sim.step(self._action, self._active, [self.np_random])
+        code = int(sim.outcomes[0])
+        return (
+            sim.obs[0].copy(),
+            float(sim.rewards[0]),
+            code == 1 or code == 2,
+            code == 3,
+            self._info(OUTCOMES[code]),
+        )
+
+    def _info(self, outcome: str | None) -> dict[str, Any]:
+        sim, st = self.sim, self.sim.state[0]
+        return {
+            "outcome": outcome,
+            "ranges": sim.ranges[0].copy(),
+            "path_length": float(st[6]),
+            "shortest_path": float(sim.shortest[0]),
+            "distance_to_goal": float(st[5]),
+            "pose": (float(st[0]), float(st[1]), float(st[2])),
+            "reward_terms": dict(zip(TERM_NAMES, sim.terms[0].tolist(), strict=True)),
+        }
+
+
+class TimeoutOutcome(gym.Wrapper):
+    """Marks ``info["outcome"] = "timeout"`` when an outer TimeLimit truncates the episode
+    (``gymnasium.make``'s ``max_episode_steps`` is its own TimeLimit, not the env's)."""
+
+    def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if truncated and not terminated and info.get("outcome") is None:
+            info["outcome"] = "timeout"
+        return obs, reward, terminated, truncated, info

@@ -1,0 +1,248 @@
+"""Compiled (numba, single-thread) kernels that step a whole batch of envs in one call.
+
+The maths is the numpy reference's (``geometry.py``); the speed comes from skipping work:
+rays are tested only against shapes whose bounding circle lies within range and inside the
+beam's angular window, and arena walls are the analytic exit distance of a rectangle.
+
+State columns per env (float64): see the ``S_*`` constants. Outcome codes: 0 none, 1 goal,
+2 collision, 3 timeout.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+S_X, S_Y, S_YAW, S_GX, S_GY, S_DPREV, S_PATH, S_A0, S_A1, S_STEPS = range(10)
+STATE_COLS = 10
+# params: v_min, v_max, w_max, radius, dt, range_min, range_max, goal_radius,
+#         first beam angle, beam spacing, full circle (0/1), max steps (0: none)
+(
+    P_VMIN,
+    P_VMAX,
+    P_WMAX,
+    P_RADIUS,
+    P_DT,
+    P_RMIN,
+    P_RMAX,
+    P_GOAL,
+    P_FIRST,
+    P_SPACING,
+    P_FULL,
+    P_MAXSTEPS,
+) = range(12)
+OUT_NONE, OUT_GOAL, OUT_COLLISION, OUT_TIMEOUT = 0, 1, 2, 3
+T_GOAL, T_COLLISION, T_PROGRESS, T_TIME, T_PROXIMITY, T_ANGULAR, T_FORWARD = range(7)
+
+_JIT = {"cache": True, "error_model": "numpy", "nogil": True}
+
+
+@njit(**_JIT)
+def wrap(a):
+    """Angle wrapped into [−π, π)."""
+    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+
+
+@njit(**_JIT)
+def _clearance(px, py, circles, nc, boxes, nb, segs, seg_poly, ns, hw, hh):
+    """(clearance to obstacles and walls, clearance to obstacles only) at (px, py)."""
+    best = np.inf
+    for j in range(nc):
+        d = math.hypot(px - circles[j, 0], py - circles[j, 1]) - circles[j, 2]
+        best = min(best, d)
+    for j in range(nb):
+        rx, ry = px - boxes[j, 0], py - boxes[j, 1]
+        c, s = boxes[j, 2], boxes[j, 3]
+        lx = abs(c * rx + s * ry) - boxes[j, 4]
+        ly = abs(-s * rx + c * ry) - boxes[j, 5]
+        d = math.hypot(max(lx, 0.0), max(ly, 0.0)) + min(max(lx, ly), 0.0)
+        best = min(best, d)
+    cur, parity, dpoly = -2, 0, np.inf
+    for j in range(ns + 1):
+        pid = seg_poly[j] if j < ns else -3
+        if pid != cur:
+            if cur >= 0:
+                best = min(best, -dpoly if parity else dpoly)
+            cur, parity, dpoly = pid, 0, np.inf
+        if j == ns:
+            break
+        ax, ay, bx, by = segs[j, 0], segs[j, 1], segs[j, 2], segs[j, 3]
+        ex, ey = bx - ax, by - ay
+        wx, wy = px - ax, py - ay
+        s = min(max((wx * ex + wy * ey) / max(ex * ex + ey * ey, 1e-300), 0.0), 1.0)
+        d = math.hypot(wx - s * ex, wy - s * ey)
+        if pid < 0:
+            best = min(best, d)
+        else:
+            dpoly = min(dpoly, d)
+            if (ay > py) != (by > py) and px < ax + (py - ay) * ex / (by - ay):
+                parity ^= 1
+    walls = min(hw - abs(px), hh - abs(py))
+    return min(best, walls), best
+
+
+@njit(**_JIT)
+def _window(px, py, yaw, cx, cy, rb, rmax, first, spacing, n, full, shift):
+    """Beam indices [lo, hi] (unwrapped when full) whose rays can meet a bounding circle."""
+    dx, dy = cx - px, cy - py
+    dist = math.hypot(dx, dy)
+    if dist - rb > rmax:
+        return 0, -1
+    if dist <= rb * 1.000001 + 1e-12:
+        return 0, n - 1
+    alpha = math.asin(rb / dist)
+    phi = wrap(math.atan2(dy, dx) - yaw) + shift
+    lo = math.floor((phi - alpha - first) / spacing)
+    hi = math.ceil((phi + alpha - first) / spacing)
+    if full:
+        if hi - lo + 1 >= n:
+            return 0, n - 1
+        return lo, hi
+    return max(lo, 0), min(hi, n - 1)
+
+
+@njit(**_JIT)
+def _cast(
+    px,
+    py,
+    yaw,
+    circles,
+    nc,
+    boxes,
+    nb,
+    segs,
+    ns,
+    hw,
+    hh,
+    cos_a,
+    sin_a,
+    first,
+    spacing,
+    full,
+    rmax,
+    dxs,
+    dys,
+    out,
+):
+    """First-hit distance along every beam (capped at rmax) into ``out``; min over beams."""
+    n = cos_a.shape[0]
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    for k in range(n):
+        dx = cy * cos_a[k] - sy * sin_a[k]
+        dy = sy * cos_a[k] + cy * sin_a[k]
+        dxs[k], dys[k] = dx, dy
+        t = rmax
+        if dx > 0:
+            t = min(t, (hw - px) / dx)
+        elif dx < 0:
+            t = min(t, (-hw - px) / dx)
+        if dy > 0:
+            t = min(t, (hh - py) / dy)
+        elif dy < 0:
+            t = min(t, (-hh - py) / dy)
+        out[k] = max(t, 0.0)
+    nshift = 1 if full else 3
+    for j in range(nc):
+        ccx, ccy, r = circles[j, 0], circles[j, 1], circles[j, 2]
+        mx, my = px - ccx, py - ccy
+        c = mx * mx + my * my - r * r
+        for sh in range(nshift):
+            shift = 0.0 if full else (sh - 1) * 2.0 * math.pi
+            lo, hi = _window(px, py, yaw, ccx, ccy, r, rmax, first, spacing, n, full, shift)
+            for kk in range(lo, hi + 1):
+                k = kk % n
+                b = dxs[k] * mx + dys[k] * my
+                if c <= 0.0:
+                    out[k] = 0.0
+                elif b <= 0.0:
+                    disc = b * b - c
+                    if disc >= 0.0:
+                        out[k] = min(out[k], -b - math.sqrt(disc))
+    for j in range(nb):
+        bcx, bcy, c, s, hx, hy = (
+            boxes[j, 0],
+            boxes[j, 1],
+            boxes[j, 2],
+            boxes[j, 3],
+            boxes[j, 4],
+            boxes[j, 5],
+        )
+        rx, ry = px - bcx, py - bcy
+        ox, oy = c * rx + s * ry, -s * rx + c * ry
+        for sh in range(nshift):
+            shift = 0.0 if full else (sh - 1) * 2.0 * math.pi
+            lo, hi = _window(
+                px, py, yaw, bcx, bcy, math.hypot(hx, hy), rmax, first, spacing, n, full, shift
+            )
+            for kk in range(lo, hi + 1):
+                k = kk % n
+                ux = c * dxs[k] + s * dys[k]
+                uy = -s * dxs[k] + c * dys[k]
+                tmin, tmax = -np.inf, np.inf
+                if abs(ux) < 1e-15:
+                    if abs(ox) > hx:
+                        continue
+                else:
+                    t1, t2 = (-hx - ox) / ux, (hx - ox) / ux
+                    tmin, tmax = max(tmin, min(t1, t2)), min(tmax, max(t1, t2))
+                if abs(uy) < 1e-15:
+                    if abs(oy) > hy:
+                        continue
+                else:
+                    t1, t2 = (-hy - oy) / uy, (hy - oy) / uy
+                    tmin, tmax = max(tmin, min(t1, t2)), min(tmax, max(t1, t2))
+                if tmax >= tmin and tmax >= 0.0:
+                    out[k] = min(out[k], max(tmin, 0.0))
+    for j in range(ns):
+        ax, ay, ex, ey = segs[j, 0], segs[j, 1], segs[j, 2] - segs[j, 0], segs[j, 3] - segs[j, 1]
+        wx, wy = ax - px, ay - py
+        for sh in range(nshift):
+            shift = 0.0 if full else (sh - 1) * 2.0 * math.pi
+            lo, hi = _window(
+                px,
+                py,
+                yaw,
+                ax + 0.5 * ex,
+                ay + 0.5 * ey,
+                0.5 * math.hypot(ex, ey),
+                rmax,
+                first,
+                spacing,
+                n,
+                full,
+                shift,
+            )
+            for kk in range(lo, hi + 1):
+                k = kk % n
+                denom = dxs[k] * ey - dys[k] * ex
+                if abs(denom) <= 1e-15:
+                    continue
+                t = (wx * ey - wy * ex) / denom
+                s = (wx * dys[k] - wy * dxs[k]) / denom
+                if t >= 0.0 and -1e-12 <= s <= 1.0 + 1e-12:
+                    out[k] = min(out[k], t)
+    tmin_all = np.inf
+    for k in range(n):
+        tmin_all = min(tmin_all, out[k])
+    return tmin_all
+
+
+@njit(**_JIT)
+def clearance_points(points, circles, boxes, segs, seg_poly, hw, hh, out):
+    """Clearance (to obstacles and walls) at each of ``points`` [K, 2] into ``out`` [K]."""
+    for k in range(points.shape[0]):
+        out[k], _ = _clearance(
+            points[k, 0],
+            points[k, 1],
+            circles,
+            circles.shape[0],
+            boxes,
+            boxes.shape[0],
+            segs,
+            seg_poly,
+            segs.shape[0],
+            hw,
+            hh,
+        )

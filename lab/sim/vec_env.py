@@ -1,0 +1,216 @@
+"""``NavVecEnv`` — B navigation envs stepped together by one compiled call per step."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode
+from gymnasium.vector.utils import batch_space
+
+from lab.sim.core import OUTCOMES, resolve_world
+from lab.sim.env import _OPTION_KEYS, action_space, build_sim, observation_space
+from lab.sim.rewards import TERM_NAMES
+from lab.sim.robot import RobotSpec
+from lab.sim.world import World
+
+WorldLike = str | Path | Mapping[str, Any] | World
+
+
+class NavVecEnv(gym.vector.VectorEnv):
+    """B independent ``NavEnv``s (each with its own world and RNG) in one batch.
+
+    Given the same seeds it behaves exactly like B single envs: ``reset(seed=s)`` seeds env i
+    with ``s + i`` (a list seeds each env), as Gymnasium's own vector envs do; the constructor's
+    ``seed`` is used by a first ``reset()`` that passes none.
+
+    ``worlds`` is one world for all envs or a list of B. ``reset`` ``options`` (``start``,
+    ``goal``, ``world``) apply to every env being reset; ``options["reset_mask"]`` (bool[B])
+    resets only some envs.
+
+    Autoreset (``autoreset_mode``), Gymnasium's semantics:
+
+    * ``NEXT_STEP`` (default): the step that ends an episode returns its true last
+      observation; the *next* ``step`` ignores that env's action, resets it, and returns the
+      first observation of the new episode with reward 0 and terminated = truncated = False.
+    * ``SAME_STEP``: an ending env is reset within the same step; the returned observation is
+      the new episode's first, the last one is in ``infos["final_obs"]`` (object array) and
+      the last info in ``infos["final_info"]``, both masked by ``"_final_obs"``/``"_final_info"``.
+    * ``DISABLED``: envs are never reset by ``step``; call ``reset(options={"reset_mask": m})``.
+
+    Infos are dicts of arrays with ``"_key"`` masks: ``ranges`` [B, n] (m), ``path_length``,
+    ``shortest_path``, ``distance_to_goal`` [B], ``pose`` [B, 3], ``reward_terms`` {term: [B]}
+    and ``outcome``, an object array set (and masked True) where an episode ended this step.
+    """
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        worlds: WorldLike | Sequence[WorldLike] = "cluttered",
+        seed: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        robot: str | RobotSpec = "burger",
+        lidar_beams: int = 36,
+        lidar_fov: float = 2.0 * math.pi,
+        lidar_range: tuple[float, float] = (0.12, 3.5),
+        lidar_noise_std: float = 0.0,
+        reward: str | Mapping[str, float] = "default",
+        max_episode_steps: int | None = 500,
+        dt: float = 0.1,
+        goal_radius: float = 0.3,
+        allow_reverse: bool = False,
+        shortest_path: bool = True,
+    ) -> None:
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs: must be a positive integer, got {num_envs!r}")
+        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        self.num_envs = num_envs
+        self.sim = build_sim(
+            num_envs,
+            robot,
+            lidar_beams,
+            lidar_fov,
+            lidar_range,
+            lidar_noise_std,
+            reward,
+            max_episode_steps,
+            dt,
+            goal_radius,
+            allow_reverse,
+            shortest_path,
+        )
+        if isinstance(worlds, Sequence) and not isinstance(worlds, str):
+            if len(worlds) != num_envs:
+                raise ValueError(f"worlds: got {len(worlds)} worlds for num_envs={num_envs}")
+            resolved = [resolve_world(w) for w in worlds]
+        else:
+            resolved = [resolve_world(worlds)] * num_envs
+        self.sim.worlds[:] = resolved
+        self.metadata = {"autoreset_mode": self.autoreset_mode, "render_modes": []}
+        self.single_observation_space = observation_space(self.sim.lidar.beams)
+        self.single_action_space = action_space()
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.beam_angles = self.sim.angles.astype(np.float32)
+        self._seed = seed
+        self._rngs: list[np.random.Generator] | None = None
+        self._needs_reset = np.zeros(num_envs, dtype=np.bool_)
+        self._all = np.ones(num_envs, dtype=np.bool_)
+
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        options = dict(options or {})
+        mask = np.asarray(options.pop("reset_mask", self._all), dtype=np.bool_)
+        if mask.shape != (self.num_envs,):
+            raise ValueError(
+                f"options.reset_mask: must be bool[{self.num_envs}], got shape {mask.shape}"
+            )
+        unknown = set(options) - _OPTION_KEYS
+        if unknown:
+            raise ValueError(f"options.{sorted(unknown)[0]}: unknown; allowed {_OPTION_KEYS}")
+        if seed is None and self._rngs is None:
+            seed = self._seed
+        if seed is not None or self._rngs is None:
+            seeds = _env_seeds(seed, self.num_envs)
+            fresh = [seeding.np_random(s)[0] for s in seeds]
+            self._rngs = [
+                fresh[i] if mask[i] or self._rngs is None else self._rngs[i]
+                for i in range(self.num_envs)
+            ]
+        idx = np.flatnonzero(mask).tolist()
+        self.sim.reset_envs(idx, [self._rngs[i] for i in idx], options)
+        self._needs_reset[mask] = False
+        return self.sim.obs.copy(), self._infos(np.zeros(self.num_envs, dtype=np.int8))
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if self._rngs is None:
+            raise RuntimeError("reset() must be called before step()")
+        sim = self.sim
+        actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 2)
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._needs_reset.any():
+            active = ~self._needs_reset
+            idx = np.flatnonzero(self._needs_reset).tolist()
+            sim.reset_envs(idx, [self._rngs[i] for i in idx], {})
+        else:
+            active = self._all
+        sim.step(actions, active, self._rngs)
+        codes = np.where(active, sim.outcomes, 0).astype(np.int8)
+        rewards = np.where(active, sim.rewards, 0.0)
+        terminated = (codes == 1) | (codes == 2)
+        truncated = codes == 3
+        done = terminated | truncated
+        obs = sim.obs.copy()
+        infos = self._infos(codes)
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            final_obs = np.full(self.num_envs, None, dtype=object)
+            for i in np.flatnonzero(done):
+                final_obs[i] = obs[i]
+            final_info = infos
+            idx = np.flatnonzero(done).tolist()
+            sim.reset_envs(idx, [self._rngs[i] for i in idx], {})
+            obs = sim.obs.copy()
+            infos = self._infos(codes)
+            infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
+            infos["final_info"], infos["_final_info"] = final_info, done.copy()
+        self._needs_reset = (
+            done
+            if self.autoreset_mode == AutoresetMode.NEXT_STEP
+            else np.zeros(self.num_envs, dtype=np.bool_)
+        )
+        return obs, rewards, terminated, truncated, infos
+
+    def _infos(self, codes: np.ndarray) -> dict[str, Any]:
+        sim, st, every = self.sim, self.sim.state, self._all.copy()
+        ended = codes > 0
+        outcome = np.full(self.num_envs, None, dtype=object)
+        for i in np.flatnonzero(ended):
+            outcome[i] = OUTCOMES[codes[i]]
+        terms: dict[str, Any] = {n: sim.terms[:, k].copy() for k, n in enumerate(TERM_NAMES)}
+        terms.update({f"_{n}": every for n in TERM_NAMES})
+        return {
+            "outcome": outcome,
+            "_outcome": ended,
+            "ranges": sim.ranges.copy(),
+            "_ranges": every,
+            "path_length": st[:, 6].copy(),
+            "_path_length": every,
+            "shortest_path": sim.shortest.copy(),
+            "_shortest_path": every,
+            "distance_to_goal": st[:, 5].copy(),
+            "_distance_to_goal": every,
+            "pose": st[:, :3].copy(),
+            "_pose": every,
+            "reward_terms": terms,
+            "_reward_terms": every,
+        }
+
+    @property
+    def worlds(self) -> list[World]:
+        """The world each env simulates (this episode's layout for procedural worlds)."""
+        return [e or w for e, w in zip(self.sim.episode_worlds, self.sim.worlds, strict=True)]
+
+    def set_world(self, i: int, world: WorldLike) -> None:
+        """Swap env i's world between steps, keeping its robot and goal where they are."""
+        self.sim.set_world(i, resolve_world(world))
+
+
+def _env_seeds(seed: int | Sequence[int | None] | None, n: int) -> list[int | None]:
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, int | np.integer):
+        return [int(seed) + i for i in range(n)]
+    seeds = list(seed)
+    if len(seeds) != n:
+        raise ValueError(f"seed: expected {n} seeds, got {len(seeds)}")
+    return seeds

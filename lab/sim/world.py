@@ -1,0 +1,201 @@
+"""The World model: arena, obstacles, optional start and goal — one JSON format everywhere.
+
+Format version 1 (presets, files, the UI editor and eval sets all use it)::
+
+    {"version": 1, "name": "cluttered", "procedural": false,
+     "arena": {"width": 3.7, "height": 3.85},
+     "obstacles": [{"kind": "circle", "x": -0.293, "y": -1.061, "radius": 0.239},
+                   {"kind": "box", "x": 0.184, "y": 0.422, "width": 0.081, "height": 0.732,
+                    "yaw": 0.604},
+                   {"kind": "polygon", "points": [[0, 0], [0.3, 0], [0.1, 0.4]]},
+                   {"kind": "segment", "x1": 0, "y1": 0, "x2": 1, "y2": 0, "thickness": 0.05},
+                   {"kind": "circle", "x": 0.5, "y": -0.5, "radius": 0.1,
+                    "velocity": [0.1, 0.05]}],
+     "start": {"x": -1.0, "y": 0.0, "yaw": 0.0},
+     "goal": {"x": 1.0, "y": 1.0}}
+
+``start``/``goal`` may be omitted or null: each episode then samples them. ``procedural: true``
+(the ``random`` preset) asks the env for a fresh seeded layout every episode; its ``obstacles``
+are one example layout.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lab.sim.shapes import (
+    Arena,
+    Box,
+    Circle,
+    Obstacle,
+    Point,
+    Pose,
+    WorldError,
+    extent,
+    obstacle_from_dict,
+)
+
+FORMAT_VERSION = 1
+_PRESETS = ("empty", "cluttered", "escape", "random", "moving")
+_ALLOWED_KEYS = {"version", "name", "arena", "obstacles", "start", "goal", "procedural"}
+
+
+@dataclass
+class World:
+    """A navigation world: a walled arena centred on the origin and the obstacles inside it."""
+
+    arena: Arena
+    obstacles: list[Obstacle] = field(default_factory=list)
+    start: Pose | None = None
+    goal: Point | None = None
+    name: str = "world"
+    procedural: bool = False
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Check what a shape cannot check alone: start, goal and movers inside the arena."""
+        if self.start is not None and not self.arena.contains(self.start.x, self.start.y):
+            raise WorldError(
+                f"start: ({self.start.x:g}, {self.start.y:g}) is outside the arena "
+                f"(|x| <= {self.arena.width / 2:g}, |y| <= {self.arena.height / 2:g})"
+            )
+        if self.goal is not None and not self.arena.contains(self.goal.x, self.goal.y):
+            raise WorldError(
+                f"goal: ({self.goal.x:g}, {self.goal.y:g}) is outside the arena "
+                f"(|x| <= {self.arena.width / 2:g}, |y| <= {self.arena.height / 2:g})"
+            )
+        hw, hh = self.arena.width / 2, self.arena.height / 2
+        for i, ob in enumerate(self.obstacles):
+            if ob.velocity is None:
+                continue
+            x0, y0, x1, y1 = extent(ob)
+            if x0 < -hw or x1 > hw or y0 < -hh or y1 > hh:
+                raise WorldError(
+                    f"obstacles[{i}]: a moving obstacle must start fully inside "
+                    f"the arena (|x| <= {hw:g}, |y| <= {hh:g})"
+                )
+
+    @property
+    def moving(self) -> bool:
+        """True when some obstacle has a velocity."""
+        return any(ob.velocity is not None for ob in self.obstacles)
+
+    # --- JSON -----------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, d: Any) -> World:
+        """Build and validate a world from its version-1 dict."""
+        if not isinstance(d, dict):
+            raise WorldError(f"world: must be a JSON object, got {type(d).__name__}")
+        unknown = sorted(set(d) - _ALLOWED_KEYS)
+        if unknown:
+            raise WorldError(f"{unknown[0]}: unknown field (allowed: {sorted(_ALLOWED_KEYS)})")
+        if d.get("version", FORMAT_VERSION) != FORMAT_VERSION:
+            raise WorldError(f"version: must be {FORMAT_VERSION}, got {d['version']!r}")
+        if "arena" not in d:
+            raise WorldError("arena: missing (an object with width and height is required)")
+        obstacles = d.get("obstacles", [])
+        if not isinstance(obstacles, list):
+            raise WorldError("obstacles: must be a list")
+        name = d.get("name", "world")
+        if not isinstance(name, str):
+            raise WorldError(f"name: must be a string, got {name!r}")
+        procedural = d.get("procedural", False)
+        if not isinstance(procedural, bool):
+            raise WorldError(f"procedural: must be true or false, got {procedural!r}")
+        return cls(
+            arena=Arena.from_dict(d["arena"]),
+            obstacles=[obstacle_from_dict(o, f"obstacles[{i}]") for i, o in enumerate(obstacles)],
+            start=None if d.get("start") is None else Pose.from_dict(d["start"]),
+            goal=None if d.get("goal") is None else Point.from_dict(d["goal"]),
+            name=name,
+            procedural=procedural,
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "version": FORMAT_VERSION,
+            "name": self.name,
+            "procedural": self.procedural,
+            "arena": self.arena.to_dict(),
+            "obstacles": [o.to_dict() for o in self.obstacles],
+            "start": None if self.start is None else self.start.to_dict(),
+            "goal": None if self.goal is None else self.goal.to_dict(),
+        }
+
+    @classmethod
+    def from_json(cls, text_or_path: str | Path) -> World:
+        """Parse JSON text, or read it from a path (a ``Path`` or a string naming a file)."""
+        if isinstance(text_or_path, Path) or not str(text_or_path).lstrip().startswith("{"):
+            path = Path(text_or_path)
+            if not path.is_file():
+                raise FileNotFoundError(f"world file not found: {path}")
+            text = path.read_text()
+        else:
+            text = str(text_or_path)
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise WorldError(f"world: invalid JSON ({err})") from err
+        return cls.from_dict(data)
+
+    def to_json(self, indent: int | None = 2) -> str:
+        return json.dumps(self.to_dict(), indent=indent)
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(self.to_json() + "\n")
+
+    # --- presets --------------------------------------------------------------------------
+    @staticmethod
+    def presets() -> list[str]:
+        return list(_PRESETS)
+
+    @classmethod
+    def preset(cls, name: str, seed: int | None = None) -> World:
+        """A named world; for ``random`` a ``seed`` picks the layout (default: the saved one)."""
+        if name not in _PRESETS:
+            raise WorldError(f"world: unknown preset {name!r}; presets: {list(_PRESETS)}")
+        text = resources.files("lab.sim").joinpath("worlds").joinpath(f"{name}.json").read_text()
+        world = cls.from_json(text)
+        if world.procedural and seed is not None:
+            world = world.regenerate(np.random.default_rng(seed))
+        return world
+
+    def regenerate(self, rng: np.random.Generator) -> World:
+        """A copy with a fresh random layout of circles and boxes (for procedural worlds)."""
+        return replace(self, obstacles=random_layout(self.arena, rng))
+
+
+def random_layout(arena: Arena, rng: np.random.Generator, gap: float = 0.45) -> list[Obstacle]:
+    """Two to four circles and two to four boxes, placed at random with ``gap`` m between
+    their bounding circles (wide enough for either robot) and away from the walls."""
+    n_circles, n_boxes = int(rng.integers(2, 5)), int(rng.integers(2, 5))
+    kinds = ["circle"] * n_circles + ["box"] * n_boxes
+    placed: list[tuple[float, float, float]] = []
+    out: list[Obstacle] = []
+    hw, hh = arena.width / 2, arena.height / 2
+    for kind in kinds:
+        for _ in range(200):
+            if kind == "circle":
+                r = float(rng.uniform(0.1, 0.3))
+                size = (r,)
+                bound = r
+            else:
+                w, h = float(rng.uniform(0.05, 0.8)), float(rng.uniform(0.05, 0.8))
+                size = (w, h, float(rng.uniform(-math.pi, math.pi)))
+                bound = math.hypot(w, h) / 2
+            x = float(rng.uniform(-hw + bound + 0.2, hw - bound - 0.2))
+            y = float(rng.uniform(-hh + bound + 0.2, hh - bound - 0.2))
+            if all(math.hypot(x - px, y - py) >= bound + pb + gap for px, py, pb in placed):
+                placed.append((x, y, bound))
+                out.append(Circle(x, y, size[0]) if kind == "circle" else Box(x, y, *size))
+                break
+    return out

@@ -1,0 +1,158 @@
+"""NavEnv: the Gymnasium contract, registration, options, info and determinism."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import lab.sim
+from lab.sim import ENV_ID, NavEnv, World, WorldError
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {},
+        {"world": "random", "lidar_noise_std": 0.01},
+        {"world": "moving", "robot": "waffle_pi", "allow_reverse": True, "lidar_beams": 360},
+    ],
+)
+def test_check_env(kwargs: dict) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the checker's warnings are failures here
+        check_env(NavEnv(**kwargs), skip_render_check=True)
+
+
+def test_make_with_the_documented_kwargs(tmp_path) -> None:
+    path = tmp_path / "escape.json"
+    World.preset("escape").save(path)
+    for world in ("cluttered", str(path), World.preset("empty").to_dict()):
+        env = gym.make(
+            ENV_ID,
+            world=world,
+            robot="burger",
+            lidar_beams=24,
+            lidar_noise_std=0.0,
+            reward={"goal": 1.0, "collision": -1.0},
+            max_episode_steps=5,
+            dt=0.1,
+        )
+        obs, info = env.reset(seed=3)
+        assert obs.shape == (29,) and env.unwrapped.beam_angles.shape == (24,)
+        for _ in range(5):
+            _, _, terminated, truncated, info = env.step(np.array([-1.0, 0.2], np.float32))
+        assert truncated and not terminated and info["outcome"] == "timeout"
+
+
+def test_own_step_limit_truncates_with_timeout() -> None:
+    env = NavEnv("empty", max_episode_steps=3)
+    env.reset(seed=0)
+    results = [env.step(np.array([-1.0, 0.0], np.float32)) for _ in range(3)]
+    assert [r[3] for r in results] == [False, False, True]
+    assert [r[4]["outcome"] for r in results] == [None, None, "timeout"]
+
+
+def test_reset_places_the_robot_exactly_and_reports_info() -> None:
+    env = NavEnv("cluttered")
+    obs, info = env.reset(
+        seed=0, options={"start": {"x": -1.0, "y": 0.2, "yaw": 2.0}, "goal": {"x": 1.2, "y": 1.0}}
+    )
+    assert env.unwrapped.pose == (-1.0, 0.2, 2.0) == info["pose"]
+    d = math.hypot(2.2, 0.8)
+    assert info["distance_to_goal"] == pytest.approx(d)
+    assert info["shortest_path"] >= d - 1e-9 and math.isfinite(info["shortest_path"])
+    assert info["path_length"] == 0.0 and info["outcome"] is None
+    assert info["ranges"].dtype == np.float32 and info["ranges"].shape == (36,)
+    np.testing.assert_allclose(obs[:36], info["ranges"] / 3.5, rtol=1e-6)
+    bearing = math.atan2(0.8, 2.2) - 2.0
+    np.testing.assert_allclose(
+        obs[36:],
+        [d / math.hypot(3.7, 3.85), math.sin(bearing), math.cos(bearing), 0.0, 0.0],
+        atol=1e-6,
+    )
+    np.testing.assert_allclose(env.unwrapped.beam_angles, 2 * np.pi * np.arange(36) / 36, rtol=1e-6)
+    obs, _, _, _, info = env.step(np.array([0.5, -0.25], np.float32))
+    np.testing.assert_allclose(obs[-2:], [0.5, -0.25])
+    assert set(info["reward_terms"]) == set(lab.sim.REWARD_TERMS)
+
+
+def test_sampled_starts_are_free_and_goals_far() -> None:
+    env = NavEnv("cluttered")
+    for seed in range(30):
+        _, info = env.reset(seed=seed)
+        assert info["ranges"].min() > 0.105 + 0.09  # 0.1 m clearance (beams see less)
+        assert info["distance_to_goal"] >= 1.0 and math.isfinite(info["shortest_path"])
+
+
+def test_seeded_determinism() -> None:
+    def rollout(seed: int) -> np.ndarray:
+        env = NavEnv("random", lidar_noise_std=0.02)
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(0)
+        out = [obs]
+        for _ in range(200):
+            obs, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+            out.append(obs)
+            if terminated or truncated:
+                out.append(env.reset()[0])
+        return np.array(out)
+
+    a, b, c = rollout(7), rollout(7), rollout(8)
+    np.testing.assert_array_equal(a, b)
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+def test_procedural_world_changes_every_episode() -> None:
+    env = NavEnv("random")
+    env.reset(seed=1)
+    first = env.unwrapped.world.obstacles
+    env.reset()
+    assert env.unwrapped.world.obstacles != first and env.unwrapped.world.procedural
+
+
+def test_set_world_keeps_the_robot() -> None:
+    env = NavEnv("empty")
+    env.reset(seed=0, options={"start": {"x": 0.0, "y": 0.0}, "goal": {"x": 1.0, "y": 1.0}})
+    env.step(np.array([1.0, 0.0], np.float32))
+    pose = env.unwrapped.pose
+    env.unwrapped.set_world(
+        {
+            "arena": {"width": 3.7, "height": 3.85},
+            "obstacles": [{"kind": "circle", "x": 0.5, "y": 0.0, "radius": 0.1}],
+        }
+    )
+    assert env.unwrapped.pose == pose
+    _, _, _, _, info = env.step(np.array([-1.0, 0.0], np.float32))
+    assert info["ranges"][0] == pytest.approx(0.5 - 0.1 - 0.022, abs=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"lidar_beams": 0}, "lidar_beams: must be an integer in"),
+        ({"lidar_range": (1.0, 0.5)}, "lidar_range: must satisfy"),
+        ({"robot": "roomba"}, "robot: must be one of"),
+        ({"dt": 0.0}, "dt: must be > 0"),
+        ({"max_episode_steps": 0}, "max_episode_steps: must be a positive integer"),
+        ({"world": "nowhere"}, "world file not found"),
+        ({"reward": "dense"}, "reward: unknown preset"),
+    ],
+)
+def test_bad_arguments_name_the_field(kwargs: dict, message: str) -> None:
+    with pytest.raises((ValueError, FileNotFoundError), match=message):
+        NavEnv(**kwargs)
+
+
+def test_bad_reset_options() -> None:
+    env = NavEnv("cluttered")
+    with pytest.raises(WorldError, match=r"start: .* in collision"):
+        env.reset(options={"start": {"x": -0.293, "y": -1.061}})
+    with pytest.raises(WorldError, match=r"goal: .* outside the arena"):
+        env.reset(options={"goal": {"x": 9.0, "y": 0.0}})
+    with pytest.raises(ValueError, match=r"options.speed: unknown"):
+        env.reset(options={"speed": 1})

@@ -1,0 +1,92 @@
+"""Moving obstacles stay in bounds and off the robot at reset; shortest paths are right."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from lab.sim import Arena, Box, Circle, NavEnv, NavVecEnv, Point, Pose, World, shortest_path_length
+from lab.sim.geometry import clearance_np, compile_world
+
+
+def test_moving_obstacles_stay_inside_and_off_static_shapes() -> None:
+    venv = NavVecEnv(8, "moving", seed=0, shortest_path=False)
+    venv.reset()
+    sim = venv.sim
+    static = compile_world(World.preset("moving"), static_only=True)
+    start = sim.bodies[:, :, :2].copy()
+    rng = np.random.default_rng(0)
+    for _ in range(600):
+        venv.step(rng.uniform(-1, 1, (8, 2)))
+        for i in range(8):
+            b = sim.bodies[i, : sim.counts[i, 3]]
+            assert (np.abs(b[:, 0]) + b[:, 5] <= 3.7 / 2 + 1e-9).all()
+            assert (np.abs(b[:, 1]) + b[:, 6] <= 3.85 / 2 + 1e-9).all()
+            assert (clearance_np(static, b[:, :2], walls=False) >= b[:, 4] - 1e-9).all()
+    assert np.abs(sim.bodies[:, :, :2] - start).max() > 0.5  # they really moved
+
+
+def test_moving_obstacles_never_overlap_the_robot_at_reset() -> None:
+    env = NavEnv("moving")
+    for seed in range(40):
+        env.reset(seed=seed)
+        x, y, _ = env.unwrapped.pose
+        geom = compile_world(World(env.unwrapped.world.arena, env.unwrapped.current_obstacles()))
+        assert clearance_np(geom, np.array([[x, y]]))[0] > 0.105 + 0.1 - 1e-9
+        for _ in range(int(seed) * 3):  # let them move before the next reset
+            env.step(np.array([-1.0, 0.0], np.float32))
+
+
+def test_current_obstacles_follow_the_bodies() -> None:
+    env = NavEnv(
+        {
+            "arena": {"width": 4, "height": 4},
+            "obstacles": [
+                {"kind": "circle", "x": 0.0, "y": 1.0, "radius": 0.1, "velocity": [0.5, 0.0]}
+            ],
+        }
+    )
+    env.reset(seed=0, options={"start": {"x": -1.0, "y": -1.0}, "goal": {"x": 1.0, "y": -1.0}})
+    for _ in range(10):
+        env.step(np.array([-1.0, 0.0], np.float32))
+    moved = env.unwrapped.current_obstacles()[0]
+    assert moved.x == pytest.approx(0.5) and moved.velocity == (0.5, 0.0)
+    for _ in range(40):  # reaches x = 1.9 at t = 3.8 s, then comes back
+        env.step(np.array([-1.0, 0.0], np.float32))
+    moved = env.unwrapped.current_obstacles()[0]
+    assert moved.velocity == (-0.5, 0.0) and moved.x == pytest.approx(2 * 1.9 - 2.5)
+
+
+def test_shortest_path_straight_and_around_a_circle() -> None:
+    empty = World(Arena(6, 6))
+    assert shortest_path_length(empty, Pose(-2, 0), Point(2, 1), 0.105) == pytest.approx(
+        math.hypot(4, 1)
+    )
+    world = World(Arena(6, 6), [Circle(0.0, 0.0, 0.5)])
+    a, rho = 2.0, 0.5 + 0.105
+    exact = 2 * math.sqrt(a * a - rho * rho) + rho * (math.pi - 2 * math.acos(rho / a))
+    got = shortest_path_length(world, Pose(-a, 0), Point(a, 0), 0.105)
+    assert exact - 1e-9 <= got <= exact * 1.013
+
+
+def test_shortest_path_around_a_wall_and_unreachable_goals() -> None:
+    wall = World(Arena(6, 6), [Box(0.0, 0.0, 0.1, 4.0)])  # tips at y = ±2, gaps of 1 m
+    r = 0.105
+    got = shortest_path_length(wall, Pose(-1, 0), Point(1, 0), r)
+    corner = (0.05, 2.0)  # the path bends round the wall's tip at distance r
+    lower = 2 * math.hypot(1 - corner[0], corner[1] + r) - 0.01
+    assert lower <= got <= 2 * math.hypot(1.0, 2.0 + r) * 1.013 + 0.1
+    split = World(Arena(6, 6), [Box(0.0, 0.0, 0.1, 6.0)])
+    assert shortest_path_length(split, Pose(-1, 0), Point(1, 0), r) == math.inf
+    assert shortest_path_length(wall, Pose(0.0, 0.0), Point(1, 0), r) == math.inf
+
+
+def test_escape_path_goes_round_the_wall() -> None:
+    escape = World.preset("escape")
+    straight = math.hypot(2.0, 1.0)
+    length = shortest_path_length(escape, escape.start, escape.goal, 0.105)
+    assert straight + 0.2 < length < 2 * straight
+    wider = shortest_path_length(escape, escape.start, escape.goal, 0.19)
+    assert wider >= length - 1e-9
