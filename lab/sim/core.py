@@ -277,6 +277,9 @@ class BatchSim:
     def pose(self, i: int) -> tuple[float, float, float]:
         return float(self.state[i, 0]), float(self.state[i, 1]), float(self.state[i, 2])
 
+    def goal(self, i: int) -> tuple[float, float]:
+        return float(self.state[i, S_GX]), float(self.state[i, S_GY])
+
     def path_length(self, i: int) -> float:
         return float(self.state[i, S_PATH])
 

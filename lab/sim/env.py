@@ -169,6 +169,11 @@ class NavEnv(gym.Env):
         return self.sim.pose(0)
 
     @property
+    def goal(self) -> tuple[float, float]:
+        """This episode's goal (x, y)."""
+        return self.sim.goal(0)
+
+    @property
     def robot(self) -> RobotSpec:
         return self.sim.robot
 

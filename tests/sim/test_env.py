@@ -63,6 +63,7 @@ def test_reset_places_the_robot_exactly_and_reports_info() -> None:
         seed=0, options={"start": {"x": -1.0, "y": 0.2, "yaw": 2.0}, "goal": {"x": 1.2, "y": 1.0}}
     )
     assert env.unwrapped.pose == (-1.0, 0.2, 2.0) == info["pose"]
+    assert env.unwrapped.goal == (1.2, 1.0)
     d = math.hypot(2.2, 0.8)
     assert info["distance_to_goal"] == pytest.approx(d)
     assert info["shortest_path"] >= d - 1e-9 and math.isfinite(info["shortest_path"])
