@@ -192,6 +192,27 @@ def _run_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_serve(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("serve", help="start the browser lab (viser) on a shipped policy")
+    p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=8080, help="port (default 8080; next free if taken)")
+    p.add_argument("--world", default="cluttered", help="preset name or world JSON file")
+    p.add_argument("--runs", default="runs", help="runs folder (default runs/)")
+
+
+def _run_serve(args: argparse.Namespace) -> int:
+    from lab.ui import serve
+
+    serve(
+        args.host,
+        args.port,
+        args.world,
+        args.runs,
+        announce=lambda url: print(f"Mapless Lab: open {url}  (Ctrl-C stops)", flush=True),
+    )
+    return 0
+
+
 COMMANDS: dict[str, tuple[Callable, Callable]] = {
     "bench": (_add_bench, _run_bench),
     "tune": (_add_tune, _run_tune),
@@ -200,6 +221,7 @@ COMMANDS: dict[str, tuple[Callable, Callable]] = {
     "runs": (_add_runs, _run_runs),
     "plot": (_add_plot, _run_plot),
     "export": (_add_export, _run_export),
+    "serve": (_add_serve, _run_serve),
 }
 
 

@@ -46,10 +46,12 @@ class Editor:
         self.armed: str | None = None  # obstacle kind the next floor click adds
         self._gizmo: viser.TransformControlsHandle | None = None
         self._dragging = False
+        self._drag_error: ValueError | None = None
         self._syncing = False
         self._build_gui()
         server.scene.on_click()(guarded(server, "Add obstacle")(self._on_scene_click))
         doc.subscribe(self._on_world_changed)
+        self._sync_random_checkbox()
 
     # --- the panel -------------------------------------------------------------------------
 
@@ -188,20 +190,47 @@ class Editor:
             position=(x, y, 0.26),
             wxyz=yaw_quaternion(yaw),
         )
-        gizmo.on_drag_start(lambda _: self._drag_started())
-        gizmo.on_update(guarded(self._server, "Drag")(lambda _: self._dragged(key, gizmo)))
-        gizmo.on_drag_end(lambda _: self._drag_ended())
+        on_event = guarded(self._server, "Drag")(lambda e: self._on_gizmo(key, e))
+
+        @gizmo.on_update
+        async def _(event: viser.TransformControlsEvent) -> None:
+            on_event(event)  # async: viser then keeps start / update / end in order
+
         return gizmo
 
-    def _drag_started(self) -> None:
+    def _on_gizmo(self, key: str, event: viser.TransformControlsEvent) -> None:
+        """One gizmo event. An invalid pose (an obstacle pushed through the arena wall) is
+        skipped and reported once, at release; the gizmo then snaps back to the last valid one."""
+        if key != self.selected:
+            return
+        if event.phase == "start":
+            self.begin_drag()
+            self._drag_error = None
+        x, y, _ = event.target.position
+        try:
+            self.drag_to(float(x), float(y), quaternion_yaw(event.target.wxyz))
+            self._drag_error = None
+        except ValueError as err:
+            self._drag_error = err
+        if event.phase == "end":
+            self.end_drag()
+            error, self._drag_error = self._drag_error, None
+            if error is not None:
+                raise error
+
+    def begin_drag(self) -> None:
+        """A gizmo drag starts: the edits until `end_drag` are one undo step."""
         self._dragging = True
         self._doc.begin_drag()
 
-    def _dragged(self, key: str, gizmo: viser.TransformControlsHandle) -> None:
-        x, y, _ = gizmo.position
-        self._doc.place(key, float(x), float(y), quaternion_yaw(gizmo.wxyz), record=False)
+    def drag_to(self, x: float, y: float, yaw: float) -> None:
+        """Put the selected item at pose (x, y, yaw) now (each gizmo update lands here)."""
+        if self.selected is None:
+            raise ValueError("Drag: nothing selected")
+        self._doc.place(self.selected, x, y, yaw, record=not self._dragging)
 
-    def _drag_ended(self) -> None:
+    def end_drag(self) -> None:
+        """The gizmo was released."""
         self._dragging = False
         self._refresh_selection()
 

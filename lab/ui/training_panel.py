@@ -23,7 +23,7 @@ from typing import Any
 import viser
 
 from lab.algos import ALGORITHMS
-from lab.server import ConfigError, ExperimentConfig, Job, JobManager, list_runs
+from lab.server import ExperimentConfig, Job, JobManager, list_runs
 from lab.sim import REWARD_PRESETS, REWARD_TERMS
 from lab.ui.notify import guarded, notify
 from lab.ui.world_doc import WorldDoc
@@ -115,8 +115,8 @@ class TrainingPanel:
         if lr_key is not None:
             hparams[lr_key] = float(self.lr.value)
         if batch_key is not None:
-            hparams[batch_key] = _as_int("algo." + batch_key, self.batch.value)
-        total = _as_int("train.total_steps", self.total_steps.value)
+            hparams[batch_key] = int(self.batch.value)
+        total = int(self.total_steps.value)
         every = max(1, total // CHECKPOINTS_PER_RUN)
         preset = REWARD_PRESETS[self.reward.value]
         weights = {
@@ -125,13 +125,14 @@ class TrainingPanel:
         return ExperimentConfig.from_dict(
             {
                 "name": f"{algo}-{self._doc.world.name}",
-                "world": {"inline": self._doc.data},
+                # TOML has no null: a random start/goal is written by leaving the key out
+                "world": {"inline": {k: v for k, v in self._doc.data.items() if v is not None}},
                 "reward": {"preset": self.reward.value, "weights": weights},
                 "algo": {"name": algo, **hparams},
                 "train": {
                     "total_steps": total,
-                    "num_envs": _as_int("train.num_envs", self.num_envs.value),
-                    "seed": _as_int("train.seed", self.seed.value),
+                    "num_envs": int(self.num_envs.value),
+                    "seed": int(self.seed.value),
                     "checkpoint_every": every,
                     "eval_every": every,
                     "eval_episodes": 10,
@@ -224,13 +225,6 @@ class TrainingPanel:
             f"**{job.id}**: {job.status} · step {p.step:,} / {total:,} · "
             f"{p.steps_per_s:,.0f} steps/s · ETA {eta} · return {ret}"
         )
-
-
-def _as_int(key: str, value: float) -> int:
-    """A whole number from a number field, or a ConfigError naming ``key``."""
-    if float(value) != int(value):
-        raise ConfigError(f"{key}: must be a whole number, got {value}")
-    return int(value)
 
 
 def _clock(seconds: float) -> str:

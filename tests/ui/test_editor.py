@@ -1,0 +1,105 @@
+"""The world editor's handlers, driven without a browser: drags, adds, sizes, presets, files."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import lab.ui.notify
+from lab.ui.app import LabApp
+
+
+@pytest.fixture
+def notes(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, str]]:
+    """Every notification the handlers raise, as (title, body)."""
+    seen: list[tuple[str, str]] = []
+
+    def record(server, title, body, **kwargs) -> None:
+        seen.append((title, body))
+
+    monkeypatch.setattr(lab.ui.notify, "notify", record)
+    return seen
+
+
+def obstacle(app: LabApp, i: int) -> dict:
+    return app.player.env.world.obstacles[i].to_dict()
+
+
+def test_dragging_an_obstacle_moves_it_in_the_playing_env_and_undoes_in_one_step(
+    app: LabApp,
+) -> None:
+    before = obstacle(app, 0)
+    robot = app.player.env.pose
+    app.editor.select("obstacle:0")
+    app.editor.begin_drag()
+    for k in range(1, 6):  # a drag is many small updates
+        app.editor.drag_to(before["x"] + 0.1 * k, before["y"] - 0.05 * k, 0.2)
+    app.editor.end_drag()
+    after = obstacle(app, 0)
+    assert (after["x"], after["y"], after["yaw"]) == pytest.approx(
+        (before["x"] + 0.5, before["y"] - 0.25, 0.2)
+    )
+    assert app.player.env.pose == robot  # the robot stays where it was
+    app.editor.undo_button.value = True
+    assert obstacle(app, 0) == before  # the whole drag is one undo step
+    assert not app.doc.can_undo
+
+
+def test_add_resize_delete_and_a_bad_size_changes_nothing(
+    app: LabApp, notes: list[tuple[str, str]]
+) -> None:
+    n = len(app.doc.data["obstacles"])
+    key = app.editor.add_at("circle", -1.2, -1.4)
+    assert key == f"obstacle:{n}" and app.editor.selected == key
+    assert len(app.player.env.world.obstacles) == n + 1
+    radius = app.editor.size_inputs["radius"]
+    assert radius.visible and not app.editor.size_inputs["width"].visible
+    radius.value = 0.25
+    assert app.doc.data["obstacles"][n]["radius"] == 0.25
+    radius.value = -1.0
+    assert app.doc.data["obstacles"][n]["radius"] == 0.25  # unchanged
+    assert radius.value == 0.25  # the field shows the value still in force
+    assert notes and "radius" in notes[-1][1] and "-1" in notes[-1][1]
+    app.editor.delete_button.value = True
+    assert len(app.doc.data["obstacles"]) == n and app.editor.selected is None
+
+
+def test_moving_the_goal_while_driving_sends_the_robot_to_the_new_goal(app: LabApp) -> None:
+    app.editor.random_start_goal.value = False  # cluttered samples them: fix a pair
+    assert app.doc.data["goal"] == {"x": 1.0, "y": 1.0}
+    app.editor.select("goal")
+    app.editor.drag_to(-1.2, 1.4, 0.0)
+    frames = []
+    app.player._render = frames.append
+    app.player.step_once()
+    assert frames[-1].goal == pytest.approx({"x": -1.2, "y": 1.4}, abs=1e-4)
+
+
+def test_presets_random_start_goal_and_files(
+    app: LabApp, tmp_path: Path, notes: list[tuple[str, str]]
+) -> None:
+    app.editor.preset.value = "escape"
+    assert app.player.env.world.name == "escape"
+    app.editor.random_start_goal.value = False
+    fixed = app.doc.data["start"]
+    app.editor.random_start_goal.value = True
+    assert app.doc.data["start"] is None and app.doc.data["goal"] is None
+    app.editor.random_start_goal.value = False
+    assert app.doc.data["start"] == fixed
+
+    path = tmp_path / "w.json"
+    app.editor.file.value = str(path)
+    app.editor.save_button.value = True
+    assert json.loads(path.read_text())["name"] == "escape"
+    app.editor.preset.value = "empty"
+    app.editor.load_button.value = True
+    assert app.player.env.world.name == "escape"
+
+    app.editor.file.value = str(tmp_path / "nope.json")
+    app.editor.load_button.value = True
+    assert "not found" in notes[-1][1] and app.player.env.world.name == "escape"
+    app.editor.file.value = str(tmp_path / "w.txt")
+    app.editor.save_button.value = True
+    assert "File: must end in .json" in notes[-1][1]

@@ -1,0 +1,128 @@
+"""Training, curves and checkpoint panels, driven without a browser."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lab.ui.notify
+from lab.server import Run, StochasticPolicy
+from lab.sim import World
+from lab.ui.app import LabApp
+from tests.ui.helpers import make_server
+
+
+@pytest.fixture
+def notes(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, str]]:
+    seen: list[tuple[str, str]] = []
+    monkeypatch.setattr(lab.ui.notify, "notify", lambda s, t, b, **k: seen.append((t, b)))
+    return seen
+
+
+@pytest.fixture
+def run_app(tiny_run: Run) -> Iterator[LabApp]:
+    """The lab whose runs folder holds the tiny trained run."""
+    server = make_server()
+    app = LabApp(
+        server,
+        World.preset("cluttered"),
+        runs_dir=tiny_run.path.parent,
+        shipped_policy=tiny_run.path / "missing.pt",
+    )
+    yield app
+    app.close()
+    server.stop()
+
+
+def wait_for(predicate, timeout: float = 60.0, what: str = "") -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.1)
+
+
+def test_start_a_tiny_run_from_the_form(app: LabApp) -> None:
+    t = app.training
+    t.algo.value = "td3"
+    t.total_steps.value = 400
+    t.num_envs.value = 1
+    t.start_button.value = True
+    jobs = app.jobs.jobs()
+    assert len(jobs) == 1 and t.selected_run_id == jobs[0].id
+    cfg = jobs[0].run.config
+    assert cfg.algo.name == "td3" and cfg.train.total_steps == 400
+    assert cfg.make_world().to_dict() == app.doc.world.to_dict()  # the edited world is saved
+    t.control.value = "Stop"
+    app.jobs.wait(jobs[0].id, timeout=60)
+    assert app.jobs.get(jobs[0].id).status in ("stopped", "finished")
+    assert not app.jobs.get(jobs[0].id).alive
+
+
+def test_a_bad_form_value_is_reported_by_key_and_starts_nothing(
+    app: LabApp, notes: list[tuple[str, str]]
+) -> None:
+    app.training.total_steps.value = 0
+    app.training.start_button.value = True
+    assert not app.jobs.jobs()
+    assert notes and "train.total_steps" in notes[-1][1]
+    app.training.total_steps.value = 1000
+    app.training.num_envs.value = 0
+    app.training.start_button.value = True
+    assert "train.num_envs" in notes[-1][1] and not app.jobs.jobs()
+    app.training.num_envs.value = 1
+    app.training.lr.value = -0.1
+    app.training.start_button.value = True
+    assert "learning_rate" in notes[-1][1] and not app.jobs.jobs()
+
+
+def test_checkpoint_slider_changes_the_playing_policy(run_app: LabApp, tiny_run: Run) -> None:
+    app = run_app
+    app.training.runs.value = tiny_run.id
+    steps = [s for s, _ in tiny_run.checkpoints()]
+    assert app.policy.slider.max == len(steps) - 1
+    assert app.player.policy_name.endswith(f"step_{steps[-1]}.pt")  # newest first
+    latest = app.player.policy
+    app.policy.slider.value = 0
+    assert app.player.policy_name.endswith(f"step_{steps[0]}.pt")
+    assert app.player.policy is not latest
+    obs = app.player.env.observation_space.sample()
+    assert not np.allclose(app.player.policy.act(obs), latest.act(obs))
+    app.policy.jump.value = "Best"
+    assert app.player.policy_name.endswith("best.pt") and not app.policy.follow.value
+    app.policy.deterministic.value = False
+    assert isinstance(app.player.policy, StochasticPolicy)
+
+
+def test_curves_show_the_runs_rows_and_a_comparison(run_app: LabApp, tiny_run: Run) -> None:
+    app = run_app
+    app.training.runs.value = tiny_run.id
+    episodes = tiny_run.episodes()
+    assert app.curves.points == len(episodes) > 0
+    _, raw, smooth, compare = app.curves.return_plot.data
+    assert np.array_equal(raw, episodes.sort_values("step")["return"].to_numpy())
+    assert smooth[0] == raw[0] and np.isnan(compare).all()
+    app.curves.compare.value = tiny_run.id
+    assert np.allclose(app.curves.return_plot.data[3], smooth)
+    steps, success, _ = app.curves.success_plot.data
+    assert len(steps) == len(tiny_run.evals()) and ((success >= 0) & (success <= 1)).all()
+
+
+def test_evaluate_here_reports_rates_in_the_edited_world(run_app: LabApp, tiny_run: Run) -> None:
+    app = run_app
+    app.training.runs.value = tiny_run.id
+    app.policy.episodes.value = 4
+    app.policy.eval_button.value = True
+    wait_for(lambda: app.policy.last_result is not None, what="evaluation")
+    res = app.policy.last_result
+    assert res["episodes"] == 4
+    assert res["success_rate"] + res["collision_rate"] + res["timeout_rate"] == pytest.approx(1)
+    assert "goal" in app.policy.eval_md.content
+
+
+def test_missing_shipped_policy_leaves_the_robot_standing(app: LabApp, tmp_path: Path) -> None:
+    assert app.player.policy is None
+    assert "No shipped policy" in app.policy.driving_md.content

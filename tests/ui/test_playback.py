@@ -1,0 +1,99 @@
+"""The playback thread: real-time frame rate, outcomes, live world edits, the goal it shows."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from lab.sim import World
+from lab.ui.playback import Frame, Player, goal_from_obs
+from tests.ui.helpers import Seeker, Straight
+
+
+def run_for(player: Player, seconds: float) -> None:
+    player.start()
+    player.play()
+    time.sleep(seconds)
+    player.pause()
+
+
+def test_view_updates_at_20_hz_or_more_while_playing() -> None:
+    frames: list[float] = []
+    player = Player(World.preset("cluttered"), render=lambda f: frames.append(time.monotonic()))
+    player.set_policy(Seeker(), "seeker")
+    try:
+        run_for(player, 1.5)
+    finally:
+        player.close()
+    rate = (len(frames) - 1) / (frames[-1] - frames[0])
+    assert rate >= 20.0, f"{rate:.1f} Hz"
+    assert len(frames) >= 30
+
+
+def test_a_policy_that_drives_into_a_wall_is_counted_as_a_collision() -> None:
+    outcomes: list[str] = []
+    player = Player(
+        World.preset("empty"),
+        render=lambda f: f.outcome and outcomes.append(f.outcome),
+        env_kwargs={"max_episode_steps": 400},
+    )
+    player.set_policy(Straight(), "straight")
+    player.set_speed(10.0)
+    try:
+        player.start()
+        player.play()
+        deadline = time.monotonic() + 8.0
+        while not outcomes and time.monotonic() < deadline:
+            time.sleep(0.1)
+    finally:
+        player.close()
+    assert outcomes and set(outcomes) == {"collision"}
+    assert player.counts["collision"] >= 1 and player.counts["goal"] == 0
+    player.reset_counts()
+    assert sum(player.counts.values()) == 0
+
+
+def test_the_seeker_reaches_fixed_goals_and_the_frame_shows_them() -> None:
+    world = World.from_dict(
+        {
+            **World.preset("empty").to_dict(),
+            "start": {"x": -1, "y": 0, "yaw": 0},
+            "goal": {"x": 1, "y": 1},
+        }
+    )
+    frames: list[Frame] = []
+    player = Player(world, render=frames.append)
+    player.set_policy(Seeker(), "seeker")
+    player.reset_episode()
+    first = frames[-1]
+    assert first.new_episode and first.start == {"x": -1.0, "y": 0.0, "yaw": 0.0}
+    assert first.goal == pytest.approx({"x": 1.0, "y": 1.0}, abs=1e-4)
+    for _ in range(200):
+        player.step_once()
+        if frames[-1].outcome:
+            break
+    assert frames[-1].outcome == "goal" and player.counts["goal"] == 1
+
+
+def test_goal_from_obs_matches_sampled_goals() -> None:
+    player = Player(World.preset("cluttered"), render=lambda f: None)
+    env = player.env
+    for seed in range(5):
+        obs, _ = env.reset(seed=seed)
+        goal = goal_from_obs(obs, env.pose, env.world)
+        obs2, _ = env.reset(seed=seed, options={"goal": goal})
+        assert obs2 == pytest.approx(obs, abs=1e-4)
+
+
+def test_editing_the_world_mid_episode_keeps_the_robot_in_place() -> None:
+    player = Player(World.preset("cluttered"), render=lambda f: None)
+    player.set_policy(Seeker(), "seeker")
+    for _ in range(5):
+        player.step_once()
+    pose = player.env.pose
+    data = player.env.world.to_dict()
+    data["obstacles"] = data["obstacles"][:1]
+    player.set_world(World.from_dict(data))
+    assert player.env.pose == pose
+    assert len(player.env.world.obstacles) == 1
