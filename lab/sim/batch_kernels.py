@@ -13,7 +13,7 @@ import math
 from numba import njit
 
 from lab.sim.kernels import (
-    _JIT,
+    JIT_OPTIONS,
     OUT_COLLISION,
     OUT_GOAL,
     OUT_NONE,
@@ -47,13 +47,13 @@ from lab.sim.kernels import (
     T_PROGRESS,
     T_PROXIMITY,
     T_TIME,
-    _cast,
-    _clearance,
+    cast_beams,
+    clearance_at,
     wrap,
 )
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def _contact(
     px, py, rb, m, circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm
 ):
@@ -97,7 +97,7 @@ def _contact(
     return depth, nx, ny
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def _move_bodies(
     circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm, hw, hh, dt
 ):
@@ -143,7 +143,7 @@ def _move_bodies(
                 segs[j, 3] += ddy
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def _sense(
     i,
     state,
@@ -168,11 +168,11 @@ def _sense(
     hw, hh = arena[i, 0], arena[i, 1]
     nc, nb, ns = counts[i, 0], counts[i, 1], counts[i, 2]
     rmin, rmax = params[P_RMIN], params[P_RMAX]
-    clear, clear_obs = _clearance(
+    clear, clear_obs = clearance_at(
         x, y, circles[i], nc, boxes[i], nb, segs[i], seg_poly[i], ns, hw, hh
     )
     t = scratch[2]
-    nearest = _cast(
+    nearest = cast_beams(
         x,
         y,
         yaw,
@@ -214,7 +214,7 @@ def _sense(
     return clear, nearest
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def observe_batch(
     idx,
     state,
@@ -253,7 +253,7 @@ def observe_batch(
         )
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def step_batch(
     active,
     actions,
@@ -330,7 +330,7 @@ def step_batch(
             yaw = wrap(yaw0 + w * h)
             travelled = abs(v) * h
             if sub < n_sub:
-                clear, _ = _clearance(
+                clear, _ = clearance_at(
                     x, y, circles[i], nc, boxes[i], nb, segs[i], seg_poly[i], ns, hw, hh
                 )
                 if clear <= radius:

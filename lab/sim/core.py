@@ -27,6 +27,7 @@ from lab.sim.shapes import Obstacle, Point, Pose, WorldError, translated
 from lab.sim.world import World
 
 OUTCOMES = (None, "goal", "collision", "timeout")
+_LAYOUT_TRIES = 20
 
 
 def resolve_world(world: str | Path | Mapping[str, Any] | World) -> World:
@@ -190,22 +191,28 @@ class BatchSim:
         world = self.worlds[i]
         if world is None:
             raise WorldError("world: no world given")
-        episode_world = world.regenerate(rng) if world.procedural else world
-        self.load_world(i, episode_world)
         radius = self.robot.radius
-        static = self._compiled(episode_world)[1]
+        for attempt in range(_LAYOUT_TRIES if world.procedural else 1):
+            episode_world = world.regenerate(rng) if world.procedural else world
+            static = self._compiled(episode_world)[1]
 
-        def planner(s: Pose, g: Point) -> float:
-            return shortest_path_length(static, s, g, radius)
+            def planner(s: Pose, g: Point, static: Geometry = static) -> float:
+                return shortest_path_length(static, s, g, radius)
 
-        start, goal, length = choose_start_goal(
-            episode_world,
-            self._compiled(episode_world)[0],
-            rng,
-            radius,
-            options,
-            planner if self.shortest_path else None,
-        )
+            try:
+                start, goal, length = choose_start_goal(
+                    episode_world,
+                    self._compiled(episode_world)[0],
+                    rng,
+                    radius,
+                    options,
+                    planner if self.shortest_path else None,
+                )
+                break
+            except WorldError:  # a fresh layout may block a fixed start or goal: redraw it
+                if attempt == _LAYOUT_TRIES - 1 or not world.procedural:
+                    raise
+        self.load_world(i, episode_world)
         row = self.state[i]
         row[:] = 0.0
         row[:3] = start.x, start.y, wrap_angle(start.yaw)

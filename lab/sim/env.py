@@ -197,8 +197,10 @@ class NavEnv(gym.Env):
         return self.sim.obs[0].copy(), self._info(None)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        self._action[0] = action
         sim = self.sim
+        if sim.episode_worlds[0] is None:
+            raise gym.error.ResetNeeded("reset() must be called before step()")
+        self._action[0] = action
         sim.step(self._action, self._active, [self.np_random])
         code = int(sim.outcomes[0])
         return (

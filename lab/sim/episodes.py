@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from lab.sim.geometry import Geometry
-from lab.sim.kernels import clearance_points
+from lab.sim.kernels import clearance_points, first_free
 from lab.sim.shapes import Point, Pose, WorldError
 from lab.sim.world import World
 
@@ -56,14 +56,26 @@ def _sample_point(
     mx, my = hw - radius - CLEARANCE, hh - radius - CLEARANCE
     if mx <= 0 or my <= 0:
         raise WorldError(f"arena: too small for a robot of radius {radius:g} m")
+    nx, ny = near if near is not None else (0.0, 0.0)
     for _ in range(_TRIES):
-        pts = rng.uniform(-1.0, 1.0, (_BATCH, 2)) * (mx, my)
-        ok = clearance(geom, pts) >= radius + CLEARANCE
-        if near is not None:
-            ok &= np.hypot(pts[:, 0] - near[0], pts[:, 1] - near[1]) >= min_distance
-        hits = np.flatnonzero(ok)
-        if len(hits):
-            return float(pts[hits[0], 0]), float(pts[hits[0], 1])
+        u = rng.random((_BATCH, 2))
+        k = first_free(
+            u,
+            mx,
+            my,
+            geom.circles,
+            geom.boxes,
+            geom.segs,
+            geom.seg_poly,
+            hw,
+            hh,
+            radius + CLEARANCE,
+            nx,
+            ny,
+            min_distance if near is not None else 0.0,
+        )
+        if k >= 0:
+            return float((2.0 * u[k, 0] - 1.0) * mx), float((2.0 * u[k, 1] - 1.0) * my)
     raise WorldError(
         f"world: found no free place for a robot of radius {radius:g} m "
         f"(with {CLEARANCE:g} m clearance) after {_TRIES * _BATCH} tries"

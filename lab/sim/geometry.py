@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lab.sim.kernels import _cast, _clearance
+from lab.sim.kernels import cast_beams, clearance_at
 from lab.sim.lidar import LidarSpec
 from lab.sim.shapes import Box, Circle, Polygon, Segment
 from lab.sim.world import World
@@ -208,7 +208,7 @@ def cast_rays(geom: Geometry, x: float, y: float, yaw: float, lidar: LidarSpec) 
     angles = lidar.angles()
     out, dxs, dys = np.empty(n), np.empty(n), np.empty(n)
     spacing = lidar.spacing if n > 1 else 2.0 * math.pi
-    _cast(
+    cast_beams(
         x,
         y,
         yaw,
@@ -230,7 +230,7 @@ def cast_rays(geom: Geometry, x: float, y: float, yaw: float, lidar: LidarSpec) 
         dys,
         out,
     )
-    _, inside = _clearance(
+    _, inside = clearance_at(
         x,
         y,
         geom.circles,

@@ -36,17 +36,17 @@ STATE_COLS = 10
 OUT_NONE, OUT_GOAL, OUT_COLLISION, OUT_TIMEOUT = 0, 1, 2, 3
 T_GOAL, T_COLLISION, T_PROGRESS, T_TIME, T_PROXIMITY, T_ANGULAR, T_FORWARD = range(7)
 
-_JIT = {"cache": True, "error_model": "numpy", "nogil": True}
+JIT_OPTIONS = {"cache": True, "error_model": "numpy", "nogil": True}
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def wrap(a):
     """Angle wrapped into [−π, π)."""
     return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
 
 
-@njit(**_JIT)
-def _clearance(px, py, circles, nc, boxes, nb, segs, seg_poly, ns, hw, hh):
+@njit(**JIT_OPTIONS)
+def clearance_at(px, py, circles, nc, boxes, nb, segs, seg_poly, ns, hw, hh):
     """(clearance to obstacles and walls, clearance to obstacles only) at (px, py)."""
     best = np.inf
     for j in range(nc):
@@ -83,7 +83,7 @@ def _clearance(px, py, circles, nc, boxes, nb, segs, seg_poly, ns, hw, hh):
     return min(best, walls), best
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def _window(px, py, yaw, cx, cy, rb, rmax, first, spacing, n, full, shift):
     """Beam indices [lo, hi] (unwrapped when full) whose rays can meet a bounding circle."""
     dx, dy = cx - px, cy - py
@@ -103,8 +103,8 @@ def _window(px, py, yaw, cx, cy, rb, rmax, first, spacing, n, full, shift):
     return max(lo, 0), min(hi, n - 1)
 
 
-@njit(**_JIT)
-def _cast(
+@njit(**JIT_OPTIONS)
+def cast_beams(
     px,
     py,
     yaw,
@@ -229,11 +229,11 @@ def _cast(
     return tmin_all
 
 
-@njit(**_JIT)
+@njit(**JIT_OPTIONS)
 def clearance_points(points, circles, boxes, segs, seg_poly, hw, hh, out):
     """Clearance (to obstacles and walls) at each of ``points`` [K, 2] into ``out`` [K]."""
     for k in range(points.shape[0]):
-        out[k], _ = _clearance(
+        out[k], _ = clearance_at(
             points[k, 0],
             points[k, 1],
             circles,
@@ -246,3 +246,29 @@ def clearance_points(points, circles, boxes, segs, seg_poly, hw, hh, out):
             hw,
             hh,
         )
+
+
+@njit(**JIT_OPTIONS)
+def first_free(u, mx, my, circles, boxes, segs, seg_poly, hw, hh, need, nx, ny, min_d):
+    """Index of the first candidate (x, y) = ((2u−1)·mx, (2u−1)·my) with clearance >= need
+    and at least min_d from (nx, ny); −1 if none. Candidates come from ``u`` [K, 2] in [0, 1)."""
+    for k in range(u.shape[0]):
+        x, y = (2.0 * u[k, 0] - 1.0) * mx, (2.0 * u[k, 1] - 1.0) * my
+        if min_d > 0.0 and math.hypot(x - nx, y - ny) < min_d:
+            continue
+        c, _ = clearance_at(
+            x,
+            y,
+            circles,
+            circles.shape[0],
+            boxes,
+            boxes.shape[0],
+            segs,
+            seg_poly,
+            segs.shape[0],
+            hw,
+            hh,
+        )
+        if c >= need:
+            return k
+    return -1

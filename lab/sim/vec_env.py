@@ -19,6 +19,7 @@ from lab.sim.rewards import TERM_NAMES
 from lab.sim.robot import RobotSpec
 from lab.sim.world import World
 
+OUTCOME_ARRAY = np.array(OUTCOMES, dtype=object)
 WorldLike = str | Path | Mapping[str, Any] | World
 
 
@@ -171,25 +172,25 @@ class NavVecEnv(gym.vector.VectorEnv):
         return obs, rewards, terminated, truncated, infos
 
     def _infos(self, codes: np.ndarray) -> dict[str, Any]:
-        sim, st, every = self.sim, self.sim.state, self._all.copy()
+        sim, every = self.sim, self._all.copy()
+        st, all_terms = sim.state.copy(), sim.terms.T.copy()  # one copy each, then views
         ended = codes > 0
         outcome = np.full(self.num_envs, None, dtype=object)
-        for i in np.flatnonzero(ended):
-            outcome[i] = OUTCOMES[codes[i]]
-        terms: dict[str, Any] = {n: sim.terms[:, k].copy() for k, n in enumerate(TERM_NAMES)}
+        outcome[ended] = OUTCOME_ARRAY[codes[ended]]
+        terms: dict[str, Any] = {n: all_terms[k] for k, n in enumerate(TERM_NAMES)}
         terms.update({f"_{n}": every for n in TERM_NAMES})
         return {
             "outcome": outcome,
             "_outcome": ended,
             "ranges": sim.ranges.copy(),
             "_ranges": every,
-            "path_length": st[:, 6].copy(),
+            "path_length": st[:, 6],
             "_path_length": every,
             "shortest_path": sim.shortest.copy(),
             "_shortest_path": every,
-            "distance_to_goal": st[:, 5].copy(),
+            "distance_to_goal": st[:, 5],
             "_distance_to_goal": every,
-            "pose": st[:, :3].copy(),
+            "pose": st[:, :3],
             "_pose": every,
             "reward_terms": terms,
             "_reward_terms": every,

@@ -157,3 +157,17 @@ def test_bad_reset_options() -> None:
         env.reset(options={"goal": {"x": 9.0, "y": 0.0}})
     with pytest.raises(ValueError, match=r"options.speed: unknown"):
         env.reset(options={"speed": 1})
+
+
+def test_procedural_layouts_are_redrawn_around_a_fixed_start() -> None:
+    random = World.preset("random").to_dict()
+    random["start"], random["goal"] = {"x": 0.0, "y": 0.0}, {"x": 1.2, "y": 1.2}
+    env = NavEnv(random)
+    for seed in range(10):
+        _, info = env.reset(seed=seed)
+        assert info["pose"][:2] == (0.0, 0.0) and info["ranges"].min() > 0.105
+
+
+def test_step_before_reset_is_an_error() -> None:
+    with pytest.raises(gym.error.ResetNeeded):
+        NavEnv().step(np.zeros(2, np.float32))
