@@ -17,11 +17,14 @@ from __future__ import annotations
 
 import importlib.util
 import logging
+import random
+import time
 import warnings
 from pathlib import Path
 from typing import Any
 
 import optuna
+import sqlalchemy.exc
 from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 
 log = logging.getLogger(__name__)
@@ -64,10 +67,19 @@ def make_storage(url: str) -> RDBStorage:
         engine_kwargs["connect_args"] = {"timeout": 60}
     else:
         engine_kwargs["pool_pre_ping"] = True
+    for _ in range(2):
+        try:
+            return _rdb_storage(url, engine_kwargs)
+        except (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.ProgrammingError):
+            # workers started together on a fresh database race to create Optuna's tables
+            time.sleep(0.5 + random.random())
+    return _rdb_storage(url, engine_kwargs)
+
+
+def _rdb_storage(url: str, engine_kwargs: dict[str, Any]) -> RDBStorage:
+    """Open the storage; errors other than the table-creation race become one-line ValueErrors."""
     try:
-        with (
-            warnings.catch_warnings()
-        ):  # heartbeats are marked experimental, and have been for years
+        with warnings.catch_warnings():  # heartbeats are marked experimental, for years now
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
             return RDBStorage(
                 storage_url(url),
@@ -76,7 +88,9 @@ def make_storage(url: str) -> RDBStorage:
                 grace_period=GRACE_PERIOD_S,
                 heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(max_retry=1),
             )
-    except (ImportError, ModuleNotFoundError) as err:
+    except (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.ProgrammingError):
+        raise
+    except ImportError as err:
         raise ValueError(f"--storage {url}: {err}") from err
     except Exception as err:  # SQLAlchemy's errors: bad URL, unreachable server, auth
         raise ValueError(f"--storage {url}: cannot open the storage: {err}") from err

@@ -1,0 +1,164 @@
+"""`lab tune` as real processes: resuming after kill -9, `--jobs` workers, and two workers
+sharing one study on a real PostgreSQL server (started by .ci/run)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import optuna
+import pytest
+import sqlalchemy
+from optuna.trial import TrialState
+
+from lab.cli import main
+from lab.server.tune import TuneSettings, tune
+from lab.server.tune.study import make_storage, storage_url
+
+SEARCH = '"algo.learning_rate" = { type = "float", low = 1e-4, high = 1e-2, log = true }'
+FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
+
+
+def lab_tune(exp: Path, *args: str, log: Path) -> subprocess.Popen:
+    """Start `lab tune` in its own process, its output going to ``log``."""
+    cmd = [
+        sys.executable,
+        "-m",
+        "lab.cli",
+        "tune",
+        str(exp),
+        "--objective",
+        "mean_return",
+        "--pruner",
+        "none",
+        *args,
+    ]
+    out = log.open("w")
+    return subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+
+
+def trials_of(study: str, storage: str) -> list[optuna.trial.FrozenTrial]:
+    try:
+        return optuna.load_study(study_name=study, storage=make_storage(storage)).trials
+    except KeyError:  # not created yet
+        return []
+
+
+def test_study_resumes_after_its_process_is_killed(write_experiment, tmp_path: Path) -> None:
+    exp = write_experiment(SEARCH)
+    storage = f"sqlite:///{tmp_path}/optuna.db"
+    common = ["--study", "r", "--storage", storage, "--runs-dir", str(tmp_path / "runs")]
+    log = tmp_path / "first.log"
+    proc = lab_tune(exp, "--trials", "50", *common, log=log)
+    deadline = time.time() + 120
+    while not any(t.state == TrialState.COMPLETE for t in trials_of("r", storage)):
+        assert proc.poll() is None, f"lab tune exited early:\n{log.read_text()}"
+        assert time.time() < deadline, f"no trial finished in 120 s:\n{log.read_text()}"
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    before = trials_of("r", storage)
+    assert all(t.state in (TrialState.COMPLETE, TrialState.RUNNING) for t in before)
+
+    assert (
+        main(
+            [
+                "tune",
+                str(exp),
+                "--trials",
+                "2",
+                "--objective",
+                "mean_return",
+                "--pruner",
+                "none",
+                *common,
+            ]
+        )
+        == 0
+    )
+    after = trials_of("r", storage)
+    assert [t.number for t in after] == list(range(len(before) + 2))
+    for old in before:  # what the killed process finished is kept as it was
+        if old.state == TrialState.COMPLETE:
+            kept = after[old.number]
+            assert (kept.state, kept.value, kept.params) == (old.state, old.value, old.params)
+    new = after[len(before) :]
+    assert [t.state for t in new] == [TrialState.COMPLETE] * 2
+    assert len({t.user_attrs["session"] for t in new}) == 1
+    assert new[0].user_attrs["session"] != before[0].user_attrs["session"]
+    # a trial cut off by the kill stays RUNNING until its heartbeat's grace period runs out
+    for cut in (t for t in before if t.state == TrialState.RUNNING):
+        assert after[cut.number].state in (TrialState.RUNNING, TrialState.FAIL)
+
+
+def test_jobs_run_trials_in_worker_processes(write_experiment, tmp_path: Path) -> None:
+    exp = write_experiment(SEARCH)
+    storage = f"sqlite:///{tmp_path}/optuna.db"
+    settings = TuneSettings(
+        str(exp),
+        trials=2,
+        study="j",
+        storage=storage,
+        jobs=2,
+        objective="mean_return",
+        pruner="none",
+        runs_dir=str(tmp_path / "runs"),
+    )
+    final = tune(settings)
+    assert (final.complete, final.pruned, final.failed) == (2, 0, 0)
+    trials = trials_of("j", storage)
+    assert len(trials) == 2
+    assert all(t.user_attrs["worker"].split(":")[1] != str(os.getpid()) for t in trials)
+
+
+def postgres_url() -> str:
+    """The test server's URL; skip without one, except in CI, where it is a failure."""
+    url = os.environ.get("LAB_TEST_POSTGRES_URL")
+    in_ci = os.environ.get("CI") == "true"
+    if not url:
+        why = "LAB_TEST_POSTGRES_URL is not set"
+    else:
+        try:
+            with sqlalchemy.create_engine(storage_url(url)).connect():
+                return url
+        except sqlalchemy.exc.SQLAlchemyError as err:
+            why = f"cannot connect to {url}: {err}"
+    hint = "start one with: export LAB_TEST_POSTGRES_URL=$(.ci/postgres start)"
+    if in_ci:
+        pytest.fail(f"CI=true but no PostgreSQL: {why} (.ci/run should start one)")
+    pytest.skip(f"no PostgreSQL server for the distributed test ({why}); {hint}")
+
+
+def test_two_workers_share_one_study_on_postgresql(write_experiment, tmp_path: Path) -> None:
+    url = postgres_url()
+    exp = write_experiment(SEARCH)
+    study = f"dist-{uuid.uuid4().hex[:8]}"
+    common = ["--study", study, "--storage", url, "--runs-dir", str(tmp_path / "runs")]
+    logs = [tmp_path / "a.log", tmp_path / "b.log"]
+    procs = [
+        lab_tune(exp, "--trials", "2", "--seed", "0", *common, log=logs[0]),
+        lab_tune(exp, "--trials", "3", "--seed", "100", *common, log=logs[1]),
+    ]
+    try:
+        for proc, log in zip(procs, logs, strict=True):
+            assert proc.wait(timeout=180) == 0, log.read_text()
+        trials = trials_of(study, url)
+        sessions: dict[str, list[int]] = {}
+        for t in trials:
+            assert t.state in FINISHED
+            sessions.setdefault(t.user_attrs["session"], []).append(t.number)
+        assert sorted(len(n) for n in sessions.values()) == [2, 3]  # both workers contributed
+        numbers = [t.number for t in trials]
+        assert sorted(numbers) == list(range(5))  # unique, and the total is the sum
+        assert len({t.user_attrs["worker"] for t in trials}) == 2
+    finally:
+        for proc in procs:
+            if proc.poll() is None:
+                proc.kill()
+        if trials_of(study, url):
+            optuna.delete_study(study_name=study, storage=storage_url(url))

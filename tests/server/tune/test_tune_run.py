@@ -1,0 +1,158 @@
+"""Real (tiny) studies: trials train the engine's runs, report intermediate evaluations, get
+pruned when they are bad or diverge, and the report writes a best.toml that `lab train` runs."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import optuna
+from optuna.trial import TrialState
+
+from lab.cli import main
+from lab.server import load_config
+from lab.server.tune import TuneSettings, tune
+
+SEARCH = """
+"algo.learning_rate" = { type = "float", low = 1e-4, high = 1e-2, log = true }
+"reward.weights.progress" = { type = "float", low = 1.0, high = 50.0 }
+"""
+
+
+def test_three_trial_study_report_and_best_toml_for_lab_train(
+    write_experiment, tmp_path: Path, capsys
+) -> None:
+    exp = write_experiment(SEARCH)
+    storage = f"sqlite:///{tmp_path}/optuna.db"
+    runs = tmp_path / "runs"
+    common = ["--study", "s3", "--storage", storage]
+    assert (
+        main(
+            [
+                "tune",
+                str(exp),
+                "--trials",
+                "3",
+                "--objective",
+                "mean_return",
+                "--pruner",
+                "none",
+                "--runs-dir",
+                str(runs),
+                *common,
+            ]
+        )
+        == 0
+    )
+
+    study = optuna.load_study(study_name="s3", storage=storage)
+    assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 3
+    for t in study.trials:
+        assert sorted(t.intermediate_values) == [100, 200]
+        assert t.value == t.intermediate_values[200]  # the final evaluation scores the trial
+        assert t.user_attrs["seed"] == t.number  # base seed 0 + trial number
+        run_dir = Path(t.user_attrs["run_dir"])
+        assert run_dir.parent == runs.resolve() and (run_dir / "evals.csv").is_file()
+        assert set(t.params) == {"algo.learning_rate", "reward.weights.progress"}
+    assert len({t.params["algo.learning_rate"] for t in study.trials}) == 3
+
+    best_toml = tmp_path / "best.toml"
+    capsys.readouterr()
+    assert main(["tune", "--report", *common, "-o", str(best_toml)]) == 0
+    out = capsys.readouterr().out
+    assert "maximize mean_return; trials: complete 3" in out
+    assert "best trials:" in out and "parameter importances:" in out
+    for key in ("algo.learning_rate", "reward.weights.progress"):
+        assert out.count(key) == 2  # a table column and an importance row
+    importances = optuna.importance.get_param_importances(study)
+    assert math.isclose(sum(importances.values()), 1.0)
+
+    best = study.best_trial
+    cfg = load_config(best_toml)
+    assert cfg.algo.hparams["learning_rate"] == best.params["algo.learning_rate"]
+    assert cfg.reward.weights["progress"] == best.params["reward.weights.progress"]
+    assert cfg.algo.hparams["n_steps"] == 50 and cfg.world.preset == "empty"
+    assert (
+        main(
+            [
+                "train",
+                str(best_toml),
+                "--runs-dir",
+                str(tmp_path / "again"),
+                "--set",
+                "train.total_steps=100",
+            ]
+        )
+        == 0
+    )
+
+
+def test_median_pruner_prunes_bad_reward_shaping(write_experiment, tmp_path: Path) -> None:
+    # A time penalty of -50 per step makes a trial's return far worse at every evaluation.
+    exp = write_experiment(
+        '"reward.weights.time" = { type = "categorical", choices = [0.0, -50.0] }'
+    )
+    storage = f"sqlite:///{tmp_path}/optuna.db"
+    study = optuna.create_study(study_name="prune", storage=storage, direction="maximize")
+    for weight in (0.0, -50.0, -50.0):
+        study.enqueue_trial({"reward.weights.time": weight})
+    settings = TuneSettings(
+        str(exp),
+        trials=3,
+        study="prune",
+        storage=storage,
+        objective="mean_return",
+        pruner="median",
+        startup_trials=1,
+        runs_dir=str(tmp_path / "runs"),
+    )
+    final = tune(settings)
+    assert (final.complete, final.pruned, final.failed) == (1, 2, 0)
+    good, *bad = optuna.load_study(study_name="prune", storage=storage).trials
+    assert good.state == TrialState.COMPLETE and sorted(good.intermediate_values) == [100, 200]
+    for t in bad:
+        assert t.state == TrialState.PRUNED
+        assert list(t.intermediate_values) == [100] and t.user_attrs["pruned_at_step"] == 100
+        assert t.intermediate_values[100] < good.intermediate_values[100]
+
+
+def test_diverged_trial_is_pruned_and_recorded(write_experiment, tmp_path: Path) -> None:
+    # Rewards of 1e30 overflow SAC's critic loss within its first updates.
+    search = '"reward.weights.progress" = { type = "categorical", choices = [30.0, 1e30] }'
+    exp = write_experiment(search, algo="sac")
+    storage = f"sqlite:///{tmp_path}/optuna.db"
+    study = optuna.create_study(study_name="div", storage=storage, direction="maximize")
+    study.enqueue_trial({"reward.weights.progress": 1e30})
+    final = tune(
+        TuneSettings(
+            str(exp),
+            trials=1,
+            study="div",
+            storage=storage,
+            pruner="none",
+            runs_dir=str(tmp_path / "runs"),
+        )
+    )
+    assert (final.complete, final.pruned, final.failed) == (0, 1, 0)
+    (trial,) = optuna.load_study(study_name="div", storage=storage).trials
+    assert trial.state == TrialState.PRUNED
+    assert trial.user_attrs["diverged"] is True and trial.user_attrs["diverged_step"] >= 50
+    assert Path(trial.user_attrs["run_dir"]).is_dir()
+
+
+def test_timeout_stops_starting_new_trials(write_experiment, tmp_path: Path) -> None:
+    exp = write_experiment(SEARCH)
+    storage = f"sqlite:///{tmp_path}/optuna.db"
+    settings = TuneSettings(
+        str(exp), trials=50, study="t", storage=storage, timeout=4.0,
+        objective="mean_return", runs_dir=str(tmp_path / "runs"),
+    )  # fmt: skip
+    started = time.time()
+    final = tune(settings)
+    trials = optuna.load_study(study_name="t", storage=storage).trials
+    assert 1 <= final.done == len(trials) < 50
+    # no trial starts after the deadline (give or take its sampling); the one running then is
+    # finished, not cut off
+    assert all(t.datetime_start.timestamp() <= started + 5.0 for t in trials)
+    assert all(t.state == TrialState.COMPLETE for t in trials)
