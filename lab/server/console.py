@@ -80,9 +80,10 @@ def train_cli(
     else:
         if experiment is None:
             raise ValueError("give an experiment file (or --resume RUN)")
+        changes = parse_overrides(overrides or [])
         cfg = load_config(experiment)
-        if overrides:
-            cfg = cfg.with_overrides(parse_overrides(overrides))
+        if changes:
+            cfg = cfg.with_overrides(changes)
         if cfg.name is None:
             cfg = cfg.with_overrides({"name": Path(experiment).stem})
         runs = create_runs(cfg, seeds=seeds, name=name, runs_dir=runs_dir)

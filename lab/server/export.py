@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import torch
@@ -17,13 +18,17 @@ def export_onnx(checkpoint: str | Path, out: str | Path) -> Path:
     policy = load_policy(checkpoint)
     obs_dim = int(policy.metadata["obs_shape"][0])
     example = torch.zeros(1, obs_dim, dtype=torch.float32)
-    torch.onnx.export(
-        policy,
-        (example,),
-        str(out),
-        input_names=["obs"],
-        output_names=["action"],
-        dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}},
-        dynamo=False,
-    )
+    # The TorchScript exporter: the dynamo one needs onnxscript, which is not a dependency,
+    # and a plain MLP exports identically either way.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        torch.onnx.export(
+            policy,
+            (example,),
+            str(out),
+            input_names=["obs"],
+            output_names=["action"],
+            dynamic_axes={"obs": {0: "batch"}, "action": {0: "batch"}},
+            dynamo=False,
+        )
     return out

@@ -190,10 +190,10 @@ class JobManager:
         return dataclasses.replace(job.progress, status=job.status)
 
     def wait(self, job_id: str, timeout: float | None = None) -> Job:
-        """Block until the job's worker has ended (or `timeout` seconds passed)."""
+        """Block until the job has a final status and its worker exited (or `timeout` passed)."""
         job = self.get(job_id)
         deadline = None if timeout is None else time.monotonic() + timeout
-        while job.status not in TERMINAL:
+        while job.status not in TERMINAL or job.process.is_alive():
             if deadline is not None and time.monotonic() >= deadline:
                 break
             job.process.join(0.05)

@@ -140,11 +140,15 @@ class _Trainer:
         rec.maybe_log(ls.step)
         keep_going = True
         if ls.checkpointable:
-            if ls.step >= self.next_eval:
+            eval_due, ckpt_due = ls.step >= self.next_eval, ls.step >= self.next_ckpt
+            # Advance the schedule first: a checkpoint written now must store the next dates.
+            if eval_due:
                 self.next_eval = _next_multiple(ls.step, self.tc.eval_every)
-                keep_going = self.evaluate(ls.step)
-            if ls.step >= self.next_ckpt:
+            if ckpt_due:
                 self.next_ckpt = _next_multiple(ls.step, self.tc.checkpoint_every)
+            if eval_due:
+                keep_going = self.evaluate(ls.step)
+            if ckpt_due:
                 self.checkpoint(ls.step)
             if self._stop_requested():
                 self.stop_reason = self.stop_reason or "stop_event"

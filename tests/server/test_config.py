@@ -28,12 +28,18 @@ EXAMPLES = sorted((Path(__file__).parents[2] / "experiments" / "nav").glob("*.to
         ({"robot": {"preset": "car"}}, "robot.preset: unknown value 'car' (allowed: burger"),
         ({"reward": {"preset": "nope"}}, "reward.preset: unknown value 'nope'"),
         ({"reward": {"weights": {"speed": 1.0}}}, "reward.weights: unknown term 'speed'"),
-        ({"algo": {"name": "dqn"}}, "algo.name: unknown value 'dqn' (allowed: ddpg, ppo, sac, td3)"),
+        (
+            {"algo": {"name": "dqn"}},
+            "algo.name: unknown value 'dqn' (allowed: ddpg, ppo, sac, td3)",
+        ),
         ({"algo": {"name": "sac", "lr": 1e-3}}, "algo.lr: unknown hyper-parameter for sac"),
         ({"algo": {"batch_size": 2.5}}, "algo.batch_size: must be an integer, got 2.5"),
         ({"algo": {"learning_rate": -1.0}}, "algo.learning_rate: must be > 0, got -1.0"),
         ({"algo": {"gamma": 1.5}}, "algo.gamma: must be in (0, 1], got 1.5"),
-        ({"algo": {"name": "ppo", "normalize_obs": 1}}, "algo.normalize_obs: must be true or false"),
+        (
+            {"algo": {"name": "ppo", "normalize_obs": 1}},
+            "algo.normalize_obs: must be true or false",
+        ),
     ],
 )
 def test_bad_values_name_the_key(data, expected):
@@ -47,7 +53,11 @@ def test_defaults_and_toml_round_trip(tmp_path, tiny_config):
     path = tmp_path / "exp.toml"
     path.write_text(tiny_config.to_toml())
     assert load_config(path) == tiny_config
-    assert tiny_config.algo.hparams == {"hidden": [16, 16], "learning_starts": 100, "batch_size": 32}
+    assert tiny_config.algo.hparams == {
+        "hidden": [16, 16],
+        "learning_starts": 100,
+        "batch_size": 32,
+    }
     assert ExperimentConfig.from_dict({}).algo.name == "sac"
 
 

@@ -1,0 +1,116 @@
+"""The headless CLI: train, runs, eval --json, plot, export, and one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from lab.cli import main
+from lab.server import find_runs, load_policy
+
+JSON_KEYS = [
+    "episodes",
+    "success_rate",
+    "collision_rate",
+    "timeout_rate",
+    "spl",
+    "mean_return",
+    "mean_time_to_goal_s",
+]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """A two-seed group trained through `lab train` (module-scoped: trained once)."""
+    import copy
+
+    from conftest import TINY
+
+    from lab.server import ExperimentConfig
+
+    root = tmp_path_factory.mktemp("cli")
+    data = copy.deepcopy(TINY)
+    data["train"].update(total_steps=200, checkpoint_every=100, eval_every=100)
+    (root / "tiny.toml").write_text(ExperimentConfig.from_dict(data).to_toml())
+    runs = str(root / "runs")
+    code = main(["train", str(root / "tiny.toml"), "--seeds", "2", "--runs-dir", runs,
+                 "--set", "algo.learning_rate=1e-3"])  # fmt: skip
+    assert code == 0
+    return root, runs
+
+
+def test_train_makes_a_seed_group_and_runs_lists_it(trained, capsys):
+    _, runs = trained
+    group = find_runs("tiny", runs)
+    assert [r.id for r in group] == ["tiny-s0", "tiny-s1"]
+    assert group[1].config.algo.hparams["learning_rate"] == 1e-3
+    assert main(["runs", "--runs-dir", runs]) == 0
+    out = capsys.readouterr().out
+    assert "tiny-s0" in out and "tiny-s1" in out and "finished" in out
+
+
+def test_eval_json_prints_exactly_the_documented_keys(trained, capsys, tmp_path):
+    root, _ = trained
+    from lab.sim import World
+
+    World.preset("empty").save(tmp_path / "a.json")
+    World.preset("escape").save(tmp_path / "b.json")
+    ckpt = str(root / "runs" / "tiny-s0" / "checkpoints" / "best.pt")
+    args = ["eval", "--policy", ckpt, "--episodes", "3", "--seed", "1", "--json"]
+    assert main([*args, "--world", "empty", "--world", str(tmp_path)]) == 0
+    metrics = json.loads(capsys.readouterr().out)
+    assert list(metrics) == JSON_KEYS
+    assert metrics["episodes"] == 3
+    assert metrics["success_rate"] + metrics["collision_rate"] + metrics["timeout_rate"] == (
+        pytest.approx(1.0)
+    )
+    assert main(["eval", "--policy", str(root / "runs" / "tiny-s1"), "--episodes", "2"]) == 0
+    assert "success_rate" in capsys.readouterr().out
+
+
+def test_export_onnx_matches_torch(trained, tmp_path):
+    import onnxruntime as ort
+
+    root, _ = trained
+    ckpt = root / "runs" / "tiny-s0" / "checkpoints" / "step_200.pt"
+    out = tmp_path / "policy.onnx"
+    assert main(["export", str(ckpt), "-o", str(out)]) == 0
+    obs = np.random.default_rng(0).uniform(-1, 1, size=(5, 41)).astype(np.float32)
+    session = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
+    (onnx_actions,) = session.run(["action"], {"obs": obs})
+    torch_actions = load_policy(ckpt)(torch.from_numpy(obs)).numpy()
+    np.testing.assert_allclose(onnx_actions, torch_actions, rtol=1e-5, atol=1e-6)
+
+
+def test_plot_draws_a_png_for_a_group_and_a_run(trained, tmp_path):
+    root, runs = trained
+    out = tmp_path / "curves.png"
+    assert (
+        main(["plot", "tiny", str(root / "runs" / "tiny-s1"), "-o", str(out), "--runs-dir", runs])
+        == 0
+    )
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["train", "missing.toml"], "experiment file not found: missing.toml"),
+        (["train", "bad.toml"], "train.num_envs: must be greater than or equal to 1, got 0"),
+        (["train", "--resume", "nope"], "no run or group named 'nope'"),
+        (["train", "bad.toml", "--set", "novalue"], "--set: expected key=value"),
+        (["eval", "--policy", "missing.pt"], "checkpoint not found: missing.pt"),
+        (["eval", "--policy", "bad.toml"], "not a readable checkpoint"),
+        (["plot", "nope", "-o", "x.png"], "no run or group named 'nope'"),
+        (["export", "missing.pt", "-o", "x.onnx"], "checkpoint not found"),
+    ],
+)
+def test_user_errors_are_one_line_with_exit_code_2(argv, message, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "bad.toml").write_text("[train]\nnum_envs = 0\n")
+    assert main([*argv, "--runs-dir", "runs"] if argv[0] in ("train", "plot") else argv) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
