@@ -93,3 +93,13 @@ def test_missing_search_table_uses_the_default_space(tmp_path: Path) -> None:
     exp = load_experiment(path)
     assert not exp.declared
     assert exp.space.keys == list(default_search_table("td3"))
+
+
+@pytest.mark.parametrize(
+    "path",
+    sorted((Path(__file__).parents[3] / "experiments" / "tune").glob("*.toml")),
+    ids=lambda p: p.name,
+)
+def test_shipped_tuning_experiments_load(path: Path) -> None:
+    exp = load_experiment(path)
+    assert exp.declared and any(k.startswith("reward.weights.") for k in exp.space.keys)
