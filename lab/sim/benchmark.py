@@ -29,16 +29,22 @@ BEAMS = (36, 360)
 WORLD = "cluttered"
 
 
-def _timed(step: Any, seconds: float, per_call: int) -> float:
+def _timed(step: Any, seconds: float, per_call: int) -> dict[str, float]:
+    """Env-steps per wall-clock second and per CPU second of this process (the latter is what
+    one dedicated core would do when other work shares the machine)."""
     step()  # warm-up (compilation is cached on disk, but caches and allocators are not)
-    calls, start = 0, time.perf_counter()
+    calls, start, cpu = 0, time.perf_counter(), time.process_time()
     while (elapsed := time.perf_counter() - start) < seconds:
         step()
         calls += 1
-    return calls * per_call / elapsed
+    cpu_elapsed = max(time.process_time() - cpu, 1e-9)
+    return {
+        "env_steps_per_s": round(calls * per_call / elapsed, 1),
+        "env_steps_per_cpu_s": round(calls * per_call / cpu_elapsed, 1),
+    }
 
 
-def _batched(batch: int, beams: int, seconds: float) -> float:
+def _batched(batch: int, beams: int, seconds: float) -> dict[str, float]:
     env = NavVecEnv(batch, WORLD, seed=0, lidar_beams=beams, shortest_path=False)
     env.reset()
     rng = np.random.default_rng(0)
@@ -52,7 +58,7 @@ def _batched(batch: int, beams: int, seconds: float) -> float:
     return _timed(step, seconds, batch)
 
 
-def _reference(batch: int, beams: int, seconds: float) -> float:
+def _reference(batch: int, beams: int, seconds: float) -> dict[str, float]:
     world = World.preset(WORLD)
     robot = ROBOTS["burger"]
     geom = compile_world(world)
@@ -81,7 +87,7 @@ def _reference(batch: int, beams: int, seconds: float) -> float:
     return _timed(step, seconds, batch)
 
 
-def _single_make(seconds: float) -> float:
+def _single_make(seconds: float) -> dict[str, float]:
     env = gym.make("lab/MaplessNav-v0", world=WORLD)
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1.0, 1.0, (64, 2)).astype(np.float32)
@@ -101,7 +107,8 @@ def run_sim_benchmark(
     batches: tuple[int, ...] | None = None,
     beams: tuple[int, ...] | None = None,
 ) -> list[dict[str, Any]]:
-    """One row per case: impl, batch, beams, world, shortest_path, env_steps_per_s
+    """One row per case: impl, batch, beams, world, shortest_path, env_steps_per_s and
+    env_steps_per_cpu_s
     (``batches``/``beams`` default to BATCHES × BEAMS, the issue's grid)."""
     if not seconds > 0:
         raise ValueError(f"seconds: must be > 0, got {seconds}")
@@ -114,7 +121,7 @@ def run_sim_benchmark(
             "beams": 36,
             "world": WORLD,
             "shortest_path": True,
-            "env_steps_per_s": _single_make(seconds),
+            **_single_make(seconds),
         }
     ]
     for impl, run in (("batched", _batched), ("reference", _reference)):
@@ -127,22 +134,24 @@ def run_sim_benchmark(
                         "beams": n,
                         "world": WORLD,
                         "shortest_path": False,
-                        "env_steps_per_s": round(run(batch, n, seconds), 1),
+                        **run(batch, n, seconds),
                     }
                 )
-    rows[0]["env_steps_per_s"] = round(rows[0]["env_steps_per_s"], 1)
     return rows
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:
     """Rows as an aligned text table, with the batched/reference speed-up where both exist."""
     ref = {(r["batch"], r["beams"]): r["env_steps_per_s"] for r in rows if r["impl"] == "reference"}
-    lines = [f"{'impl':<15} {'batch':>5} {'beams':>5} {'steps/s':>12} {'speed-up':>9}"]
+    lines = [
+        f"{'impl':<15} {'batch':>5} {'beams':>5} {'steps/s':>12} {'steps/cpu-s':>12} "
+        f"{'speed-up':>9}"
+    ]
     for r in rows:
         base = ref.get((r["batch"], r["beams"])) if r["impl"] == "batched" else None
         ratio = f"{r['env_steps_per_s'] / base:8.1f}x" if base else ""
         lines.append(
             f"{r['impl']:<15} {r['batch']:>5} {r['beams']:>5} "
-            f"{r['env_steps_per_s']:>12,.0f} {ratio:>9}"
+            f"{r['env_steps_per_s']:>12,.0f} {r['env_steps_per_cpu_s']:>12,.0f} {ratio:>9}"
         )
     return "\n".join(lines)

@@ -212,14 +212,15 @@ class NavEnv(gym.Env):
         )
 
     def _info(self, outcome: str | None) -> dict[str, Any]:
-        sim, st = self.sim, self.sim.state[0]
+        sim = self.sim
+        x, y, yaw, _, _, distance, path, *_ = sim.state[0].tolist()
         return {
             "outcome": outcome,
             "ranges": sim.ranges[0].copy(),
-            "path_length": float(st[6]),
+            "path_length": path,
             "shortest_path": float(sim.shortest[0]),
-            "distance_to_goal": float(st[5]),
-            "pose": (float(st[0]), float(st[1]), float(st[2])),
+            "distance_to_goal": distance,
+            "pose": (x, y, yaw),
             "reward_terms": dict(zip(TERM_NAMES, sim.terms[0].tolist(), strict=True)),
         }
 

@@ -20,6 +20,7 @@ def test_bench_sim_json_lists_every_case(capsys, monkeypatch: pytest.MonkeyPatch
         (impl, b, n) for impl in ("batched", "reference") for b in (1, 16) for n in (36, 360)
     }
     assert all(r["world"] == "cluttered" and r["env_steps_per_s"] > 0 for r in rows)
+    assert all(r["env_steps_per_cpu_s"] >= 0.5 * r["env_steps_per_s"] for r in rows)
 
 
 def test_batch_beats_the_reference_and_table_shows_it() -> None:
