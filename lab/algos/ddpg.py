@@ -72,7 +72,7 @@ class DDPG(OffPolicyAgent):
 
         # Actor: ascend Q(s, μ(s)).
         with frozen(self.critic):
-            actor_loss = -self.critic(batch.obs, self.actor(batch.obs))[0].mean()
+            actor_loss = -self.critic(batch.obs, self.actor(batch.obs), members=1)[0].mean()
         self.actor_optim.zero_grad(set_to_none=True)
         actor_loss.backward()
         self.actor_optim.step()

@@ -17,19 +17,30 @@ from torch import nn
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SAC's clamp (Haarnoja et al. 2018 reference code)
 
 
+class Fp32Linear(nn.Linear):
+    """A linear layer that stays in float32 under bf16 autocast (the output heads: Q-values of
+    a few hundred would lose their units digit in bf16)."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        with torch.autocast("cpu", enabled=False):
+            return super().forward(x.float())
+
+
 def mlp(
     in_dim: int,
     out_dim: int,
     hidden: Sequence[int],
     activation: type[nn.Module] = nn.ReLU,
     out_activation: type[nn.Module] | None = None,
+    fp32_out: bool = True,
 ) -> nn.Sequential:
-    """A plain multi-layer perceptron ``in -> hidden... -> out`` with PyTorch's default init."""
+    """A plain multi-layer perceptron ``in -> hidden... -> out`` with PyTorch's default init.
+    The output layer is an :class:`Fp32Linear` unless ``fp32_out=False``."""
     layers: list[nn.Module] = []
     dims = [in_dim, *hidden]
     for a, b in itertools.pairwise(dims):
         layers += [nn.Linear(a, b), activation()]
-    layers.append(nn.Linear(dims[-1], out_dim))
+    layers.append((Fp32Linear if fp32_out else nn.Linear)(dims[-1], out_dim))
     if out_activation is not None:
         layers.append(out_activation())
     return nn.Sequential(*layers)
@@ -55,8 +66,8 @@ class SquashedGaussianActor(nn.Module):
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (256, 256)) -> None:
         super().__init__()
-        self.trunk = mlp(obs_dim, hidden[-1], hidden[:-1], out_activation=nn.ReLU)
-        self.head = nn.Linear(hidden[-1], 2 * act_dim)
+        self.trunk = mlp(obs_dim, hidden[-1], hidden[:-1], out_activation=nn.ReLU, fp32_out=False)
+        self.head = Fp32Linear(hidden[-1], 2 * act_dim)
 
     def distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Mean and log standard deviation of the pre-tanh Gaussian."""
@@ -92,18 +103,24 @@ class EnsembleLinear(nn.Module):
     Weight ``[n, in, out]``; input ``[n, B, in]`` (or ``[B, in]``, shared by all members).
     Each member is initialised on its own exactly like ``nn.Linear`` (U(±1/√in)), so the
     members start different and, having separate parameters, stay independent.
+    ``members=k`` evaluates only the first k. ``fp32=True`` keeps it float32 under autocast.
     """
 
-    def __init__(self, n: int, in_dim: int, out_dim: int) -> None:
+    def __init__(self, n: int, in_dim: int, out_dim: int, fp32: bool = False) -> None:
         super().__init__()
         bound = 1.0 / math.sqrt(in_dim)
         self.weight = nn.Parameter(torch.empty(n, in_dim, out_dim).uniform_(-bound, bound))
         self.bias = nn.Parameter(torch.empty(n, 1, out_dim).uniform_(-bound, bound))
+        self.fp32 = fp32
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor, members: int | None = None) -> torch.Tensor:
+        weight, bias = self.weight[:members], self.bias[:members]
         if x.dim() == 2:
-            x = x.expand(self.weight.shape[0], *x.shape)
-        return torch.baddbmm(self.bias, x, self.weight)
+            x = x.expand(weight.shape[0], *x.shape)
+        if self.fp32:
+            with torch.autocast("cpu", enabled=False):
+                return torch.baddbmm(bias, x.float(), weight)
+        return torch.baddbmm(bias, x, weight)
 
 
 class CriticEnsemble(nn.Module):
@@ -118,14 +135,20 @@ class CriticEnsemble(nn.Module):
     ) -> None:
         super().__init__()
         dims = [obs_dim + act_dim, *hidden, 1]
-        self.layers = nn.ModuleList(EnsembleLinear(n, a, b) for a, b in itertools.pairwise(dims))
+        pairs = list(itertools.pairwise(dims))
+        self.layers = nn.ModuleList(
+            EnsembleLinear(n, a, b, fp32=i == len(pairs) - 1) for i, (a, b) in enumerate(pairs)
+        )
         self.n = n
 
-    def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+    def forward(
+        self, obs: torch.Tensor, act: torch.Tensor, members: int | None = None
+    ) -> torch.Tensor:
+        """Q-values ``[members or n, B]``; ``members=1`` evaluates Q_1 alone (TD3's actor loss)."""
         x = torch.cat([obs, act], dim=-1)
         for layer in self.layers[:-1]:
-            x = torch.relu(layer(x))
-        return self.layers[-1](x).squeeze(-1)
+            x = torch.relu(layer(x, members))
+        return self.layers[-1](x, members).squeeze(-1)
 
 
 class GaussianActorCritic(nn.Module):

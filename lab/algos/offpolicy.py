@@ -29,7 +29,8 @@ class OffPolicyConfig:
     and Haarnoja et al. 2018 (SAC), which agree on all of these — 256×256 ReLU networks, Adam
     3e-4, batch 256, γ 0.99, τ 0.005, a 1e6 buffer; ``learning_starts`` random-action steps
     come first (TD3: 10 000 for HalfCheetah/Ant). ``gradient_steps`` updates follow every
-    vector step once warm-up is over."""
+    vector step once warm-up is over. ``bf16`` runs the updates' hidden layers in bfloat16
+    autocast (output heads, losses and weights stay float32) — faster on CPUs with AMX."""
 
     hidden: tuple[int, ...] = (256, 256)
     learning_rate: float = 3e-4
@@ -39,6 +40,7 @@ class OffPolicyConfig:
     tau: float = 0.005
     learning_starts: int = 10_000
     gradient_steps: int = 1
+    bf16: bool = False
 
 
 class OffPolicyAgent(Agent):
@@ -113,7 +115,9 @@ class OffPolicyAgent(Agent):
             metrics: dict[str, float] = {}
             if self.num_steps >= cfg.learning_starts and len(self.buffer) >= cfg.batch_size:
                 for _ in range(cfg.gradient_steps):
-                    out = self._update(self.buffer.sample(cfg.batch_size, self.generator))
+                    batch = self.buffer.sample(cfg.batch_size, self.generator)
+                    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=cfg.bf16):
+                        out = self._update(batch)
                     self.num_updates += 1
                 metrics = {k: float(v) for k, v in out.items()}
             done = step.terminated | step.truncated

@@ -48,7 +48,7 @@ class TD3(DDPG):
         # Delayed: actor ascends Q_1(s, μ(s)); then the targets move.
         if self.num_updates % cfg.policy_delay == 0:
             with frozen(self.critic):
-                actor_loss = -self.critic(batch.obs, self.actor(batch.obs))[0].mean()
+                actor_loss = -self.critic(batch.obs, self.actor(batch.obs), members=1)[0].mean()
             self.actor_optim.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_optim.step()
