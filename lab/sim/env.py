@@ -164,6 +164,10 @@ class NavEnv(gym.Env):
         """The world being simulated (this episode's layout for procedural worlds)."""
         return self.sim.episode_worlds[0] or self.sim.worlds[0]
 
+    @world.setter
+    def world(self, world: World) -> None:
+        self.set_world(world)
+
     @property
     def pose(self) -> tuple[float, float, float]:
         return self.sim.pose(0)

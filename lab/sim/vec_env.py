@@ -138,7 +138,7 @@ class NavVecEnv(gym.vector.VectorEnv):
         if self._rngs is None:
             raise RuntimeError("reset() must be called before step()")
         sim = self.sim
-        actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 2)
+        actions = np.ascontiguousarray(actions, dtype=np.float64).reshape(self.num_envs, 2)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._needs_reset.any():
             active = ~self._needs_reset
             idx = np.flatnonzero(self._needs_reset).tolist()

@@ -128,6 +128,14 @@ def test_set_world_keeps_the_robot() -> None:
         }
     )
     assert env.unwrapped.pose == pose
+    env.unwrapped.world = World.preset("empty")  # plain assignment does the same
+    assert env.unwrapped.world == World.preset("empty") and env.unwrapped.pose == pose
+    env.unwrapped.set_world(
+        {
+            "arena": {"width": 3.7, "height": 3.85},
+            "obstacles": [{"kind": "circle", "x": 0.5, "y": 0.0, "radius": 0.1}],
+        }
+    )
     _, _, _, _, info = env.step(np.array([-1.0, 0.0], np.float32))
     assert info["ranges"][0] == pytest.approx(0.5 - 0.1 - 0.022, abs=1e-6)
 
