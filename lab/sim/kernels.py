@@ -84,18 +84,30 @@ def clearance_at(px, py, circles, nc, boxes, nb, segs, seg_poly, ns, hw, hh):
 
 
 @njit(**JIT_OPTIONS)
-def _window(px, py, yaw, cx, cy, rb, rmax, first, spacing, n, full, shift):
-    """Beam indices [lo, hi] (unwrapped when full) whose rays can meet a bounding circle."""
+def _bearing(px, py, cos_yaw, sin_yaw, cx, cy, rb, rmax):
+    """Where a bounding circle (cx, cy, rb) lies as seen from the robot: (visibility, bearing,
+    half-width) with visibility 0 = beyond range, 1 = robot inside it (every beam), 2 = within
+    bearing ± half-width. The half-width tan(asin(rb/d)) >= asin(rb/d) is conservative."""
     dx, dy = cx - px, cy - py
     dist = math.hypot(dx, dy)
     if dist - rb > rmax:
+        return 0, 0.0, 0.0
+    x = rb / dist
+    if x >= 0.999:
+        return 1, 0.0, 0.0
+    phi = math.atan2(-sin_yaw * dx + cos_yaw * dy, cos_yaw * dx + sin_yaw * dy)
+    return 2, phi, x / math.sqrt(1.0 - x * x)
+
+
+@njit(**JIT_OPTIONS)
+def _window(visible, phi, alpha, shift, first, spacing, n, full):
+    """Beam indices [lo, hi] (unwrapped when full) within bearing ± half-width (+ shift)."""
+    if visible == 0:
         return 0, -1
-    if dist <= rb * 1.000001 + 1e-12:
+    if visible == 1:
         return 0, n - 1
-    alpha = math.asin(rb / dist)
-    phi = wrap(math.atan2(dy, dx) - yaw) + shift
-    lo = math.floor((phi - alpha - first) / spacing)
-    hi = math.ceil((phi + alpha - first) / spacing)
+    lo = math.floor((phi + shift - alpha - first) / spacing)
+    hi = math.ceil((phi + shift + alpha - first) / spacing)
     if full:
         if hi - lo + 1 >= n:
             return 0, n - 1
@@ -128,10 +140,10 @@ def cast_beams(
 ):
     """First-hit distance along every beam (capped at rmax) into ``out``; min over beams."""
     n = cos_a.shape[0]
-    cy, sy = math.cos(yaw), math.sin(yaw)
+    cyaw, syaw = math.cos(yaw), math.sin(yaw)
     for k in range(n):
-        dx = cy * cos_a[k] - sy * sin_a[k]
-        dy = sy * cos_a[k] + cy * sin_a[k]
+        dx = cyaw * cos_a[k] - syaw * sin_a[k]
+        dy = syaw * cos_a[k] + cyaw * sin_a[k]
         dxs[k], dys[k] = dx, dy
         t = rmax
         if dx > 0:
@@ -148,11 +160,14 @@ def cast_beams(
         ccx, ccy, r = circles[j, 0], circles[j, 1], circles[j, 2]
         mx, my = px - ccx, py - ccy
         c = mx * mx + my * my - r * r
+        vis, phi, alpha = _bearing(px, py, cyaw, syaw, ccx, ccy, r, rmax)
+        if vis == 0:
+            continue
         for sh in range(nshift):
             shift = 0.0 if full else (sh - 1) * 2.0 * math.pi
-            lo, hi = _window(px, py, yaw, ccx, ccy, r, rmax, first, spacing, n, full, shift)
+            lo, hi = _window(vis, phi, alpha, shift, first, spacing, n, full)
             for kk in range(lo, hi + 1):
-                k = kk % n
+                k = kk + n if kk < 0 else (kk - n if kk >= n else kk)
                 b = dxs[k] * mx + dys[k] * my
                 if c <= 0.0:
                     out[k] = 0.0
@@ -171,13 +186,14 @@ def cast_beams(
         )
         rx, ry = px - bcx, py - bcy
         ox, oy = c * rx + s * ry, -s * rx + c * ry
+        vis, phi, alpha = _bearing(px, py, cyaw, syaw, bcx, bcy, math.hypot(hx, hy), rmax)
+        if vis == 0:
+            continue
         for sh in range(nshift):
             shift = 0.0 if full else (sh - 1) * 2.0 * math.pi
-            lo, hi = _window(
-                px, py, yaw, bcx, bcy, math.hypot(hx, hy), rmax, first, spacing, n, full, shift
-            )
+            lo, hi = _window(vis, phi, alpha, shift, first, spacing, n, full)
             for kk in range(lo, hi + 1):
-                k = kk % n
+                k = kk + n if kk < 0 else (kk - n if kk >= n else kk)
                 ux = c * dxs[k] + s * dys[k]
                 uy = -s * dxs[k] + c * dys[k]
                 tmin, tmax = -np.inf, np.inf
@@ -185,42 +201,37 @@ def cast_beams(
                     if abs(ox) > hx:
                         continue
                 else:
-                    t1, t2 = (-hx - ox) / ux, (hx - ox) / ux
+                    inv = 1.0 / ux
+                    t1, t2 = (-hx - ox) * inv, (hx - ox) * inv
                     tmin, tmax = max(tmin, min(t1, t2)), min(tmax, max(t1, t2))
                 if abs(uy) < 1e-15:
                     if abs(oy) > hy:
                         continue
                 else:
-                    t1, t2 = (-hy - oy) / uy, (hy - oy) / uy
+                    inv = 1.0 / uy
+                    t1, t2 = (-hy - oy) * inv, (hy - oy) * inv
                     tmin, tmax = max(tmin, min(t1, t2)), min(tmax, max(t1, t2))
                 if tmax >= tmin and tmax >= 0.0:
                     out[k] = min(out[k], max(tmin, 0.0))
     for j in range(ns):
         ax, ay, ex, ey = segs[j, 0], segs[j, 1], segs[j, 2] - segs[j, 0], segs[j, 3] - segs[j, 1]
         wx, wy = ax - px, ay - py
+        vis, phi, alpha = _bearing(
+            px, py, cyaw, syaw, ax + 0.5 * ex, ay + 0.5 * ey, 0.5 * math.hypot(ex, ey), rmax
+        )
+        if vis == 0:
+            continue
         for sh in range(nshift):
             shift = 0.0 if full else (sh - 1) * 2.0 * math.pi
-            lo, hi = _window(
-                px,
-                py,
-                yaw,
-                ax + 0.5 * ex,
-                ay + 0.5 * ey,
-                0.5 * math.hypot(ex, ey),
-                rmax,
-                first,
-                spacing,
-                n,
-                full,
-                shift,
-            )
+            lo, hi = _window(vis, phi, alpha, shift, first, spacing, n, full)
             for kk in range(lo, hi + 1):
-                k = kk % n
+                k = kk + n if kk < 0 else (kk - n if kk >= n else kk)
                 denom = dxs[k] * ey - dys[k] * ex
                 if abs(denom) <= 1e-15:
                     continue
-                t = (wx * ey - wy * ex) / denom
-                s = (wx * dys[k] - wy * dxs[k]) / denom
+                inv = 1.0 / denom
+                t = (wx * ey - wy * ex) * inv
+                s = (wx * dys[k] - wy * dxs[k]) * inv
                 if t >= 0.0 and -1e-12 <= s <= 1.0 + 1e-12:
                     out[k] = min(out[k], t)
     tmin_all = np.inf
