@@ -213,6 +213,28 @@ def _run_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_render(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("render", help="write a GIF of a checkpoint's policy driving (no browser)")
+    p.add_argument("checkpoint", help="checkpoint .pt file")
+    p.add_argument("-o", "--output", required=True, help="GIF file to write")
+    p.add_argument("--world", help="preset, world JSON or folder (default: the training world)")
+    p.add_argument("--episodes", type=int, default=1, help="episodes, one after another")
+    p.add_argument("--seed", type=int, default=0, help="episode seed, as in lab eval")
+    p.add_argument("--every", type=int, default=2, help="keep every n-th step as a frame")
+    p.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
+
+
+def _run_render(args: argparse.Namespace) -> int:
+    from lab.server.render import render_episodes
+
+    done = render_episodes(args.checkpoint, args.output, world=args.world, episodes=args.episodes,
+                           seed=args.seed, every=args.every, speed=args.speed)  # fmt: skip
+    for ep in done:
+        print(f"seed {ep.seed}: {ep.outcome} after {ep.steps} steps")
+    print(args.output)
+    return 0
+
+
 COMMANDS: dict[str, tuple[Callable, Callable]] = {
     "bench": (_add_bench, _run_bench),
     "tune": (_add_tune, _run_tune),
@@ -221,6 +243,7 @@ COMMANDS: dict[str, tuple[Callable, Callable]] = {
     "runs": (_add_runs, _run_runs),
     "plot": (_add_plot, _run_plot),
     "export": (_add_export, _run_export),
+    "render": (_add_render, _run_render),
     "serve": (_add_serve, _run_serve),
 }
 
