@@ -47,7 +47,7 @@ def resolve_world(world: str | Path | Mapping[str, Any] | World) -> World:
 
 
 class BatchSim:
-    """State and geometry of B envs; ``reset_env`` starts an episode, ``step`` advances all."""
+    """State and geometry of B envs; ``reset_envs`` starts episodes, ``step`` advances all."""
 
     def __init__(
         self,

@@ -101,7 +101,10 @@ class NavEnv(gym.Env):
     ## Episode end
     ``terminated`` when the robot is within ``goal_radius`` of the goal or its footprint
     touches an obstacle or wall (exact geometry, the same shapes the rays see; a collision
-    wins over reaching the goal); ``truncated`` after ``max_episode_steps``.
+    wins over reaching the goal); ``truncated`` after ``max_episode_steps``. Contact is checked
+    at the end of each step and every half robot radius along the arc, so a long ``dt`` cannot
+    tunnel through a thin wall. Moving obstacles do not dodge the robot: being hit is a
+    collision too.
 
     ## Info
     ``outcome`` ("goal", "collision", "timeout" or None), ``ranges`` (float32[n], metres),

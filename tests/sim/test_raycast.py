@@ -169,3 +169,29 @@ def test_beam_angles_layout() -> None:
     np.testing.assert_allclose(full, 2 * np.pi * np.arange(36) / 36)
     half = LidarSpec(beams=5, fov=math.pi).angles()
     np.testing.assert_allclose(half, [-math.pi / 2, -math.pi / 4, 0, math.pi / 4, math.pi / 2])
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_clearance_compiled_matches_reference_and_sign_matches_membership(seed: int) -> None:
+    from lab.sim.episodes import clearance
+
+    rng = np.random.default_rng(seed)
+    world = random_world(rng)
+    geom = compile_world(world)
+    hw, hh = world.arena.width / 2, world.arena.height / 2
+    pts = np.stack([rng.uniform(-hw, hw, 500), rng.uniform(-hh, hh, 500)], axis=1)
+    compiled, reference = clearance(geom, pts), clearance_np(geom, pts)
+    np.testing.assert_allclose(compiled, reference, atol=1e-12)
+    inside = inside_any(world, pts[:, 0], pts[:, 1])
+    clear = np.abs(reference) > 1e-9  # away from surfaces, the sign says inside or out
+    np.testing.assert_array_equal((reference < 0)[clear], inside[clear])
+    # and the distance is exact: a disc of that radius touches, a slightly larger one overlaps
+    outside = np.flatnonzero(reference > 1e-3)[:20]
+    for k in outside:
+        ang = np.linspace(0, 2 * np.pi, 3600, endpoint=False)
+        unit = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        ring = pts[k] + reference[k] * 0.999 * unit
+        assert not inside_any(world, ring[:, 0], ring[:, 1]).any()
+        ring = pts[k] + reference[k] * 1.01 * unit
+        assert inside_any(world, ring[:, 0], ring[:, 1]).any()
