@@ -90,3 +90,48 @@ def test_escape_path_goes_round_the_wall() -> None:
     assert straight + 0.2 < length < 2 * straight
     wider = shortest_path_length(escape, escape.start, escape.goal, 0.19)
     assert wider >= length - 1e-9
+
+
+def _grid_path(world: World, start: Point, goal: Point, radius: float, h: float = 0.02) -> float:
+    """Independent check: 8-connected grid Dijkstra over cells whose centre is clear."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    geom = compile_world(world)
+    xs = np.arange(-world.arena.width / 2 + h / 2, world.arena.width / 2, h)
+    ys = np.arange(-world.arena.height / 2 + h / 2, world.arena.height / 2, h)
+    gx, gy = np.meshgrid(xs, ys, indexing="ij")
+    free = (clearance_np(geom, np.stack([gx.ravel(), gy.ravel()], axis=1)) >= radius).reshape(
+        gx.shape
+    )
+    ids = np.arange(free.size).reshape(free.shape)
+    i, j = np.nonzero(free)
+    rows, cols, w = [], [], []
+    for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        i2, j2 = i + di, j + dj
+        ok = (i2 < free.shape[0]) & (j2 >= 0) & (j2 < free.shape[1])
+        ok[ok] = free[i2[ok], j2[ok]]
+        rows.append(ids[i[ok], j[ok]])
+        cols.append(ids[i2[ok], j2[ok]])
+        w.append(np.full(ok.sum(), h * math.hypot(di, dj)))
+    n = free.size
+    graph = coo_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))), (n, n))
+
+    def cell(p: Point) -> int:
+        return int(ids[int((p.x - xs[0]) / h + 0.5), int((p.y - ys[0]) / h + 0.5)])
+
+    d = dijkstra(graph, directed=False, indices=cell(start))[cell(goal)]
+    return float(d)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_planner_agrees_with_a_fine_grid_search(seed: int) -> None:
+    env = NavEnv("random")
+    _, info = env.reset(seed=seed)
+    world = env.unwrapped.world
+    start, goal = Point(*info["pose"][:2]), Point(*env.unwrapped.goal)
+    planned = info["shortest_path"]
+    grid = _grid_path(world, start, goal, 0.105)
+    # 8-connected grid paths are up to 8.24 % longer than the optimum; the planner is at most
+    # 1.3 % longer; cells snap start and goal by up to one cell diagonal each
+    assert grid / 1.0824 - 0.06 <= planned <= grid * 1.013 + 0.06
