@@ -21,6 +21,7 @@ import time
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from multiprocessing.sharedctypes import Synchronized
 from pathlib import Path
 
 import optuna
@@ -67,20 +68,9 @@ ProgressCallback = Callable[[StudyProgress], None]
 
 def tune(settings: TuneSettings, on_progress: ProgressCallback | None = None) -> StudyProgress:
     """Run ``settings.trials`` trials of the study; returns the final progress snapshot."""
-    if settings.trials < 1:
-        raise ValueError(f"--trials: must be >= 1, got {settings.trials}")
-    if settings.jobs < 1:
-        raise ValueError(f"--jobs: must be >= 1, got {settings.jobs}")
-    if settings.timeout is not None and settings.timeout <= 0:
-        raise ValueError(f"--timeout: must be > 0 seconds, got {settings.timeout}")
-    if settings.startup_trials < 0:
-        raise ValueError(f"--startup-trials: must be >= 0, got {settings.startup_trials}")
+    _check(settings)
     exp = load_experiment(settings.experiment)
     settings = _resolve(settings, exp)
-    make_sampler(
-        settings.sampler, settings.seed, settings.startup_trials
-    )  # fail fast on a bad name
-    make_pruner(settings.pruner, settings.startup_trials)
     study = open_study(
         settings.study,
         make_storage(settings.storage),
@@ -92,16 +82,21 @@ def tune(settings: TuneSettings, on_progress: ProgressCallback | None = None) ->
             ATTR_EXPERIMENT: str(Path(settings.experiment).resolve()),
         },
     )
-    session = uuid.uuid4().hex[:12]
     started = time.time()
-    deadline = None if settings.timeout is None else started + settings.timeout
-    ctx = mp.get_context("spawn")
-    slots = ctx.Value("i", settings.trials)
-    first_seed = settings.seed + len(study.trials)
+    command = _Command(
+        session=uuid.uuid4().hex[:12],
+        slots=mp.get_context("spawn").Value("i", settings.trials),
+        deadline=None if settings.timeout is None else started + settings.timeout,
+        first_seed=settings.seed + len(study.trials),
+    )
 
     def report() -> StudyProgress:
         progress = snapshot(
-            study, session=session, target=settings.trials, started=started, deadline=deadline
+            study,
+            session=command.session,
+            target=settings.trials,
+            started=started,
+            deadline=command.deadline,
         )
         if on_progress is not None:
             on_progress(progress)
@@ -115,48 +110,49 @@ def tune(settings: TuneSettings, on_progress: ProgressCallback | None = None) ->
         settings.jobs,
     )
     if settings.jobs == 1:
-        last = [report()]
 
         def after_trial(_study: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
-            last[0] = report()
-            log.info("trial %d %s: %s", trial.number, trial.state.name.lower(), last[0].summary())
+            log.info("trial %d %s: %s", trial.number, trial.state.name.lower(), report().summary())
 
-        run_worker(settings, session, first_seed, slots, deadline, callbacks=[after_trial])
-        return last[0]
-    workers = [
-        ctx.Process(
-            target=_worker_main,
-            args=(
-                settings,
-                session,
-                first_seed + 7919 * i,
-                slots,
-                deadline,
-                logging.getLogger().level,
-            ),
-            name=f"lab-tune-{i}",
-        )
-        for i in range(settings.jobs)
-    ]
-    for w in workers:
-        w.start()
-    try:
-        done = -1
-        while any(w.is_alive() for w in workers):
-            time.sleep(POLL_S)
-            progress = report()
-            if progress.done != done:
-                done = progress.done
-                log.info("%s", progress.summary())
-    finally:
-        for w in workers:
-            w.join(timeout=None if w.exitcode is not None else 30)
-            if w.is_alive():
-                w.terminate()
-    crashed = [w.name for w in workers if w.exitcode not in (0, None)]
-    if crashed:
-        log.warning("worker(s) %s exited abnormally", ", ".join(crashed))
+        report()
+        run_worker(settings, command, index=0, exp=exp, callbacks=[after_trial])
+    else:
+        _run_workers(settings, command, report)
     return report()
+
+
+@dataclass(frozen=True)
+class _Command:
+    """What the workers of one command share: its session id (stored on each trial), the
+    trial slots left, the deadline for starting trials, and the base of the sampler seeds."""
+
+    session: str
+    slots: Synchronized
+    deadline: float | None
+    first_seed: int
+
+    def claim(self) -> bool:
+        """Take a trial slot if one is left and the deadline has not passed."""
+        if self.deadline is not None and time.time() >= self.deadline:
+            return False
+        with self.slots.get_lock():
+            if self.slots.value <= 0:
+                return False
+            self.slots.value -= 1
+            return True
+
+
+def _check(settings: TuneSettings) -> None:
+    if settings.trials < 1:
+        raise ValueError(f"--trials: must be >= 1, got {settings.trials}")
+    if settings.jobs < 1:
+        raise ValueError(f"--jobs: must be >= 1, got {settings.jobs}")
+    if settings.timeout is not None and settings.timeout <= 0:
+        raise ValueError(f"--timeout: must be > 0 seconds, got {settings.timeout}")
+    if settings.startup_trials < 0:
+        raise ValueError(f"--startup-trials: must be >= 0, got {settings.startup_trials}")
+    make_sampler(settings.sampler, None, settings.startup_trials)  # a bad name fails here
+    make_pruner(settings.pruner, settings.startup_trials)
 
 
 def _resolve(settings: TuneSettings, exp: TuneExperiment) -> TuneSettings:
@@ -180,18 +176,19 @@ def _stored_objective(storage: str, study: str) -> str | None:
 
 def run_worker(
     settings: TuneSettings,
-    session: str,
-    sampler_seed: int,
-    slots: mp.sharedctypes.Synchronized,
-    deadline: float | None,
+    command: _Command,
+    index: int,
+    exp: TuneExperiment | None = None,
     callbacks: list[Callable[[optuna.Study, optuna.trial.FrozenTrial], None]] | None = None,
 ) -> None:
-    """Load the study and run trials while slots are left and the deadline has not passed."""
-    exp = load_experiment(settings.experiment)
+    """Load the study and run trials while the command has slots and time left."""
+    exp = exp or load_experiment(settings.experiment)
     study = optuna.load_study(
         study_name=settings.study,
         storage=make_storage(settings.storage),
-        sampler=make_sampler(settings.sampler, sampler_seed, settings.startup_trials),
+        sampler=make_sampler(
+            settings.sampler, command.first_seed + 7919 * index, settings.startup_trials
+        ),
         pruner=make_pruner(settings.pruner, settings.startup_trials),
     )
     objective = TrialObjective(
@@ -201,30 +198,45 @@ def run_worker(
         study_name=settings.study,
         base_seed=settings.seed,
         runs_dir=Path(settings.runs_dir),
-        session=session,
+        session=command.session,
     )
-    while (deadline is None or time.time() < deadline) and _claim(slots):
+    while command.claim():
         study.optimize(objective, n_trials=1, catch=(Exception,), callbacks=callbacks)
 
 
-def _claim(slots: mp.sharedctypes.Synchronized) -> bool:
-    with slots.get_lock():
-        if slots.value <= 0:
-            return False
-        slots.value -= 1
-        return True
-
-
-def _worker_main(
-    settings: TuneSettings,
-    session: str,
-    sampler_seed: int,
-    slots: mp.sharedctypes.Synchronized,
-    deadline: float | None,
-    log_level: int,
+def _run_workers(
+    settings: TuneSettings, command: _Command, report: Callable[[], StudyProgress]
 ) -> None:
+    """Start ``settings.jobs`` worker processes and report progress until they have exited."""
+    ctx = mp.get_context("spawn")
+    level = logging.getLogger().level
+    workers = [
+        ctx.Process(target=_worker_main, args=(settings, command, i, level), name=f"lab-tune-{i}")
+        for i in range(settings.jobs)
+    ]
+    for w in workers:
+        w.start()
+    try:
+        done = -1
+        while any(w.is_alive() for w in workers):
+            time.sleep(POLL_S)
+            progress = report()
+            if progress.done != done:
+                done = progress.done
+                log.info("%s", progress.summary())
+    finally:
+        for w in workers:
+            w.join(timeout=30)
+            if w.is_alive():
+                w.terminate()
+    crashed = [w.name for w in workers if w.exitcode != 0]
+    if crashed:
+        log.warning("worker(s) %s exited abnormally", ", ".join(crashed))
+
+
+def _worker_main(settings: TuneSettings, command: _Command, index: int, log_level: int) -> None:
     """Entry point of a worker process: logging like the parent's, Optuna's per-trial
     messages left to the parent's progress reports."""
     logging.basicConfig(level=log_level, format="%(levelname)s %(name)s: %(message)s")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    run_worker(settings, session, sampler_seed, slots, deadline)
+    run_worker(settings, command, index)

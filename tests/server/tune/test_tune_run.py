@@ -148,11 +148,27 @@ def test_timeout_stops_starting_new_trials(write_experiment, tmp_path: Path) -> 
         str(exp), trials=50, study="t", storage=storage, timeout=4.0,
         objective="mean_return", runs_dir=str(tmp_path / "runs"),
     )  # fmt: skip
-    started = time.time()
     final = tune(settings)
+    started = time.time() - final.elapsed_s  # when the command's clock started
     trials = optuna.load_study(study_name="t", storage=storage).trials
     assert 1 <= final.done == len(trials) < 50
     # no trial starts after the deadline (give or take its sampling); the one running then is
     # finished, not cut off
-    assert all(t.datetime_start.timestamp() <= started + 5.0 for t in trials)
+    assert all(t.datetime_start.timestamp() <= started + 4.0 + 1.0 for t in trials)
     assert all(t.state == TrialState.COMPLETE for t in trials)
+
+
+def test_same_seed_same_trials(write_experiment, tmp_path: Path) -> None:
+    exp = write_experiment(SEARCH, total_steps=100)
+    storage = f"sqlite:///{tmp_path}/optuna.db"
+    results = []
+    for name in ("a", "b"):
+        settings = TuneSettings(str(exp), trials=2, study=name, storage=storage, seed=7,
+                                objective="mean_return", pruner="none",
+                                runs_dir=str(tmp_path / "runs"))  # fmt: skip
+        tune(settings)
+        trials = optuna.load_study(study_name=name, storage=storage).trials
+        results.append([(t.params, t.value, t.user_attrs["seed"]) for t in trials])
+    assert results[0] == results[1]
+    assert [seed for _, _, seed in results[0]] == [7, 8]
+    assert results[0][0][0] != results[0][1][0]
