@@ -31,6 +31,25 @@ def inside_any(world: World, px: np.ndarray, py: np.ndarray) -> np.ndarray:
     return inside
 
 
+def boundary_points(world: World, spacing: float = 5e-4) -> np.ndarray:
+    """Points every ``spacing`` m along every surface: walls, circles and shape edges."""
+    hw, hh = world.arena.width / 2, world.arena.height / 2
+    loops = [[(hw, hh), (-hw, hh), (-hw, -hh), (hw, -hh)]]
+    out = []
+    for ob in world.obstacles:
+        if isinstance(ob, Circle):
+            a = np.linspace(0, 2 * np.pi, int(2 * np.pi * ob.radius / spacing) + 8)
+            out.append(np.stack([ob.x + ob.radius * np.cos(a), ob.y + ob.radius * np.sin(a)], 1))
+        else:
+            loops.append(ob.vertices())
+    for loop in loops:
+        v = np.array(loop)
+        for p, q in zip(v, np.roll(v, -1, axis=0), strict=True):
+            t = np.linspace(0, 1, int(np.hypot(*(q - p)) / spacing) + 2)[:, None]
+            out.append(p + (q - p) * t)
+    return np.concatenate(out)
+
+
 def brute_cast(
     world: World, x: float, y: float, yaw: float, angles: np.ndarray, rmax: float, h: float = 2e-3
 ) -> np.ndarray:
@@ -186,12 +205,9 @@ def test_clearance_compiled_matches_reference_and_sign_matches_membership(seed: 
     inside = inside_any(world, pts[:, 0], pts[:, 1])
     clear = np.abs(reference) > 1e-9  # away from surfaces, the sign says inside or out
     np.testing.assert_array_equal((reference < 0)[clear], inside[clear])
-    # and the distance is exact: a disc of that radius touches, a slightly larger one overlaps
-    outside = np.flatnonzero(reference > 1e-3)[:20]
-    for k in outside:
-        ang = np.linspace(0, 2 * np.pi, 3600, endpoint=False)
-        unit = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-        ring = pts[k] + reference[k] * 0.999 * unit
-        assert not inside_any(world, ring[:, 0], ring[:, 1]).any()
-        ring = pts[k] + reference[k] * 1.01 * unit
-        assert inside_any(world, ring[:, 0], ring[:, 1]).any()
+    # and outside the solids clearance is the distance to the nearest surface (sampled densely
+    # here); inside, only its sign matters (overlapping solids make depth ill-defined)
+    surface = boundary_points(world)
+    for k in np.flatnonzero(reference > 0)[:40]:
+        nearest = np.hypot(*(surface - pts[k]).T).min()
+        assert abs(reference[k] - nearest) < 3e-4
