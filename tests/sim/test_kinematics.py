@@ -15,7 +15,7 @@ from lab.sim.robot import unicycle, wrap_angle
 EMPTY_BIG = {"arena": {"width": 40.0, "height": 40.0}, "obstacles": []}
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True)
 @given(
     x=st.floats(-5, 5),
     y=st.floats(-5, 5),

@@ -105,7 +105,7 @@ def random_world(rng: np.random.Generator) -> World:
     return World(Arena(rng.uniform(2.5, 4.5), rng.uniform(2.5, 4.5)), obstacles)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(
     seed=st.integers(0, 2**32 - 1),
     beams=st.sampled_from([1, 7, 36, 360]),
@@ -190,7 +190,7 @@ def test_beam_angles_layout() -> None:
     np.testing.assert_allclose(half, [-math.pi / 2, -math.pi / 4, 0, math.pi / 4, math.pi / 2])
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_clearance_compiled_matches_reference_and_sign_matches_membership(seed: int) -> None:
     from lab.sim.episodes import clearance

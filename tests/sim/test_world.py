@@ -55,7 +55,7 @@ obstacle = st.one_of(
 )
 
 
-@settings(max_examples=50, deadline=None)
+@settings(max_examples=50, deadline=None, derandomize=True)
 @given(
     obstacles=st.lists(obstacle, max_size=6),
     start=st.none() | st.builds(Pose, coord, coord),
