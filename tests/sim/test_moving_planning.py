@@ -25,6 +25,9 @@ def test_moving_obstacles_stay_inside_and_off_static_shapes() -> None:
             assert (np.abs(b[:, 0]) + b[:, 5] <= 3.7 / 2 + 1e-9).all()
             assert (np.abs(b[:, 1]) + b[:, 6] <= 3.85 / 2 + 1e-9).all()
             assert (clearance_np(static, b[:, :2], walls=False) >= b[:, 4] - 1e-9).all()
+            gap = np.hypot(*(b[:, None, :2] - b[None, :, :2]).transpose(2, 0, 1))
+            gap -= b[:, None, 4] + b[None, :, 4]
+            assert (gap[~np.eye(len(b), dtype=bool)] >= -1e-9).all()  # and off each other
     assert np.abs(sim.bodies[:, :, :2] - start).max() > 0.5  # they really moved
 
 
