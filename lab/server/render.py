@@ -4,7 +4,7 @@
 world, with the env settings the policy was trained with (`checkpoint_config`), and writes one
 GIF: the arena, the obstacles where they are at each step (moving ones move), the goal and its
 radius, the LiDAR rays, the robot's footprint and heading, and the path driven so far. Each
-episode ends on a few held frames with its outcome in the title.
+episode's last frame, its outcome in the title, is held a little longer.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 from lab.server.checkpoint import checkpoint_config, load_policy
 from lab.server.evaluate import episode_seed, resolve_worlds
 
-_HOLD_FRAMES = 8
+_HOLD = 8  # an episode's last frame stays up this many frame durations
 
 
 @dataclass
@@ -63,6 +63,7 @@ def render_episodes(
     env = NavEnv(world=worlds[0], **cfg.env_kwargs())
     canvas = _Canvas(size_px, cfg.env.goal_radius)
     frames: list[np.ndarray] = []
+    last_frames: list[int] = []
     done: list[RenderedEpisode] = []
     try:
         for i in range(episodes):
@@ -82,14 +83,18 @@ def render_episodes(
                     if outcome is not None:
                         title += f" — {outcome}"
                     frames.append(canvas.draw(env, info, path, title))
-            frames.extend([frames[-1]] * _HOLD_FRAMES)
+            last_frames.append(len(frames) - 1)
             done.append(RenderedEpisode(ep_seed, outcome, step))
     finally:
         env.close()
         canvas.close()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    imageio.mimsave(out, frames, duration=1000.0 * every * cfg.env.dt / speed, loop=0)
+    frame_ms = 1000.0 * every * cfg.env.dt / speed
+    durations = [frame_ms] * len(frames)
+    for i in last_frames:
+        durations[i] = frame_ms * _HOLD
+    imageio.mimsave(out, frames, duration=durations, loop=0)
     return done
 
 
