@@ -134,6 +134,8 @@ def _train_in_workers(runs: list[Run], resume: bool, jobs: int, runs_dir: str) -
                     log.error("%s %s: %s", job.id, job.status, job.error.strip().splitlines()[-1])
                     job.error = None
             time.sleep(0.25)
+        for job in jm.jobs():
+            _update(bars[job.id], job.progress)
     for bar in bars.values():
         bar.close()
     return [_summary(r) for r in runs]

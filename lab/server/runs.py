@@ -46,6 +46,7 @@ class Run:
         self.path = Path(path)
         if not (self.path / "config.toml").is_file():
             raise FileNotFoundError(f"not a run folder (no config.toml): {self.path}")
+        self._config: ExperimentConfig | None = None
 
     def __repr__(self) -> str:
         return f"Run({str(self.path)!r})"
@@ -74,7 +75,10 @@ class Run:
 
     @property
     def config(self) -> ExperimentConfig:
-        return ExperimentConfig.from_toml(self.path / "config.toml")
+        """The run's resolved config (written once at creation, so read once per handle)."""
+        if self._config is None:
+            self._config = ExperimentConfig.from_toml(self.path / "config.toml")
+        return self._config
 
     @property
     def checkpoint_dir(self) -> Path:

@@ -74,6 +74,7 @@ class _Trainer:
             num_envs=tc.num_envs,
             worlds=self.cfg.make_world(),
             seed=tc.seed,
+            shortest_path=False,  # only evaluation (SPL) needs the planner; skip it per reset
             **self.cfg.env_kwargs(),
         )
         self.agent = make_agent(
