@@ -9,7 +9,9 @@ from pathlib import Path
 import optuna
 import pytest
 
+from lab.cli import main
 from lab.server.tune.progress import format_duration, snapshot
+from lab.server.tune.report import write_best_config
 from lab.server.tune.study import (
     ATTR_OBJECTIVE,
     ATTR_SPACE,
@@ -117,3 +119,17 @@ def test_snapshot_counts_this_sessions_trials_and_the_studys_best() -> None:
 
 def test_format_duration() -> None:
     assert [format_duration(s) for s in (5, 75, 4000)] == ["5s", "1m15s", "1h06m"]
+
+
+def test_report_of_a_study_without_completed_trials(tmp_path: Path, capsys) -> None:
+    url = f"sqlite:///{tmp_path}/o.db"
+    study = open_study("empty", make_storage(url), direction="maximize", attrs={"x": 1})
+    study.add_trial(optuna.trial.create_trial(state=optuna.trial.TrialState.FAIL))
+    out = tmp_path / "best.toml"
+    assert main(["tune", "--report", "--study", "empty", "--storage", url, "-o", str(out)]) == 1
+    text = capsys.readouterr().out
+    assert "trials: fail 1" in text and "no completed trials yet" in text
+    assert "need at least 2 completed trials, have 0" in text
+    assert not out.exists()
+    with pytest.raises(ValueError, match="has no completed trial yet"):
+        write_best_config("empty", url, out)
