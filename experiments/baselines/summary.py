@@ -103,7 +103,8 @@ def _plot_env(out: Path, env: str) -> None:
             ax.fill_between(steps, curves.min(0), curves.max(0), color=color, alpha=0.2)
         ax.set_title(f"{env} {algo}")
         ax.set_xlabel("env steps")
-        ax.legend(fontsize=8)
+        if ax.lines:
+            ax.legend(fontsize=8)
     axes[0][0].set_ylabel("deterministic eval return")
     fig.tight_layout()
     fig.savefig(out / f"curves_{env}.png", dpi=100)

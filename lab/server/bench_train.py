@@ -5,7 +5,7 @@ settings — 256×256 networks, batch 256, one gradient update per env step, one
 random warm-up — and the timed part is ``steps`` env steps *after* the warm-up, so it measures
 the update loop, in alternating chunks. Both run in this process with torch at 1 thread.
 Stable-Baselines3 is a dev dependency, imported only here.
-Rows: ``{"algo", "env", "lab_sps", "sb3_sps", "ratio"}``.
+Rows: ``{"algo", "env", "precision", "lab_sps", "sb3_sps", "ratio"}``.
 """
 
 from __future__ import annotations
@@ -34,14 +34,14 @@ def _make_env(env_id: str, seed: int) -> gym.Env:
     return env
 
 
-def _lab_trainer(algo: str, env_id: str, seed: int) -> Callable[[int], None]:
+def _lab_trainer(algo: str, env_id: str, seed: int, bf16: bool) -> Callable[[int], None]:
     """lab.algos agent after warm-up; calling it with n trains n more env steps."""
     from lab.algos import make_agent
 
     envs = gym.vector.SyncVectorEnv([lambda: _make_env(env_id, seed)])
     agent = make_agent(
         algo, envs.single_observation_space, envs.single_action_space,
-        seed=seed, hidden=(256, 256), batch_size=256, learning_starts=WARMUP,
+        seed=seed, hidden=(256, 256), batch_size=256, learning_starts=WARMUP, bf16=bf16,
     )  # fmt: skip
     agent.learn(envs, WARMUP)
     return lambda n: agent.learn(envs, agent.num_steps + n)
@@ -77,41 +77,50 @@ def run_train_benchmark(
     envs: tuple[str, ...] = ENVS,
     seed: int = 0,
     rounds: int = 4,
+    precisions: tuple[str, ...] = ("fp32", "bf16"),
 ) -> list[dict[str, Any]]:
-    """Measure both libraries on every (algo, env) pair.
+    """Measure both libraries on every (algo, env) pair, lab once per precision.
 
-    The ``steps`` are split into ``rounds`` alternating chunks (lab, SB3, lab, SB3, ...) so a
-    change in machine load during the run affects both sides alike.
+    The ``steps`` are split into ``rounds`` alternating chunks (lab fp32, lab bf16, SB3, ...) so
+    a change in machine load during the run affects all sides alike. Each row also says the
+    ``precision`` of lab's updates (SB3 is always float32).
     """
     torch.set_num_threads(1)
     rows = []
     chunk = max(1, steps // rounds)
     for env_id in envs:
         for algo in algos:
-            lab, sb3 = _lab_trainer(algo, env_id, seed), _sb3_trainer(algo, env_id, seed)
-            lab_s = sb3_s = 0.0
+            trainers = {p: _lab_trainer(algo, env_id, seed, bf16=p == "bf16") for p in precisions}
+            trainers["sb3"] = _sb3_trainer(algo, env_id, seed)
+            seconds = dict.fromkeys(trainers, 0.0)
             for _ in range(rounds):
-                lab_s += _timed(lab, chunk)
-                sb3_s += _timed(sb3, chunk)
-            lab_sps, sb3_sps = chunk * rounds / lab_s, chunk * rounds / sb3_s
-            rows.append(
-                {
-                    "algo": algo,
-                    "env": env_id,
-                    "lab_sps": round(lab_sps, 1),
-                    "sb3_sps": round(sb3_sps, 1),
-                    "ratio": round(lab_sps / sb3_sps, 2),
-                }
-            )
-            log.info("%s on %s: %.0f vs %.0f steps/s", algo, env_id, lab_sps, sb3_sps)
+                for key, train in trainers.items():
+                    seconds[key] += _timed(train, chunk)
+            sb3_sps = chunk * rounds / seconds["sb3"]
+            for precision in precisions:
+                lab_sps = chunk * rounds / seconds[precision]
+                rows.append(
+                    {
+                        "algo": algo,
+                        "env": env_id,
+                        "precision": precision,
+                        "lab_sps": round(lab_sps, 1),
+                        "sb3_sps": round(sb3_sps, 1),
+                        "ratio": round(lab_sps / sb3_sps, 2),
+                    }
+                )
+                log.info(
+                    "%s %s on %s: %.0f vs %.0f steps/s", algo, precision, env_id, lab_sps, sb3_sps
+                )
     return rows
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:
     """A fixed-width text table of the benchmark rows."""
-    lines = [f"{'algo':<6}{'env':<20}{'lab sps':>10}{'sb3 sps':>10}{'ratio':>8}"]
+    lines = [f"{'algo':<6}{'env':<20}{'prec':<6}{'lab sps':>10}{'sb3 sps':>10}{'ratio':>8}"]
     for r in rows:
         lines.append(
-            f"{r['algo']:<6}{r['env']:<20}{r['lab_sps']:>10.1f}{r['sb3_sps']:>10.1f}{r['ratio']:>8.2f}"
+            f"{r['algo']:<6}{r['env']:<20}{r['precision']:<6}"
+            f"{r['lab_sps']:>10.1f}{r['sb3_sps']:>10.1f}{r['ratio']:>8.2f}"
         )
     return "\n".join(lines)

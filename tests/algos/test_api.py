@@ -157,3 +157,17 @@ def test_stochastic_policy_samples_around_the_deterministic_one(name, pendulum):
     assert a.std() > 0.05 and (np.abs(a) <= 2.0).all()
     if name in ("ddpg", "td3"):  # small additive noise: centred on the deterministic action
         assert abs(np.median(a) - det[0, 0]) < 0.05
+
+
+@pytest.mark.parametrize("name", ["td3", "sac"])
+def test_bf16_updates_keep_float32_heads_and_weights(name, pendulum):
+    envs = pendulum(1)
+    agent = build(name, envs, bf16=True)
+    steps: list[LoopStep] = []
+    agent.learn(envs, 150, steps.append)
+    assert np.isfinite([v for s in steps for v in s.metrics.values()]).all()
+    assert all(p.dtype == torch.float32 for p in agent.critic.parameters())
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        q = agent.critic(torch.zeros(4, 3), torch.zeros(4, 1))
+        hidden = agent.critic.layers[0](torch.zeros(4, 4))
+    assert q.dtype == torch.float32 and hidden.dtype == torch.bfloat16
