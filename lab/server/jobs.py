@@ -16,6 +16,7 @@ import logging
 import multiprocessing as mp
 import os
 import queue
+import threading
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -110,6 +111,7 @@ class JobManager:
         self._ctx = mp.get_context("spawn")
         self._queue = self._ctx.Queue()
         self._jobs: dict[str, Job] = {}
+        self._lock = threading.RLock()  # the UI polls from one thread and acts from others
 
     def __enter__(self) -> JobManager:
         return self
@@ -152,8 +154,9 @@ class JobManager:
         )
         total = run.config.train.total_steps
         job = Job(run.id, run, proc, pause, stop, Progress(run.id, "starting", 0, total))
-        self._jobs[run.id] = job
-        proc.start()
+        with self._lock:
+            self._jobs[run.id] = job
+            proc.start()
         return job
 
     # -- control ---------------------------------------------------------------------------------
@@ -182,7 +185,8 @@ class JobManager:
 
     def jobs(self) -> list[Job]:
         self.poll()
-        return list(self._jobs.values())
+        with self._lock:
+            return list(self._jobs.values())
 
     def progress(self, job_id: str) -> Progress:
         """The latest progress of a job, with its current status."""
@@ -202,6 +206,10 @@ class JobManager:
 
     def poll(self) -> None:
         """Apply every message the workers have sent; detect workers that died silently."""
+        with self._lock:
+            self._poll()
+
+    def _poll(self) -> None:
         dead = [
             j
             for j in self._jobs.values()
@@ -237,7 +245,8 @@ class JobManager:
 
     def shutdown(self, timeout: float = 30.0) -> None:
         """Stop every live worker (they checkpoint), terminating any that overrun `timeout`."""
-        live = [j for j in self._jobs.values() if j.process.is_alive()]
+        with self._lock:
+            live = [j for j in self._jobs.values() if j.process.is_alive()]
         for job in live:
             job.stop_event.set()
         deadline = time.monotonic() + timeout

@@ -1,15 +1,14 @@
 """The run's metric tables (episodes.csv, evals.csv, train.csv): buffered appends, atomic rewrites,
 and incremental reading.
 
-Writers append whole lines in one `write` and flush at intervals, never per training step.
-Readers only ever consume complete lines, so a row being written is invisible until it is done.
+Writers buffer rows and append them, formatted by pandas, in one `write` at flush points (never
+per training step). Readers only consume complete lines: a row being written stays invisible.
 A resume drops rows past the checkpoint with an atomic rewrite (`truncate_after`).
 """
 
 from __future__ import annotations
 
 import io
-import math
 import os
 from pathlib import Path
 from typing import Any
@@ -33,14 +32,6 @@ EVAL_COLUMNS = [
 TRAIN_BASE_COLUMNS = ["step", "time_s", "steps_per_s"]
 
 
-def _cell(value: Any) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, float):
-        return "" if math.isnan(value) else repr(value)
-    return str(value)
-
-
 class CsvLog:
     """Append rows to a CSV file with a fixed header; `flush()` writes the buffered rows.
 
@@ -50,7 +41,7 @@ class CsvLog:
 
     def __init__(self, path: str | Path, columns: list[str]) -> None:
         self.path = Path(path)
-        self._rows: list[str] = []
+        self._rows: list[dict[str, Any]] = []
         existing = _read_header(self.path)
         if existing is None:
             atomic_write_bytes(self.path, (",".join(columns) + "\n").encode())
@@ -62,7 +53,7 @@ class CsvLog:
 
     def append(self, row: dict[str, Any]) -> None:
         """Buffer one row (keys not in the header must be added with `add_columns` first)."""
-        self._rows.append(",".join(_cell(row.get(c)) for c in self.columns) + "\n")
+        self._rows.append(row)
 
     def add_columns(self, names: list[str]) -> None:
         """Extend the header; earlier rows get empty cells."""
@@ -74,11 +65,12 @@ class CsvLog:
         atomic_write_bytes(self.path, (",".join(self.columns) + "\n" + "".join(body)).encode())
 
     def flush(self) -> None:
-        """Write buffered rows in one append."""
+        """Write the buffered rows (formatted by pandas) in one append, so no reader sees half."""
         if not self._rows:
             return
-        data = "".join(self._rows)
+        frame = pd.DataFrame.from_records(self._rows, columns=self.columns)
         self._rows.clear()
+        data = frame.to_csv(header=False, index=False, lineterminator="\n")
         with open(self.path, "a", encoding="utf-8") as f:
             f.write(data)
 
