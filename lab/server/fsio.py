@@ -45,6 +45,11 @@ def read_json(path: str | Path, default: Any = None) -> Any:
         return default
 
 
+def atomic_copy(src: str | Path, dst: str | Path) -> None:
+    """Copy a file so that `dst` is never seen half-written (e.g. best.pt while the UI loads it)."""
+    atomic_write_bytes(dst, Path(src).read_bytes())
+
+
 def remove_temp_files(folder: str | Path) -> None:
     """Delete temp files left behind by a process killed in the middle of an atomic write."""
     for tmp in Path(folder).glob(".*.tmp"):

@@ -17,7 +17,7 @@ agent refills its buffer from scratch, which changes — but does not break — 
 from __future__ import annotations
 
 import logging
-import shutil
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -27,11 +27,11 @@ import torch
 from lab.server.checkpoint import load_checkpoint, save_checkpoint
 from lab.server.config import ExperimentConfig
 from lab.server.evaluate import evaluate
-from lab.server.fsio import remove_temp_files
+from lab.server.fsio import atomic_copy, remove_temp_files
 from lab.server.metrics_io import EVAL_COLUMNS, CsvLog, truncate_after
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
 from lab.server.recorder import Recorder
-from lab.server.runs import Run, create_run
+from lab.server.runs import LIVE_STATUSES, Run, create_run
 
 log = logging.getLogger(__name__)
 
@@ -64,6 +64,9 @@ class _Trainer:
         from lab.algos import make_agent
         from lab.sim import NavVecEnv
 
+        owner = self.run.status()
+        if owner.get("status") in LIVE_STATUSES and owner.get("pid") != os.getpid():
+            raise ValueError(f"run {self.run.id} is being trained by process {owner.get('pid')}")
         ckpt = self._latest_state() if resume else None
         if not resume and (self.run.checkpoints() or self.run.episodes().shape[0]):
             raise ValueError(f"run {self.run.id} already has progress; resume it instead")
@@ -128,8 +131,7 @@ class _Trainer:
         if best is None:
             best_path.unlink(missing_ok=True)
         else:
-            source = self.run.checkpoint_dir / f"step_{int(best['step'])}.pt"
-            shutil.copyfile(source, best_path)
+            atomic_copy(self.run.checkpoint_dir / f"step_{int(best['step'])}.pt", best_path)
 
     # -- the learn callback -------------------------------------------------------------------
 
@@ -238,9 +240,8 @@ class _Trainer:
         ):
             self.best = row
             self.checkpoint(step)
-            shutil.copyfile(
-                self.run.checkpoint_dir / f"step_{step}.pt", self.run.checkpoint_dir / "best.pt"
-            )
+            ckpts = self.run.checkpoint_dir
+            atomic_copy(ckpts / f"step_{step}.pt", ckpts / "best.pt")
         if self.hooks.on_eval is not None and self.hooks.on_eval(step, dict(row)) is False:
             self.stop_reason = "on_eval"
             return False

@@ -10,6 +10,7 @@ import sys
 import time
 
 import pandas as pd
+import pytest
 
 from lab.cli import main
 from lab.server import Run, train_config
@@ -21,6 +22,7 @@ def _lab(*args: str, cwd) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
 
 
+@pytest.mark.slow
 def test_kill_9_then_resume_matches_an_uninterrupted_run(
     tmp_path, tiny_config, monkeypatch, capsys
 ):
