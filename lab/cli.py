@@ -106,6 +106,7 @@ def _run_tune(args: argparse.Namespace) -> int:
         for bar in bars:
             bar.close()
     print(f"study {final.study!r}: {final.summary()}")
+    print(f"results: lab tune --report --study {final.study} --storage {settings.storage}")
     return 0 if final.complete + final.pruned else 1
 
 
