@@ -170,16 +170,21 @@ def runs_table(runs_dir: str = "runs") -> pd.DataFrame:
     for run in list_runs(runs_dir):
         st = run.status()
         best = run.best_eval()
-        cfg = run.config
+        try:
+            cfg = run.config
+            algo, world = cfg.algo.name, cfg.world.preset or "custom"
+        except ValueError as err:  # e.g. made by a version whose hyper-parameters differ
+            log.warning("%s: unreadable config: %s", run.id, err)
+            algo = world = "?"
         rows.append(
             {
                 "run": run.id,
                 "group": run.group,
                 "status": st.get("status"),
                 "step": st.get("step", 0),
-                "total_steps": cfg.train.total_steps,
-                "algo": cfg.algo.name,
-                "world": cfg.world.preset or "custom",
+                "total_steps": st.get("total_steps"),
+                "algo": algo,
+                "world": world,
                 "best_success": None if best is None else round(best["success_rate"], 3),
             }
         )

@@ -52,6 +52,17 @@ def test_train_makes_a_seed_group_and_runs_lists_it(trained, capsys):
     assert "tiny-s0" in out and "tiny-s1" in out and "finished" in out
 
 
+def test_runs_lists_a_run_whose_config_no_longer_validates(trained, capsys, tmp_path):
+    import shutil
+
+    _, runs = trained
+    shutil.copytree(f"{runs}/tiny-s0", tmp_path / "old-s0")
+    config = tmp_path / "old-s0" / "config.toml"
+    config.write_text(config.read_text().replace("batch_size", "batch"))
+    assert main(["runs", "--runs-dir", str(tmp_path)]) == 0
+    assert "old-s0" in capsys.readouterr().out
+
+
 def test_eval_json_prints_exactly_the_documented_keys(trained, capsys, tmp_path):
     root, _ = trained
     from lab.sim import World
