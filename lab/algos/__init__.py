@@ -1,6 +1,17 @@
 """lab.algos — DDPG, TD3, SAC and PPO in torch, for any Gymnasium env with Box spaces.
 
-Generic: nothing here knows about navigation, files or the UI. See docs/INTERFACES.md.
+Generic: nothing here knows about navigation, files or the UI. See docs/INTERFACES.md::
+
+    envs = gymnasium.make_vec("Pendulum-v1", num_envs=4, vectorization_mode="sync")
+    agent = make_agent("sac", envs.single_observation_space, envs.single_action_space,
+                       num_envs=4, seed=0, learning_rate=1e-3)
+    agent.learn(envs, 20_000, callback=lambda step: None)   # LoopStep after every vector step
+    torch.save(agent.state_dict(), "sac.pt")                 # resumable, weights_only-safe
+    actions = agent.policy().act(obs)                        # stand-alone deterministic policy
+
+Layout: ``networks`` (actors, critic ensemble), ``buffers``, ``noise``, ``normalize`` are the
+swappable components; ``ddpg``/``td3``/``sac``/``ppo`` hold one learning step each;
+``offpolicy``/``base``/``loop`` are the shared plumbing; ``policy`` is the exported policy.
 """
 
 import torch
