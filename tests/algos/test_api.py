@@ -171,3 +171,21 @@ def test_bf16_updates_keep_float32_heads_and_weights(name, pendulum):
         q = agent.critic(torch.zeros(4, 3), torch.zeros(4, 1))
         hidden = agent.critic.layers[0](torch.zeros(4, 4))
     assert q.dtype == torch.float32 and hidden.dtype == torch.bfloat16
+
+
+def test_ou_noise_is_correlated_resets_and_checkpoints(pendulum):
+    from lab.algos import OrnsteinUhlenbeckNoise
+
+    gen = torch.Generator().manual_seed(0)
+    noise = OrnsteinUhlenbeckNoise(sigma=0.2, theta=0.15)
+    xs = torch.stack([noise(torch.Size([2, 1]), gen) for _ in range(4000)])[:, :, 0]
+    lag1 = np.corrcoef(xs[:-1, 0].numpy(), xs[1:, 0].numpy())[0, 1]
+    assert lag1 > 0.8  # AR(1) with coefficient 1 − θ = 0.85
+    assert abs(float(xs[500:].std()) - noise.std) < 0.1 * noise.std
+    noise.reset(torch.tensor([True, False]))
+    assert noise.x[0, 0] == 0.0 and noise.x[1, 0] != 0.0
+    envs = pendulum(1)
+    agent = build("ddpg", envs, noise=OrnsteinUhlenbeckNoise())
+    agent.learn(envs, 100)
+    state = roundtrip(agent.state_dict())
+    torch.testing.assert_close(state["components"]["noise"]["x"], agent.noise.x)
