@@ -93,8 +93,8 @@ def make_adam(
 class Agent(ABC):
     """Base class of all agents. Subclasses set ``name``, ``Config`` and implement the rest.
 
-    ``hparams`` are checked against the algorithm's ``Config`` dataclass (unknown or ill-typed
-    names raise ``ValueError``). ``seed`` fixes network initialisation (when the agent builds
+    ``hparams`` are the fields of the algorithm's ``Config`` dataclass (an unknown name raises
+    ``ValueError``). ``seed`` fixes network initialisation (when the agent builds
     its own components), exploration, minibatch sampling and env resets.
     """
 
