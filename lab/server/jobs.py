@@ -6,7 +6,7 @@ callers read live progress without touching files. Pause blocks the worker insid
 callback; stop makes it checkpoint and exit; an exception in the worker becomes status
 "failed" with its traceback, a worker that dies without a word (killed, segfault) becomes
 "failed" with its exit code, and a NaN loss becomes "diverged". A worker whose parent died
-stops itself at its next progress report, so no orphan trains on.
+checkpoints and stops by itself (even while paused), so no orphan trains on.
 """
 
 from __future__ import annotations
@@ -63,14 +63,15 @@ class Job:
 
 
 class _StopFlag:
-    """The worker's stop signal: the manager's event, or the worker noticing it is orphaned."""
+    """The worker's stop signal: the manager's event, or the worker's parent having died
+    (checked on every call, so a paused orphan notices too)."""
 
-    def __init__(self, event: Any) -> None:
+    def __init__(self, event: Any, parent: int) -> None:
         self.event = event
-        self.orphaned = False
+        self.parent = parent
 
     def is_set(self) -> bool:
-        return self.orphaned or self.event.is_set()
+        return self.event.is_set() or os.getppid() != self.parent
 
 
 def _worker(run_path: str, resume: bool, q: Any, pause: Any, stop: Any, parent: int) -> None:
@@ -82,14 +83,13 @@ def _worker(run_path: str, resume: bool, q: Any, pause: Any, stop: Any, parent: 
     from lab.server.training import train_run
 
     run_id = Path(run_path).name
-    flag = _StopFlag(stop)
 
     def on_progress(p: Progress) -> None:
-        if os.getppid() != parent:
-            flag.orphaned = True
         q.put(("progress", run_id, dataclasses.asdict(p)))
 
-    hooks = TrainHooks(on_progress=on_progress, stop_event=flag, pause_event=pause)
+    hooks = TrainHooks(
+        on_progress=on_progress, stop_event=_StopFlag(stop, parent), pause_event=pause
+    )
     try:
         res = train_run(run_path, resume=resume, hooks=hooks)
         q.put(("done", run_id, {"status": res.status, "reason": res.reason, "step": res.step,
