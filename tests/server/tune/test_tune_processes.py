@@ -14,6 +14,7 @@ from pathlib import Path
 import optuna
 import pytest
 import sqlalchemy
+from optuna.storages import RDBStorage
 from optuna.trial import TrialState
 
 from lab.cli import main
@@ -22,30 +23,22 @@ from lab.server.tune.study import make_storage, storage_url
 
 SEARCH = '"algo.learning_rate" = { type = "float", low = 1e-4, high = 1e-2, log = true }'
 FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
+QUICK = ("--objective", "mean_return", "--pruner", "none")
 
 
 def lab_tune(exp: Path, *args: str, log: Path) -> subprocess.Popen:
     """Start `lab tune` in its own process, its output going to ``log``."""
-    cmd = [
-        sys.executable,
-        "-m",
-        "lab.cli",
-        "tune",
-        str(exp),
-        "--objective",
-        "mean_return",
-        "--pruner",
-        "none",
-        *args,
-    ]
-    out = log.open("w")
-    return subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    cmd = [sys.executable, "-m", "lab.cli", "tune", str(exp), *QUICK, *args]
+    with log.open("w") as out:  # the child keeps its own copy of the file descriptor
+        return subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
 
 
-def trials_of(study: str, storage: str) -> list[optuna.trial.FrozenTrial]:
+def trials_of(study: str, storage: str | RDBStorage) -> list[optuna.trial.FrozenTrial]:
+    """The study's trials ([] while it does not exist yet)."""
+    store = make_storage(storage) if isinstance(storage, str) else storage
     try:
-        return optuna.load_study(study_name=study, storage=make_storage(storage)).trials
-    except KeyError:  # not created yet
+        return optuna.load_study(study_name=study, storage=store).trials
+    except KeyError:
         return []
 
 
@@ -56,31 +49,17 @@ def test_study_resumes_after_its_process_is_killed(write_experiment, tmp_path: P
     log = tmp_path / "first.log"
     proc = lab_tune(exp, "--trials", "50", *common, log=log)
     deadline = time.time() + 120
-    while not any(t.state == TrialState.COMPLETE for t in trials_of("r", storage)):
+    store = make_storage(storage)
+    while not any(t.state == TrialState.COMPLETE for t in trials_of("r", store)):
         assert proc.poll() is None, f"lab tune exited early:\n{log.read_text()}"
         assert time.time() < deadline, f"no trial finished in 120 s:\n{log.read_text()}"
-        time.sleep(0.2)
+        time.sleep(0.5)
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)
     before = trials_of("r", storage)
     assert all(t.state in (TrialState.COMPLETE, TrialState.RUNNING) for t in before)
 
-    assert (
-        main(
-            [
-                "tune",
-                str(exp),
-                "--trials",
-                "2",
-                "--objective",
-                "mean_return",
-                "--pruner",
-                "none",
-                *common,
-            ]
-        )
-        == 0
-    )
+    assert main(["tune", str(exp), "--trials", "2", *QUICK, *common]) == 0
     after = trials_of("r", storage)
     assert [t.number for t in after] == list(range(len(before) + 2))
     for old in before:  # what the killed process finished is kept as it was

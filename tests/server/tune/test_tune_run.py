@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import time
 from pathlib import Path
+from typing import Any
 
 import optuna
 from optuna.trial import TrialState
@@ -20,46 +21,57 @@ SEARCH = """
 """
 
 
+def quick(exp: Path, tmp_path: Path, study: str, **overrides: Any) -> TuneSettings:
+    """A tiny study in tmp_path: scored by mean return (success is rare this early), no pruning."""
+    return TuneSettings(
+        **{
+            "experiment": str(exp),
+            "study": study,
+            "storage": f"sqlite:///{tmp_path}/optuna.db",
+            "objective": "mean_return",
+            "pruner": "none",
+            "runs_dir": str(tmp_path / "runs"),
+            **overrides,
+        }
+    )
+
+
+def trials(settings: TuneSettings) -> list[optuna.trial.FrozenTrial]:
+    return optuna.load_study(study_name=settings.study, storage=settings.storage).trials
+
+
+def enqueue(settings: TuneSettings, *params: dict[str, Any]) -> None:
+    """Create the study and queue trials with fixed parameters (run first, in this order)."""
+    study = optuna.create_study(
+        study_name=settings.study, storage=settings.storage, direction="maximize"
+    )
+    for p in params:
+        study.enqueue_trial(p)
+
+
 def test_three_trial_study_report_and_best_toml_for_lab_train(
     write_experiment, tmp_path: Path, capsys
 ) -> None:
     exp = write_experiment(SEARCH)
-    storage = f"sqlite:///{tmp_path}/optuna.db"
-    runs = tmp_path / "runs"
-    common = ["--study", "s3", "--storage", storage]
-    assert (
-        main(
-            [
-                "tune",
-                str(exp),
-                "--trials",
-                "3",
-                "--objective",
-                "mean_return",
-                "--pruner",
-                "none",
-                "--runs-dir",
-                str(runs),
-                *common,
-            ]
-        )
-        == 0
-    )
+    s = quick(exp, tmp_path, "s3")
+    where = ["--study", s.study, "--storage", s.storage]
+    tune_args = ["--trials", "3", "--objective", "mean_return", "--pruner", "none"]
+    assert main(["tune", str(exp), *tune_args, "--runs-dir", s.runs_dir, *where]) == 0
 
-    study = optuna.load_study(study_name="s3", storage=storage)
+    study = optuna.load_study(study_name="s3", storage=s.storage)
     assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 3
     for t in study.trials:
         assert sorted(t.intermediate_values) == [100, 200]
         assert t.value == t.intermediate_values[200]  # the final evaluation scores the trial
         assert t.user_attrs["seed"] == t.number  # base seed 0 + trial number
         run_dir = Path(t.user_attrs["run_dir"])
-        assert run_dir.parent == runs.resolve() and (run_dir / "evals.csv").is_file()
+        assert run_dir.parent == Path(s.runs_dir).resolve() and (run_dir / "evals.csv").is_file()
         assert set(t.params) == {"algo.learning_rate", "reward.weights.progress"}
     assert len({t.params["algo.learning_rate"] for t in study.trials}) == 3
 
     best_toml = tmp_path / "best.toml"
     capsys.readouterr()
-    assert main(["tune", "--report", *common, "-o", str(best_toml)]) == 0
+    assert main(["tune", "--report", *where, "-o", str(best_toml)]) == 0
     out = capsys.readouterr().out
     assert "maximize mean_return; trials: complete 3" in out
     assert "best trials:" in out and "parameter importances:" in out
@@ -73,43 +85,19 @@ def test_three_trial_study_report_and_best_toml_for_lab_train(
     assert cfg.algo.hparams["learning_rate"] == best.params["algo.learning_rate"]
     assert cfg.reward.weights["progress"] == best.params["reward.weights.progress"]
     assert cfg.algo.hparams["n_steps"] == 50 and cfg.world.preset == "empty"
-    assert (
-        main(
-            [
-                "train",
-                str(best_toml),
-                "--runs-dir",
-                str(tmp_path / "again"),
-                "--set",
-                "train.total_steps=100",
-            ]
-        )
-        == 0
-    )
+    again = ["--runs-dir", str(tmp_path / "again"), "--set", "train.total_steps=100"]
+    assert main(["train", str(best_toml), *again]) == 0
 
 
 def test_median_pruner_prunes_bad_reward_shaping(write_experiment, tmp_path: Path) -> None:
     # A time penalty of -50 per step makes a trial's return far worse at every evaluation.
-    exp = write_experiment(
-        '"reward.weights.time" = { type = "categorical", choices = [0.0, -50.0] }'
-    )
-    storage = f"sqlite:///{tmp_path}/optuna.db"
-    study = optuna.create_study(study_name="prune", storage=storage, direction="maximize")
-    for weight in (0.0, -50.0, -50.0):
-        study.enqueue_trial({"reward.weights.time": weight})
-    settings = TuneSettings(
-        str(exp),
-        trials=3,
-        study="prune",
-        storage=storage,
-        objective="mean_return",
-        pruner="median",
-        startup_trials=1,
-        runs_dir=str(tmp_path / "runs"),
-    )
-    final = tune(settings)
+    search = '"reward.weights.time" = { type = "categorical", choices = [0.0, -50.0] }'
+    exp = write_experiment(search)
+    s = quick(exp, tmp_path, "prune", trials=3, pruner="median", startup_trials=1)
+    enqueue(s, *({"reward.weights.time": w} for w in (0.0, -50.0, -50.0)))
+    final = tune(s)
     assert (final.complete, final.pruned, final.failed) == (1, 2, 0)
-    good, *bad = optuna.load_study(study_name="prune", storage=storage).trials
+    good, *bad = trials(s)
     assert good.state == TrialState.COMPLETE and sorted(good.intermediate_values) == [100, 200]
     for t in bad:
         assert t.state == TrialState.PRUNED
@@ -120,55 +108,35 @@ def test_median_pruner_prunes_bad_reward_shaping(write_experiment, tmp_path: Pat
 def test_diverged_trial_is_pruned_and_recorded(write_experiment, tmp_path: Path) -> None:
     # Rewards of 1e30 overflow SAC's critic loss within its first updates.
     search = '"reward.weights.progress" = { type = "categorical", choices = [30.0, 1e30] }'
-    exp = write_experiment(search, algo="sac")
-    storage = f"sqlite:///{tmp_path}/optuna.db"
-    study = optuna.create_study(study_name="div", storage=storage, direction="maximize")
-    study.enqueue_trial({"reward.weights.progress": 1e30})
-    final = tune(
-        TuneSettings(
-            str(exp),
-            trials=1,
-            study="div",
-            storage=storage,
-            pruner="none",
-            runs_dir=str(tmp_path / "runs"),
-        )
-    )
+    s = quick(write_experiment(search, algo="sac"), tmp_path, "div", trials=1)
+    enqueue(s, {"reward.weights.progress": 1e30})
+    final = tune(s)
     assert (final.complete, final.pruned, final.failed) == (0, 1, 0)
-    (trial,) = optuna.load_study(study_name="div", storage=storage).trials
+    (trial,) = trials(s)
     assert trial.state == TrialState.PRUNED
     assert trial.user_attrs["diverged"] is True and trial.user_attrs["diverged_step"] >= 50
     assert Path(trial.user_attrs["run_dir"]).is_dir()
 
 
 def test_timeout_stops_starting_new_trials(write_experiment, tmp_path: Path) -> None:
-    exp = write_experiment(SEARCH)
-    storage = f"sqlite:///{tmp_path}/optuna.db"
-    settings = TuneSettings(
-        str(exp), trials=50, study="t", storage=storage, timeout=4.0,
-        objective="mean_return", runs_dir=str(tmp_path / "runs"),
-    )  # fmt: skip
-    final = tune(settings)
+    s = quick(write_experiment(SEARCH), tmp_path, "t", trials=50, timeout=4.0)
+    final = tune(s)
     started = time.time() - final.elapsed_s  # when the command's clock started
-    trials = optuna.load_study(study_name="t", storage=storage).trials
-    assert 1 <= final.done == len(trials) < 50
+    done = trials(s)
+    assert 1 <= final.done == len(done) < 50
     # no trial starts after the deadline (give or take its sampling); the one running then is
     # finished, not cut off
-    assert all(t.datetime_start.timestamp() <= started + 4.0 + 1.0 for t in trials)
-    assert all(t.state == TrialState.COMPLETE for t in trials)
+    assert all(t.datetime_start.timestamp() <= started + 4.0 + 1.0 for t in done)
+    assert all(t.state == TrialState.COMPLETE for t in done)
 
 
 def test_same_seed_same_trials(write_experiment, tmp_path: Path) -> None:
     exp = write_experiment(SEARCH, total_steps=100)
-    storage = f"sqlite:///{tmp_path}/optuna.db"
     results = []
     for name in ("a", "b"):
-        settings = TuneSettings(str(exp), trials=2, study=name, storage=storage, seed=7,
-                                objective="mean_return", pruner="none",
-                                runs_dir=str(tmp_path / "runs"))  # fmt: skip
-        tune(settings)
-        trials = optuna.load_study(study_name=name, storage=storage).trials
-        results.append([(t.params, t.value, t.user_attrs["seed"]) for t in trials])
+        s = quick(exp, tmp_path, name, trials=2, seed=7)
+        tune(s)
+        results.append([(t.params, t.value, t.user_attrs["seed"]) for t in trials(s)])
     assert results[0] == results[1]
     assert [seed for _, _, seed in results[0]] == [7, 8]
     assert results[0][0][0] != results[0][1][0]
