@@ -139,7 +139,7 @@ def _add_eval(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--world", action="append", help="preset, world JSON or folder (repeatable)")
     p.add_argument("--episodes", type=int, default=100, help="episodes (default 100)")
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0)")
-    p.add_argument("--num-envs", type=int, default=8, help="episodes run side by side")
+    p.add_argument("--num-envs", type=int, default=32, help="episodes side by side (default 32)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
 
 

@@ -147,7 +147,7 @@ def eval_cli(
     worlds: list[str] | None,
     episodes: int,
     seed: int,
-    num_envs: int = 8,
+    num_envs: int = 32,
 ) -> dict[str, Any]:
     """`lab eval`: the JSON metrics of a checkpoint (or a run folder's best/latest checkpoint)."""
     path = Path(policy_path)

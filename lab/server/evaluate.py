@@ -4,7 +4,8 @@ A deterministic policy drives a fixed, seeded set of episodes: episode i runs in
 worlds[i % len(worlds)] after `reset(seed=episode_seed(seed, i))`, so the same seed always
 gives the same start/goal pairs (and procedural layouts) whatever the batch size. Episodes run
 in a pool of single NavEnvs stepped in lockstep, so the policy sees one batched forward pass
-per step while each episode keeps its own exact seed.
+per step while each episode keeps its own exact seed (a pool of 32 evaluates a 256×256 policy
+about twice as fast as 8: the forward pass, not the sim, is the cost).
 
 SPL follows Anderson et al. 2018: mean of S_i · l_i / max(p_i, l_i) with l_i the sim's shortest
 collision-free path (info["shortest_path"]) and p_i the path driven (info["path_length"]).
@@ -161,7 +162,7 @@ def evaluate(
     episodes: int = 100,
     seed: int = 0,
     config: ExperimentConfig | None = None,
-    num_envs: int = 8,
+    num_envs: int = 32,
 ) -> EvalResult:
     """Run `episodes` seeded episodes of `policy` and aggregate the navigation metrics.
 
