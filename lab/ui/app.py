@@ -69,8 +69,8 @@ class LabApp:
         self.runs_dir = Path(runs_dir)
         server.gui.configure_theme(show_share_button=False, brand_color=(30, 90, 230))
         server.gui.set_panel_label("Mapless Lab")
-        server.initial_camera.position = (0.0, -2.9, 3.9)
-        server.initial_camera.look_at = (0.0, -0.15, 0.0)
+        server.initial_camera.position = (0.5, -2.9, 3.9)  # x offset: clear of the panel
+        server.initial_camera.look_at = (0.5, -0.15, 0.0)
         server.initial_camera.up = (0.0, 0.0, 1.0)
 
         self.doc = WorldDoc(world)

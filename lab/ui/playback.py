@@ -105,7 +105,9 @@ class Player:
     # --- control (called from UI handlers, any thread) -----------------------------------
 
     def start(self) -> None:
-        """Start the playback thread (idempotent)."""
+        """Draw the current frame and start the playback thread (idempotent)."""
+        with self._lock:
+            self._emit(alpha=1.0)
         if self._thread is None:
             self._thread = threading.Thread(target=self._loop, name="lab-playback", daemon=True)
             self._thread.start()
@@ -185,6 +187,11 @@ class Player:
         if len(times) < 2 or time.monotonic() - times[-1] > 0.5:
             return 0.0
         return (len(times) - 1) / (times[-1] - times[0])
+
+    @property
+    def step(self) -> int:
+        """Steps taken in the current episode."""
+        return self._step
 
     @property
     def env(self) -> NavEnv:

@@ -46,6 +46,7 @@ class PlaybackPanel:
             self._player.step_once()
         else:
             self._player.reset_episode()
+        self.poll()  # show the new state now, not at the next poll
 
     def _on_speed(self, _: Any) -> None:
         speed = float(self.speed.value)
@@ -59,5 +60,6 @@ class PlaybackPanel:
         state = "playing" if self._player.playing else "paused"
         self.counts_md.content = (
             f"goal **{c['goal']}** · collision **{c['collision']}** · timeout **{c['timeout']}**"
-            f"  \n{state} at {self._player.speed:g}× · view {self._player.frame_rate:.0f} Hz"
+            f"  \n{state} at {self._player.speed:g}× · episode step {self._player.step}"
+            f" · view {self._player.frame_rate:.0f} Hz"
         )

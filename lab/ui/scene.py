@@ -43,6 +43,8 @@ TRAIL_NEW = np.array([30, 90, 230], dtype=np.float32)
 TRAIL_OLD = np.array([215, 225, 245], dtype=np.float32)
 TRAIL_MAX_POINTS = 400
 LIDAR_HEIGHT = 0.12
+#: Shadows cost a lot in software WebGL (no GPU) and add little to a top-down 2-D world.
+NO_SHADOWS = {"cast_shadow": False, "receive_shadow": False}
 
 Pick = Callable[[str], None]
 
@@ -126,6 +128,7 @@ class SceneView:
             cell_color=(215, 215, 210),
             plane_color=(245, 245, 240),
             plane_opacity=1.0,
+            shadow_opacity=0.0,
             position=(0.0, 0.0, -0.001),
         )
         t, w, h = WALL_THICKNESS, width, height
@@ -142,6 +145,7 @@ class SceneView:
                 mesh.vertices,
                 mesh.faces,
                 color=WALL_COLOR,
+                **NO_SHADOWS,
                 position=(x, y, OBSTACLE_HEIGHT / 2),
             )
 
@@ -159,6 +163,7 @@ class SceneView:
             mesh.vertices,
             mesh.faces,
             color=OBSTACLE_COLOR,
+            **NO_SHADOWS,
             position=(x, y, 0.0),
             wxyz=yaw_quaternion(yaw),
         )
@@ -211,7 +216,12 @@ class SceneView:
             self._robot_radius = radius
             body = trimesh.creation.cylinder(radius=radius, height=0.1, sections=40)
             self._scene.add_mesh_simple(
-                "/robot/body", body.vertices, body.faces, color=ROBOT_COLOR, position=(0, 0, 0.05)
+                "/robot/body",
+                body.vertices,
+                body.faces,
+                color=ROBOT_COLOR,
+                position=(0, 0, 0.05),
+                **NO_SHADOWS,
             )
             mark = trimesh.creation.box(extents=(radius, radius / 3, 0.02))
             self._scene.add_mesh_simple(
@@ -219,6 +229,7 @@ class SceneView:
                 mark.vertices,
                 mark.faces,
                 color=HEADING_COLOR,
+                **NO_SHADOWS,
                 position=(radius / 2, 0, 0.11),
             )
         x, y, yaw = pose
@@ -289,7 +300,13 @@ class SceneView:
 
     def _marker(self, key: str, color: tuple[int, int, int], mesh: trimesh.Trimesh) -> Any:
         handle = self._scene.add_mesh_simple(
-            f"/world/{key}", mesh.vertices, mesh.faces, color=color, opacity=0.8, side="double"
+            f"/world/{key}",
+            mesh.vertices,
+            mesh.faces,
+            color=color,
+            opacity=0.8,
+            side="double",
+            **NO_SHADOWS,
         )
         self._clickable(handle, key)
         return handle

@@ -1,0 +1,194 @@
+"""The lab in real headless Chromium: rendering, training from the page, the checkpoint slider,
+dragging with the gizmo, click latency while training, and two tabs sharing one lab.
+
+One lab and one browser serve the whole module (starting them is most of the cost); the tiny
+run that "Start" launches keeps training in its worker while the later tests use it.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import time
+from collections.abc import Iterator
+
+import pytest
+from playwright.sync_api import Browser, Page, sync_playwright
+
+from lab.sim import World
+from lab.ui.app import LabApp
+from tests.e2e.browser import (
+    CHROMIUM,
+    canvas_is_rendered,
+    launch,
+    open_lab,
+    project,
+    settle,
+    wait_until,
+)
+from tests.ui.helpers import Seeker, make_server
+
+pytestmark = [
+    pytest.mark.e2e,
+    pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium"),
+]
+log = logging.getLogger(__name__)
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Browser]:
+    with sync_playwright() as p:
+        b = launch(p)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LabApp]:
+    """The lab on cluttered with a scripted goal-seeker at the wheel, paused: SwiftShader
+    re-renders every frame of a playing robot, which would starve the page on this machine."""
+    root = tmp_path_factory.mktemp("lab")
+    server = make_server()
+    app = LabApp(
+        server,
+        World.preset("cluttered"),
+        runs_dir=root / "runs",
+        shipped_policy=root / "missing.pt",
+    )
+    app.player.set_policy(Seeker(), "seeker")
+    app.start(play=False)
+    yield app
+    app.close()
+    server.stop()
+
+
+@pytest.fixture(scope="module")
+def tab(browser: Browser, lab: LabApp) -> tuple[Page, object]:
+    return open_lab(browser, lab.server)
+
+
+def test_the_canvas_renders_the_lab(tab) -> None:
+    page, _ = tab
+    png = page.locator("canvas").first.screenshot(timeout=90_000)
+    assert canvas_is_rendered(png)
+
+
+def test_start_in_the_page_trains_and_the_return_plot_receives_points(lab: LabApp, tab) -> None:
+    page, _ = tab
+    t = lab.training
+    t.algo.value = "td3"
+    t.total_steps.value = 20_000  # checkpoints every 2000 steps; training all module long
+    t.num_envs.value = 2
+    page.get_by_role("tab", name="Train").click()
+    page.get_by_role("button", name="Start", exact=True).click()
+    wait_until(lambda: lab.jobs.jobs(), 10, "the job to start")
+    wait_until(lambda: lab.curves.points > 0, 90, "episode returns in the plot")
+    x = lab.curves.return_plot.data[0]
+    assert len(x) == lab.curves.points and (x > 0).all()
+    assert page.locator(".uplot").count() == 2  # both charts are in the page
+
+
+def step_latencies(lab: LabApp, page: Page, n: int) -> list[float]:
+    """Seconds from clicking Step until the page shows the new episode step, n times."""
+    button = page.get_by_role("button", name="Step", exact=True)
+    out = []
+    for _ in range(n):
+        target = lab.player.step + 1
+        start = time.monotonic()
+        button.click()
+        page.get_by_text(re.compile(rf"episode step {target}\b")).wait_for(timeout=10_000)
+        out.append(time.monotonic() - start)
+    return out
+
+
+def test_clicks_are_reflected_in_the_page_well_under_a_second_while_training(
+    lab: LabApp, tab
+) -> None:
+    """Measured with the 3D canvas hidden: each Step also redraws the scene, and SwiftShader
+    (software WebGL on this GPU-less, shared 2-core box) blocks the page while it draws — a
+    cost of the test machine, not of the lab. The visible-canvas numbers are logged too."""
+    page, _ = tab
+    job = lab.jobs.jobs()[0]
+    wait_until(lambda: job.status == "running", 60, "the worker to run")
+    page.get_by_role("tab", name="Play").click()
+    visible = step_latencies(lab, page, 3)
+    style = page.add_style_tag(content="canvas { visibility: hidden }")
+    hidden = step_latencies(lab, page, 5)
+    style.evaluate("e => e.remove()")
+    log.info(
+        "click-to-page s while training: canvas hidden %s, shown %s",
+        [f"{s:.3f}" for s in hidden],
+        [f"{s:.3f}" for s in visible],
+    )
+    assert job.status == "running"
+    assert sorted(hidden)[len(hidden) // 2] < 1.0, hidden
+
+
+def test_moving_the_checkpoint_slider_changes_the_playing_policy(lab: LabApp, tab) -> None:
+    page, _ = tab
+    run = lab.jobs.jobs()[0].run
+    wait_until(lambda: len(run.checkpoints()) >= 2, 90, "two checkpoints")
+    wait_until(lambda: lab.player.policy_name.startswith(run.id), 10, "follow latest")
+    first = run.checkpoints()[0][1].name
+    lab.policy.follow.value = False
+    slider = page.get_by_role("slider").first
+    slider.focus()
+    page.keyboard.press("Home")
+    wait_until(lambda: lab.player.policy_name.endswith(first), 10, f"the policy of {first}")
+
+
+def test_dragging_an_obstacle_with_the_gizmo_changes_the_world(lab: LabApp, tab) -> None:
+    page, client = tab
+    ob = lab.doc.data["obstacles"][2]
+    centre = (ob["x"], ob["y"], 0.25)
+
+    def clicked() -> bool:
+        page.mouse.click(*project(client, centre))
+        return lab.editor.selected == "obstacle:2"
+
+    wait_until(clicked, 20, "the click to select the obstacle")
+    a = project(client, (ob["x"] + 0.25, ob["y"], 0.26))  # on the gizmo's x arrow
+    b = project(client, (ob["x"] + 0.55, ob["y"], 0.26))
+
+    def dragged() -> bool:
+        settle(page)  # the gizmo must be drawn before the pointer can grab it
+        page.mouse.move(*a)
+        page.mouse.down()
+        for k in range(1, 11):
+            page.mouse.move(a[0] + (b[0] - a[0]) * k / 10, a[1] + (b[1] - a[1]) * k / 10)
+            time.sleep(0.03)
+        page.mouse.up()
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline:
+            if abs(lab.player.env.world.obstacles[2].x - ob["x"] - 0.3) < 0.03:
+                return True
+            time.sleep(0.05)
+        return False
+
+    wait_until(dragged, 20, "the obstacle to move 0.3 m along x in the sim")
+    assert lab.player.env.world.obstacles[2].y == pytest.approx(ob["y"], abs=0.01)
+    lab.player.play()
+
+
+def test_two_tabs_share_one_lab(browser: Browser, lab: LabApp, tab) -> None:
+    page, _ = tab
+    other, _ = open_lab(browser, lab.server, hide_canvas=True)  # it checks the panels only
+    other.get_by_role("tab", name="Play").click()
+    page.get_by_role("tab", name="Play").click()
+    target = lab.player.step + 1
+    page.get_by_role("button", name="Step", exact=True).click()
+    other.get_by_text(re.compile(rf"episode step {target}\b")).wait_for(timeout=15_000)
+    page.get_by_role("tab", name="Edit").click()
+    other.get_by_role("tab", name="Edit").click()
+    checkbox = other.get_by_role("checkbox", name="Random start/goal")
+    assert checkbox.is_checked()  # cluttered samples start and goal
+    page.get_by_role("checkbox", name="Random start/goal").click()
+    wait_until(lambda: not checkbox.is_checked(), 5, "the other tab's checkbox")
+    assert lab.doc.data["goal"] is not None  # the one shared world changed
+    other.context.close()
+
+
+def test_no_worker_is_left_behind(lab: LabApp) -> None:
+    jobs = lab.jobs.jobs()
+    lab.jobs.shutdown()
+    assert jobs and not any(j.alive for j in jobs)
