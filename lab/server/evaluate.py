@@ -7,8 +7,10 @@ in a pool of single NavEnvs stepped in lockstep, so the policy sees one batched 
 per step while each episode keeps its own exact seed (a pool of 32 evaluates a 256×256 policy
 about twice as fast as 8: the forward pass, not the sim, is the cost).
 
-SPL follows Anderson et al. 2018: mean of S_i · l_i / max(p_i, l_i) with l_i the sim's shortest
-collision-free path (info["shortest_path"]) and p_i the path driven (info["path_length"]).
+SPL follows Anderson et al. 2018: mean of S_i · l_i / max(p_i, l_i) with p_i the path driven
+(info["path_length"]) and l_i the shortest collision-free path to success: the sim's shortest
+path to the goal point (info["shortest_path"]) minus the goal radius, since an episode succeeds
+on entering that disc (without the correction any detour shorter than the radius would be free).
 
 Spinning: an episode counts as a spin when the robot turns more than 2π·SPIN_TURNS in total
 (sum of |Δyaw|) while not getting SPIN_PROGRESS_M closer to the goal than its best distance so
@@ -205,7 +207,7 @@ def evaluate(
         active = still
     for slot in slots:
         slot.env.close()
-    return summarise(sorted(records, key=lambda r: r.index), dt=cfg.env.dt)
+    return summarise(sorted(records, key=lambda r: r.index), cfg.env.dt, cfg.env.goal_radius)
 
 
 def _record(slot: _Slot, info: dict[str, Any], truncated: bool) -> EpisodeRecord:
@@ -223,14 +225,15 @@ def _record(slot: _Slot, info: dict[str, Any], truncated: bool) -> EpisodeRecord
     )
 
 
-def summarise(records: list[EpisodeRecord], dt: float) -> EvalResult:
-    """Aggregate per-episode records into an EvalResult."""
+def summarise(records: list[EpisodeRecord], dt: float, goal_radius: float) -> EvalResult:
+    """Aggregate per-episode records into an EvalResult (see the module docstring for SPL)."""
     n = len(records)
     counts = {o: sum(r.outcome == o for r in records) for o in OUTCOMES}
     spl_terms = []
     for r in records:
-        ok = r.outcome == "goal" and math.isfinite(r.shortest_path) and r.shortest_path > 0
-        spl_terms.append(r.shortest_path / max(r.path_length, r.shortest_path) if ok else 0.0)
+        best = r.shortest_path - goal_radius
+        ok = r.outcome == "goal" and math.isfinite(best) and best > 0
+        spl_terms.append(best / max(r.path_length, best) if ok else 0.0)
     times = [r.length * dt for r in records if r.outcome == "goal"]
     return EvalResult(
         episodes=n,

@@ -51,7 +51,7 @@ def test_goal_seeker_in_empty_world_always_succeeds_with_spl_near_one():
     res = evaluate(GoalSeeker(), "empty", episodes=12, seed=3, num_envs=4)
     assert res.success_rate == 1.0
     assert res.collision_rate == res.timeout_rate == 0.0
-    assert 0.9 < res.spl <= 1.0
+    assert 0.95 < res.spl < 1.0  # turning on the spot first costs a little path
     assert res.mean_time_to_goal_s is not None and res.mean_time_to_goal_s > 0
     assert res.spins == 0
     assert set(res.to_dict()) == JSON_KEYS
