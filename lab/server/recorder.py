@@ -49,9 +49,13 @@ class Recorder:
 
     def record(self, step: int, rewards, terminated, truncated, infos: dict[str, Any]) -> None:
         """Account one vector step (NEXT_STEP autoreset steps carry no transition: skipped)."""
-        live = ~self.pending_reset
-        self.ret += np.where(live, rewards, 0.0)
-        self.length += live
+        if self.pending_reset.any():
+            live = ~self.pending_reset
+            self.ret += np.where(live, rewards, 0.0)
+            self.length += live
+        else:  # the common case: every env is mid-episode
+            self.ret += rewards
+            self.length += 1
         done = terminated | truncated
         self.pending_reset = done
         if not done.any():
