@@ -159,7 +159,11 @@ class ExperimentConfig(_Section):
 
     @classmethod
     def from_toml(cls, path: str | Path) -> ExperimentConfig:
-        """Read and validate a TOML experiment file."""
+        """Read and validate a TOML experiment file.
+
+        A ``[search]`` table declares `lab tune`'s search space (lab.server.tune reads it); it
+        is not part of the experiment itself, so training the same file ignores it.
+        """
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"experiment file not found: {path}")
@@ -167,6 +171,7 @@ class ExperimentConfig(_Section):
             data = tomllib.loads(path.read_text(encoding="utf-8"))
         except tomllib.TOMLDecodeError as err:
             raise ConfigError(f"{path}: invalid TOML: {err}") from None
+        data.pop("search", None)
         try:
             return cls.from_dict(data, base_dir=path.parent)
         except ConfigError as err:

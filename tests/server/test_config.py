@@ -114,3 +114,12 @@ def test_shipped_examples_load(path):
     cfg = load_config(path)
     assert cfg.train.total_steps > 0
     cfg.make_world()
+
+
+def test_a_search_table_is_left_to_lab_tune(tmp_path):
+    path = tmp_path / "exp.toml"
+    path.write_text(
+        '[algo]\nname = "td3"\n'
+        '[search]\n"algo.learning_rate" = { type = "float", low = 1e-4, high = 1e-3 }\n'
+    )
+    assert load_config(path).algo.name == "td3"

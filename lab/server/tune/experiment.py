@@ -1,8 +1,8 @@
 """Reading an experiment file for tuning: the config, plus the search space it declares.
 
 An experiment file for `lab tune` is an ordinary experiment file with one more table,
-`[search]` (see `search_space`). The engine's config model rejects unknown tables, so the
-`[search]` table is taken out here and the rest validated by `ExperimentConfig.from_dict`,
+`[search]` (see `search_space`), which `lab train` ignores. The table is taken out here and
+the rest validated by `ExperimentConfig.from_dict`,
 with relative paths resolved against the file's folder as `load_config` does. Without a
 `[search]` table the algorithm's default space is used (`defaults.default_search_space`).
 
