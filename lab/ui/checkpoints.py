@@ -70,7 +70,7 @@ class CheckpointPanel:
         self._steps = []
         if run is None:
             self._set_slider_range()
-            self.load(self._shipped if self._shipped.is_file() else None, "shipped")
+            self.load(self._shipped if self._shipped.is_file() else None, self._shipped.name)
             return
         self.poll(force=True)
         if not self._steps:

@@ -29,11 +29,6 @@ ARGS = [
     "--use-angle=swiftshader",
 ]
 VIEWPORT = {"width": 960, "height": 600}
-HIDE_CANVAS = """document.addEventListener("DOMContentLoaded", () => {
-  const style = document.createElement("style");
-  style.textContent = "canvas { display: none !important; }";
-  document.head.appendChild(style);
-});"""
 
 
 def launch(p: Playwright) -> Browser:
@@ -50,25 +45,17 @@ def wait_until(predicate: Callable[[], object], timeout: float, what: str) -> No
         time.sleep(0.05)
 
 
-def open_lab(
-    browser: Browser, server: viser.ViserServer, hide_canvas: bool = False
-) -> tuple[Page, viser.ClientHandle]:
+def open_lab(browser: Browser, server: viser.ViserServer) -> tuple[Page, viser.ClientHandle]:
     """A new tab (its own browser context) on the lab; returns once viser registered it,
     i.e. after its first camera message, and the page draws promptly."""
-    return tab_ready(server, *start_tab(browser, server, hide_canvas))
+    return tab_ready(server, *start_tab(browser, server))
 
 
-def start_tab(
-    browser: Browser, server: viser.ViserServer, hide_canvas: bool = False
-) -> tuple[Page, set[int]]:
-    """Begin loading the lab in a new tab (its own browser context) without waiting for it.
-    ``hide_canvas`` skips drawing the 3D view (and SwiftShader's slow first shader compile) for
-    tabs that only check the panels. Pass the result to `tab_ready`."""
+def start_tab(browser: Browser, server: viser.ViserServer) -> tuple[Page, set[int]]:
+    """Begin loading the lab in a new tab (its own browser context) without waiting for it;
+    pass the result to `tab_ready`."""
     known = set(server.get_clients())
-    context = browser.new_context(viewport=VIEWPORT)
-    if hide_canvas:
-        context.add_init_script(HIDE_CANVAS)
-    page = context.new_page()
+    page = browser.new_context(viewport=VIEWPORT).new_page()
     page.goto(f"http://127.0.0.1:{server.get_port()}", wait_until="commit")
     return page, known
 

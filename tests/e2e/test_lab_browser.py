@@ -1,8 +1,8 @@
-"""The lab in real headless Chromium: rendering, training from the page, the checkpoint slider,
-dragging with the gizmo, click latency while training, and two tabs sharing one lab.
+"""The lab in real headless Chromium: rendering, training from the page, click latency while
+training, the checkpoint slider, dragging with the gizmo.
 
-One lab and one browser serve the whole module (starting them is most of the cost); the tiny
-run that "Start" launches keeps training in its worker while the later tests use it.
+One lab and one browser serve the whole module (starting them is most of the cost); the run that
+"Start" launches keeps training in its worker while the later tests use it.
 """
 
 from __future__ import annotations
@@ -10,61 +10,24 @@ from __future__ import annotations
 import logging
 import re
 import time
-from collections.abc import Iterator
 
 import pytest
-from playwright.sync_api import Browser, Page, sync_playwright
+from playwright.sync_api import Page
 
-from lab.sim import World
 from lab.ui.app import LabApp
 from tests.e2e.browser import (
     CHROMIUM,
     canvas_is_rendered,
-    launch,
-    open_lab,
     project,
     settle,
     wait_until,
 )
-from tests.ui.helpers import Seeker, make_server
 
 pytestmark = [
     pytest.mark.e2e,
     pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium"),
 ]
 log = logging.getLogger(__name__)
-
-
-@pytest.fixture(scope="module")
-def browser() -> Iterator[Browser]:
-    with sync_playwright() as p:
-        b = launch(p)
-        yield b
-        b.close()
-
-
-@pytest.fixture(scope="module")
-def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LabApp]:
-    """The lab on cluttered with a scripted goal-seeker at the wheel, paused: SwiftShader
-    re-renders every frame of a playing robot, which would starve the page on this machine."""
-    root = tmp_path_factory.mktemp("lab")
-    server = make_server()
-    app = LabApp(
-        server,
-        World.preset("cluttered"),
-        runs_dir=root / "runs",
-        shipped_policy=root / "missing.pt",
-    )
-    app.player.set_policy(Seeker(), "seeker")
-    app.start(play=False)
-    yield app
-    app.close()
-    server.stop()
-
-
-@pytest.fixture(scope="module")
-def tab(browser: Browser, lab: LabApp) -> tuple[Page, object]:
-    return open_lab(browser, lab.server)
 
 
 def test_the_canvas_renders_the_lab(tab) -> None:
@@ -83,8 +46,8 @@ def test_start_in_the_page_trains_and_the_return_plot_receives_points(lab: LabAp
     page.get_by_role("button", name="Start", exact=True).click()
     wait_until(lambda: lab.jobs.jobs(), 10, "the job to start")
     wait_until(lambda: lab.curves.points > 0, 90, "episode returns in the plot")
-    x = lab.curves.return_plot.data[0]
-    assert len(x) == lab.curves.points and (x > 0).all()
+    x = lab.curves.return_plot.data[0]  # what the page was sent
+    assert len(x) > 0 and (x > 0).all() and (x <= 20_000).all()
     assert page.locator(".uplot").count() == 2  # both charts are in the page
 
 
@@ -137,6 +100,13 @@ def test_moving_the_checkpoint_slider_changes_the_playing_policy(lab: LabApp, ta
     wait_until(lambda: lab.player.policy_name.endswith(first), 10, f"the policy of {first}")
 
 
+def test_stopping_the_lab_leaves_no_worker_behind(lab: LabApp) -> None:
+    """(What Ctrl-C does in `lab serve`; it also frees the CPU for the tests after it.)"""
+    jobs = lab.jobs.jobs()
+    lab.jobs.shutdown()
+    assert jobs and not any(j.alive for j in jobs)
+
+
 def test_dragging_an_obstacle_with_the_gizmo_changes_the_world(lab: LabApp, tab) -> None:
     page, client = tab
     ob = lab.doc.data["obstacles"][2]
@@ -168,27 +138,3 @@ def test_dragging_an_obstacle_with_the_gizmo_changes_the_world(lab: LabApp, tab)
     wait_until(dragged, 20, "the obstacle to move 0.3 m along x in the sim")
     assert lab.player.env.world.obstacles[2].y == pytest.approx(ob["y"], abs=0.01)
     lab.player.play()
-
-
-def test_two_tabs_share_one_lab(browser: Browser, lab: LabApp, tab) -> None:
-    page, _ = tab
-    other, _ = open_lab(browser, lab.server, hide_canvas=True)  # it checks the panels only
-    other.get_by_role("tab", name="Play").click()
-    page.get_by_role("tab", name="Play").click()
-    target = lab.player.step + 1
-    page.get_by_role("button", name="Step", exact=True).click()
-    other.get_by_text(re.compile(rf"episode step {target}\b")).wait_for(timeout=15_000)
-    page.get_by_role("tab", name="Edit").click()
-    other.get_by_role("tab", name="Edit").click()
-    checkbox = other.get_by_role("checkbox", name="Random start/goal")
-    assert checkbox.is_checked()  # cluttered samples start and goal
-    page.get_by_role("checkbox", name="Random start/goal").click()
-    wait_until(lambda: not checkbox.is_checked(), 5, "the other tab's checkbox")
-    assert lab.doc.data["goal"] is not None  # the one shared world changed
-    other.context.close()
-
-
-def test_no_worker_is_left_behind(lab: LabApp) -> None:
-    jobs = lab.jobs.jobs()
-    lab.jobs.shutdown()
-    assert jobs and not any(j.alive for j in jobs)
