@@ -16,14 +16,15 @@ from playwright.sync_api import sync_playwright
 
 from lab.sim import World
 from lab.ui.app import SHIPPED_POLICY, LabApp
-from tests.e2e.browser import launch, tab_ready
+from tests.e2e.browser import launch, tab_ready, wait_until
 from tests.ui.helpers import make_server
 
 HIDE_NOTIFICATIONS = "[class*='Notification'] { display: none !important; }"
 
 
 def main(out: Path, seconds: float = 12.0) -> None:
-    """Play the shipped policy for ``seconds`` of a tab's life, then save the tab as ``out``."""
+    """Play the shipped policy for ``seconds`` of a tab's life, then save the tab as ``out``
+    once the robot is well into an episode (so its trail shows)."""
     if not SHIPPED_POLICY.is_file():
         raise FileNotFoundError(f"no shipped policy at {SHIPPED_POLICY}")
     server = make_server()
@@ -39,6 +40,7 @@ def main(out: Path, seconds: float = 12.0) -> None:
             tab_ready(server, page, known)
             page.add_style_tag(content=HIDE_NOTIFICATIONS)
             time.sleep(seconds)
+            wait_until(lambda: app.player.step >= 60, 120, "an episode under way (a trail)")
             page.screenshot(path=str(out), timeout=120_000)
             browser.close()
     finally:
