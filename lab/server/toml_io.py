@@ -2,7 +2,9 @@
 
 Handles what configs hold: strings, bools, ints, floats, lists, and nested tables. Top-level
 tables become `[section]` headers, deeper dicts and dicts inside lists become inline tables, so
-an inline world (obstacle lists of dicts) round-trips through `tomllib.loads`.
+an inline world (obstacle lists of dicts) round-trips through `tomllib.loads`. TOML has no
+null: a key whose value is None is left out, which is what None means in configs and in the
+world format ("not given", e.g. a world without a fixed start samples one every episode).
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ def dumps_toml(data: dict[str, Any]) -> str:
     lines: list[str] = []
     tables: list[tuple[str, dict[str, Any]]] = []
     for key, value in data.items():
+        if value is None:
+            continue
         if isinstance(value, dict):
             tables.append((key, value))
         else:
@@ -26,7 +30,8 @@ def dumps_toml(data: dict[str, Any]) -> str:
             lines.append("")
         lines.append(f"[{_key(name)}]")
         for key, value in table.items():
-            lines.append(f"{_key(key)} = {_value(value)}")
+            if value is not None:
+                lines.append(f"{_key(key)} = {_value(value)}")
     return "\n".join(lines) + "\n"
 
 
@@ -52,7 +57,8 @@ def _value(value: Any) -> str:
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_value(v) for v in value) + "]"
     if isinstance(value, dict):
-        return "{" + ", ".join(f"{_key(k)} = {_value(v)}" for k, v in value.items()) + "}"
+        items = (f"{_key(k)} = {_value(v)}" for k, v in value.items() if v is not None)
+        return "{" + ", ".join(items) + "}"
     if value is None:
-        raise ValueError("TOML has no null value; leave the key out instead")
+        raise ValueError("TOML has no null value: a list cannot hold None")
     raise ValueError(f"cannot write {type(value).__name__} to TOML")

@@ -125,8 +125,7 @@ class TrainingPanel:
         return ExperimentConfig.from_dict(
             {
                 "name": f"{algo}-{self._doc.world.name}",
-                # TOML has no null: a random start/goal is written by leaving the key out
-                "world": {"inline": {k: v for k, v in self._doc.data.items() if v is not None}},
+                "world": {"inline": self._doc.data},
                 "reward": {"preset": self.reward.value, "weights": weights},
                 "algo": {"name": algo, **hparams},
                 "train": {

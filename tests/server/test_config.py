@@ -71,6 +71,17 @@ def test_inline_world_round_trips_through_toml(tmp_path):
     assert load_config(path).make_world().to_dict() == World.from_dict(world).to_dict()
 
 
+def test_inline_world_with_random_start_and_goal_round_trips(tmp_path):
+    from lab.sim import World
+
+    world = {**World.preset("cluttered").to_dict(), "start": None, "goal": None}
+    path = tmp_path / "exp.toml"
+    path.write_text(ExperimentConfig.from_dict({"world": {"inline": world}}).to_toml())
+    loaded = load_config(path).make_world()
+    assert loaded.start is None and loaded.goal is None
+    assert loaded.to_dict() == World.from_dict(world).to_dict()
+
+
 def test_overrides_use_dotted_keys_and_validate(tiny_config):
     cfg = tiny_config.with_overrides({"algo.learning_rate": 1e-3, "reward.weights.progress": 20})
     assert cfg.algo.hparams["learning_rate"] == 1e-3
