@@ -14,7 +14,7 @@ import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from experiments.baselines.cells import CELLS, GROUPS
+from experiments.baselines.cells import CELLS, GROUPS, Cell
 from experiments.baselines.summary import write_summary
 from experiments.baselines.train import train
 
@@ -24,6 +24,11 @@ RESULTS = Path(__file__).parent / "results"
 
 def run_path(out: Path, env: str, algo: str, lib: str, seed: int) -> Path:
     return out / env / algo / f"{lib}_seed{seed}.csv"
+
+
+def train_if_missing(cell: Cell, lib: str, seed: int, path: Path) -> Path:
+    """Train unless the run finished meanwhile (e.g. in a second sweep started alongside)."""
+    return path if path.exists() else train(cell, lib, seed, path)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -51,7 +56,8 @@ def main(argv: list[str] | None = None) -> None:
     log.info("%d runs to do", len(todo))
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futures = {
-            pool.submit(train, cell, lib, seed, path): path for cell, lib, seed, path in todo
+            pool.submit(train_if_missing, cell, lib, seed, path): path
+            for cell, lib, seed, path in todo
         }
         for future in as_completed(futures):
             try:
