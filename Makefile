@@ -21,6 +21,7 @@ lab: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check lab tests experiments
+	$(BIN)/ruff format --check lab tests experiments
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)

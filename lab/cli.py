@@ -23,7 +23,9 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     sim.add_argument("--seconds", type=float, default=1.0, help="time per case (default 1.0)")
     train = which.add_parser("train", help="SAC/TD3 training steps/s against Stable-Baselines3")
     train.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    train.add_argument("--steps", type=int, default=1000, help="timed steps per case (default 1000)")
+    train.add_argument(
+        "--steps", type=int, default=1000, help="timed steps per case (default 1000)"
+    )
 
 
 def _run_bench(args: argparse.Namespace) -> int:
