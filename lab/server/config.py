@@ -127,6 +127,16 @@ class TrainConfig(_Section):
     log_every: int = Field(default=1_000, ge=1)
 
 
+def read_toml(path: Path) -> dict[str, Any]:
+    """The tables of a TOML experiment file, or one clear error naming the file."""
+    if not path.is_file():
+        raise FileNotFoundError(f"experiment file not found: {path}")
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{path}: invalid TOML: {err}") from None
+
+
 class ExperimentConfig(_Section):
     """A whole experiment. Build with `load_config`, `from_dict` or `with_overrides`."""
 
@@ -165,12 +175,7 @@ class ExperimentConfig(_Section):
         is not part of the experiment itself, so training the same file ignores it.
         """
         path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"experiment file not found: {path}")
-        try:
-            data = tomllib.loads(path.read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as err:
-            raise ConfigError(f"{path}: invalid TOML: {err}") from None
+        data = read_toml(path)
         data.pop("search", None)
         try:
             return cls.from_dict(data, base_dir=path.parent)

@@ -27,6 +27,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from lab.server.config import ExperimentConfig
+from lab.server.metrics_io import EVAL_JSON_KEYS
 
 SPIN_TURNS = 2.0
 SPIN_PROGRESS_M = 0.1
@@ -69,22 +70,11 @@ class EvalResult:
     def to_dict(self) -> dict[str, Any]:
         """The `lab eval --json` keys, exactly."""
         d = asdict(self)
-        return {k: d[k] for k in _JSON_KEYS}
+        return {k: d[k] for k in EVAL_JSON_KEYS}
 
     def to_row(self, step: int) -> dict[str, Any]:
         """An evals.csv row (the JSON keys plus step and spins)."""
         return {"step": step, **self.to_dict(), "spins": self.spins}
-
-
-_JSON_KEYS = (
-    "episodes",
-    "success_rate",
-    "collision_rate",
-    "timeout_rate",
-    "spl",
-    "mean_return",
-    "mean_time_to_goal_s",
-)
 
 
 def episode_seed(seed: int, index: int) -> int:

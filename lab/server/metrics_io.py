@@ -18,8 +18,8 @@ import pandas as pd
 from lab.server.fsio import atomic_write_bytes
 
 EPISODE_COLUMNS = ["step", "env", "return", "length", "outcome"]
-EVAL_COLUMNS = [
-    "step",
+# What `lab eval --json` prints; an evals.csv row adds the step and the spin count.
+EVAL_JSON_KEYS = (
     "episodes",
     "success_rate",
     "collision_rate",
@@ -27,8 +27,8 @@ EVAL_COLUMNS = [
     "spl",
     "mean_return",
     "mean_time_to_goal_s",
-    "spins",
-]
+)
+EVAL_COLUMNS = ["step", *EVAL_JSON_KEYS, "spins"]
 TRAIN_BASE_COLUMNS = ["step", "time_s", "steps_per_s"]
 
 

@@ -7,11 +7,11 @@ import io
 import numpy as np
 import pytest
 import torch
-from conftest import ALGOS, FAST, IdentityEnv
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
 from lab.algos import ALGORITHMS, LoopStep, Policy, load_policy_state, make_agent
+from tests.algos.conftest import ALGOS, FAST, IdentityEnv
 
 
 def build(name, envs, seed=0, **extra):

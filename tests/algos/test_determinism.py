@@ -7,8 +7,9 @@ import io
 import numpy as np
 import pytest
 import torch
-from conftest import ALGOS
 from test_api import build
+
+from tests.algos.conftest import ALGOS
 
 
 def assert_state_equal(a, b, path="state"):

@@ -10,9 +10,9 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import IdentityEnv
 
 from lab.algos import make_agent
+from tests.algos.conftest import IdentityEnv
 
 pytestmark = pytest.mark.slow
 

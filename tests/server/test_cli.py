@@ -27,9 +27,8 @@ def trained(tmp_path_factory):
     """A two-seed group trained through `lab train` (module-scoped: trained once)."""
     import copy
 
-    from conftest import TINY
-
     from lab.server import ExperimentConfig
+    from tests.server.conftest import TINY
 
     root = tmp_path_factory.mktemp("cli")
     data = copy.deepcopy(TINY)

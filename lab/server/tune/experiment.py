@@ -13,12 +13,12 @@ fails before the first trial instead of in the middle of a study.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from lab.server import ConfigError, ExperimentConfig
+from lab.server.config import read_toml
 from lab.server.tune.defaults import default_search_space
 from lab.server.tune.search_space import SearchSpace, SearchSpaceError
 
@@ -44,12 +44,7 @@ class TuneExperiment:
 def load_experiment(path: str | Path) -> TuneExperiment:
     """Read ``path``: validate the config (minus `[search]`) and parse and check the space."""
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"experiment file not found: {path}")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"{path}: invalid TOML: {err}") from None
+    data = read_toml(path)
     table = data.pop("search", None)
     try:
         config = ExperimentConfig.from_dict(data, base_dir=path.parent)
