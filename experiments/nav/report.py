@@ -44,8 +44,28 @@ def markdown(table: pd.DataFrame) -> str:
     return head + "\n".join(lines) + "\n"
 
 
+def exploration_markdown(table: pd.DataFrame) -> str:
+    """The recipe-search table: one line per single-seed run of results/exploration.csv."""
+    head = (
+        "| run | algo | envs | net | reward | steps | wall s | steps/s | best eval (step) "
+        "| wall s to 0.8 | wall s to 0.9 |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    lines = []
+    for _, r in table.iterrows():
+        walls = [r[f"wall_s_to_{x}"] for x in (0.8, 0.9)]
+        reach = ["–" if pd.isna(w) else f"{w:.0f}" for w in walls]
+        lines.append(
+            f"| {r['run']} | {r['algo']} | {r['num_envs']} | {r['hidden']} | {r['reward']} "
+            f"| {r['steps']} | {r['wall_s']:.0f} | {r['steps_per_s']:.0f} "
+            f"| {r['best_success']:.2f} ({r['best_step']}) | {reach[0]} | {reach[1]} |"
+        )
+    return head + "\n".join(lines) + "\n"
+
+
 def main() -> None:
     print(markdown(pd.read_csv(RESULTS / "table.csv")))
+    if (RESULTS / "exploration.csv").is_file():
+        print(exploration_markdown(pd.read_csv(RESULTS / "exploration.csv")))
 
 
 if __name__ == "__main__":
