@@ -2,7 +2,7 @@
 
     .venv/bin/python -m experiments.nav.heldout_worlds
 
-Layout k is `World.preset("random", seed=HELDOUT_SEED + k)` saved with `procedural: false`, so
+Layout k is `World.preset("random", seed=HELDOUT_SEED + k)` (a seed fixes the layout), so
 the evaluation drives exactly these obstacles (a procedural world would draw a fresh layout
 every reset). Training on `random` draws its layouts from the training seeds' env RNGs, a
 different stream: none of these layouts is seen in training.
@@ -26,7 +26,7 @@ def write_heldout(out: Path = OUT, count: int = COUNT, seed: int = HELDOUT_SEED)
     paths = []
     for k in range(count):
         world = World.preset("random", seed=seed + k)
-        fixed = dataclasses.replace(world, procedural=False, name=f"random_heldout_{k:03d}")
+        fixed = dataclasses.replace(world, name=f"random_heldout_{k:03d}")
         path = out / f"layout_{k:03d}.json"
         fixed.save(path)
         paths.append(path)

@@ -160,13 +160,19 @@ class World:
 
     @classmethod
     def preset(cls, name: str, seed: int | None = None) -> World:
-        """A named world; for ``random`` a ``seed`` picks the layout (default: the saved one)."""
+        """A named world. ``random`` without a seed is procedural (a fresh layout every episode);
+        with a ``seed`` it is that one seeded layout, fixed (``procedural`` false), so a seeded
+        world means the same obstacles wherever it is used (training, evaluation sets, the UI)."""
         if name not in _PRESETS:
             raise WorldError(f"world: unknown preset {name!r}; presets: {list(_PRESETS)}")
         text = resources.files("lab.sim").joinpath("worlds").joinpath(f"{name}.json").read_text()
         world = cls.from_json(text)
         if world.procedural and seed is not None:
-            world = world.regenerate(np.random.default_rng(seed))
+            world = replace(
+                world.regenerate(np.random.default_rng(seed)),
+                name=f"{name}-{seed}",
+                procedural=False,
+            )
         return world
 
     def regenerate(self, rng: np.random.Generator) -> World:

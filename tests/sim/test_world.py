@@ -35,13 +35,14 @@ def test_thesis_worlds_have_spec_numbers() -> None:
     assert World.preset("moving").moving and not cluttered.moving
 
 
-def test_random_preset_is_seeded_and_procedural() -> None:
+def test_random_preset_is_procedural_and_a_seed_fixes_one_layout() -> None:
+    assert World.preset("random").procedural
     a, b, c = (
         World.preset("random", seed=1),
         World.preset("random", seed=1),
         World.preset("random", seed=2),
     )
-    assert a.procedural and a == b and a.obstacles != c.obstacles
+    assert not a.procedural and a == b and a.obstacles != c.obstacles
     assert all(isinstance(o, Circle | Box) for o in a.obstacles) and len(a.obstacles) >= 4
 
 
