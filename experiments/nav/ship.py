@@ -18,34 +18,17 @@ from pathlib import Path
 from typing import Any
 
 from lab.server import load_checkpoint
-from lab.server.checkpoint import save_checkpoint
+from lab.server.checkpoint import build_agent, save_checkpoint
 from lab.server.config import ExperimentConfig
 
 POLICIES = Path(__file__).resolve().parents[1] / "policies"
 _TRAINING_ONLY = ("optim", "actor_optim", "critic_optim", "alpha_optim", "rollout")
 
 
-def _fresh_components(cfg: ExperimentConfig) -> dict[str, Any]:
-    from lab.algos import make_agent
-    from lab.sim import NavEnv
-
-    env = NavEnv(world=cfg.make_world(), **cfg.env_kwargs())
-    agent = make_agent(
-        cfg.algo.name,
-        env.observation_space,
-        env.action_space,
-        num_envs=cfg.train.num_envs,
-        seed=cfg.train.seed,
-        **cfg.algo.hparams,
-    )
-    env.close()
-    return agent.state_dict()["components"]
-
-
 def slim(state: dict[str, Any]) -> dict[str, Any]:
     """The checkpoint dict with training-only state replaced by a fresh agent's."""
     cfg = ExperimentConfig.from_dict(state["config"])
-    fresh = _fresh_components(cfg)
+    fresh = build_agent(cfg).state_dict()["components"]
     agent = dict(state["agent"])
     components = dict(agent["components"])
     for key in _TRAINING_ONLY:

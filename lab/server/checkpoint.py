@@ -84,11 +84,11 @@ def load_policy(path: str | Path, deterministic: bool = True):
     return StochasticPolicy(_rebuild_agent(state), policy.metadata)
 
 
-def _rebuild_agent(state: dict[str, Any]):
+def build_agent(cfg: ExperimentConfig):
+    """A fresh agent for ``cfg``'s algorithm, spaces (from a NavEnv of its settings) and seed."""
     from lab.algos import make_agent
     from lab.sim import NavEnv
 
-    cfg = ExperimentConfig.from_dict(state["config"])
     env = NavEnv(world=cfg.make_world(), **cfg.env_kwargs())
     agent = make_agent(
         cfg.algo.name,
@@ -98,6 +98,11 @@ def _rebuild_agent(state: dict[str, Any]):
         seed=cfg.train.seed,
         **cfg.algo.hparams,
     )
-    agent.load_state_dict(state["agent"])
     env.close()
+    return agent
+
+
+def _rebuild_agent(state: dict[str, Any]):
+    agent = build_agent(ExperimentConfig.from_dict(state["config"]))
+    agent.load_state_dict(state["agent"])
     return agent
