@@ -109,8 +109,11 @@ class Curves:
 
     @property
     def points(self) -> int:
-        """How many episode returns the return plot holds (tests watch this grow)."""
-        return len(self._episodes.x) if self._episodes is not None else 0
+        """How many episode returns the page was last sent (tests watch this grow).
+
+        Read from the plot's data, not from the series being read: ``poll`` runs on the app's
+        thread and extends the series before it sends them, so the series can be ahead."""
+        return len(self.return_plot.data[0])
 
     def set_runs(self, runs: dict[str, Run]) -> None:
         """The runs that can be compared against (by id)."""
