@@ -4,15 +4,47 @@ Each subcommand is a pair of functions: ``_add_<name>(subparsers)`` declares its
 ``_run_<name>(args)`` calls into the package. Errors the user can fix (bad paths, bad configs,
 bad flags) are raised as ``ValueError``/``FileNotFoundError`` by the engine and printed as one
 clear line with exit code 2, never as a bare traceback.
+
+`lab train` treats SIGTERM (``kill``, a scheduler's stop) like Ctrl-C: the signal raises
+`Terminated`, a ``KeyboardInterrupt``, wherever training is, so the run is marked "interrupted"
+with its metric files flushed, the command exits with 128 + 15, and ``lab train --resume``
+continues from the last checkpoint exactly as after Ctrl-C.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
+import signal
 import sys
-from collections.abc import Callable, Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from types import FrameType
+
+
+class Terminated(KeyboardInterrupt):
+    """A SIGTERM, raised as a KeyboardInterrupt so that it unwinds training like Ctrl-C."""
+
+
+@contextlib.contextmanager
+def _sigterm_interrupts() -> Iterator[None]:
+    """While the block runs, SIGTERM raises `Terminated` in the main thread (where training
+    runs); the previous handler is back afterwards. Off the main thread nothing changes
+    (Python delivers signals only there)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def raise_terminated(signum: int, _frame: FrameType | None) -> None:
+        raise Terminated(signum)
+
+    previous = signal.signal(signal.SIGTERM, raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
@@ -127,8 +159,10 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
 def _run_train(args: argparse.Namespace) -> int:
     from lab.server.console import train_cli
 
-    results = train_cli(args.experiment, seeds=args.seeds, name=args.name, resume=args.resume,
-                        runs_dir=args.runs_dir, jobs=args.jobs, overrides=args.set)  # fmt: skip
+    with _sigterm_interrupts():
+        results = train_cli(args.experiment, seeds=args.seeds, name=args.name,
+                            resume=args.resume, runs_dir=args.runs_dir, jobs=args.jobs,
+                            overrides=args.set)  # fmt: skip
     for r in results:
         best = "-" if r["best_success_rate"] is None else f"{r['best_success_rate']:.3f}"
         print(f"{r['run']}: {r['status']} at step {r['step']}, best success {best} ({r['path']})")
@@ -275,6 +309,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, FileNotFoundError, NotADirectoryError, PermissionError) as err:
         print(f"lab {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except Terminated:
+        return 128 + signal.SIGTERM
     except KeyboardInterrupt:
         return 130
 
