@@ -1,12 +1,14 @@
 """Which policy drives: the checkpoint slider, latest / best, follow latest, evaluate here.
 
-The slider runs over the selected run's step checkpoints (oldest to newest); "Latest" and "Best"
-jump to the newest one and to ``best.pt``. Whatever is chosen is loaded through lab.server
-(``load_policy``, weights-only, CPU) and handed to the `Player`, together with the env settings
-it was trained with (``checkpoint_config(path).env_kwargs()``: robot, LiDAR, reward), so the
-robot starts driving with it at once, in the world being edited. With no run selected the
-shipped policy drives (experiments/policies/default.pt); if that file is missing the lab says so
-and the robot stands still.
+The slider runs over the selected run's step checkpoints (oldest to newest), one position per
+checkpoint; its tick marks name the training step of up to `MAX_MARKS` of them ("20k", "40k"),
+evenly spread, the first and the newest always, and follow the run as checkpoints appear.
+"Latest" and "Best" jump to the newest one and to ``best.pt``. Whatever is chosen is loaded
+through lab.server (``load_policy``, weights-only, CPU) and handed to the `Player`, together
+with the env settings it was trained with (``checkpoint_config(path).env_kwargs()``: robot,
+LiDAR, reward), so the robot starts driving with it at once, in the world being edited. With no
+run selected the shipped policy drives (experiments/policies/default.pt); if that file is
+missing the lab says so and the robot stands still.
 
 "Evaluate here" runs N episodes of the chosen checkpoint's deterministic policy in the edited
 world (a background thread; lab.server's ``evaluate``) and reports the outcome rates.
@@ -20,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import viser
+from viser._messages import GuiSliderMark
 
 from lab.server import Run, checkpoint_config, evaluate, load_policy
 from lab.ui.notify import guarded, notify
@@ -29,6 +32,30 @@ from lab.ui.world_doc import WorldDoc
 log = logging.getLogger(__name__)
 
 MAX_EVAL_EPISODES = 1000
+MAX_MARKS = 6  # tick labels on the checkpoint slider; more would overlap in the panel
+
+
+def step_label(step: int) -> str:
+    """A short tick label for a training step: 600, 2.5k, 20k, 1.2M."""
+    if step < 1000:
+        return str(step)
+    value, suffix = (step / 1e6, "M") if step >= 999_950 else (step / 1e3, "k")
+    return f"{value:.1f}".removesuffix(".0") + suffix
+
+
+def mark_indices(n: int, most: int = MAX_MARKS) -> list[int]:
+    """Up to ``most`` slider positions out of ``n``, evenly spread, first and last included."""
+    if n <= most:
+        return list(range(n))
+    return sorted({round(i * (n - 1) / (most - 1)) for i in range(most)})
+
+
+def set_marks(slider: viser.GuiSliderHandle, marks: list[tuple[int, str]]) -> None:
+    """Replace the slider's (position, label) tick marks in every open tab (none: no marks).
+
+    viser 1.1 takes ``marks`` only in ``add_slider``; afterwards they are the handle's
+    ``_marks`` prop, which syncs to the browser like any other assigned prop."""
+    slider._marks = tuple(GuiSliderMark(float(v), label) for v, label in marks) or None
 
 
 class CheckpointPanel:
@@ -95,6 +122,7 @@ class CheckpointPanel:
         try:
             self.slider.disabled = n == 0
             self.slider.max = max(n - 1, 0)
+            set_marks(self.slider, [(i, step_label(self._steps[i][0])) for i in mark_indices(n)])
         finally:
             self._syncing = False
 
