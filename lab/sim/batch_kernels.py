@@ -12,6 +12,7 @@ import math
 
 from numba import njit
 
+from lab.sim.geodesic import field_distance
 from lab.sim.kernels import (
     JIT_OPTIONS,
     OUT_COLLISION,
@@ -32,6 +33,7 @@ from lab.sim.kernels import (
     P_WMAX,
     S_A0,
     S_A1,
+    S_DPATH,
     S_DPREV,
     S_GX,
     S_GY,
@@ -44,6 +46,7 @@ from lab.sim.kernels import (
     T_COLLISION,
     T_FORWARD,
     T_GOAL,
+    T_PATH,
     T_PROGRESS,
     T_PROXIMITY,
     T_TIME,
@@ -161,8 +164,9 @@ def _sense(
     ranges_out,
     obs_out,
 ):
-    """Cast the LiDAR and write env i's ranges and observation; returns (clearance to
-    anything, noise-free nearest range)."""
+    """Cast the LiDAR and write env i's ranges and observation (the previous action only
+    when ``obs_out`` has room for it); returns (clearance to anything, noise-free nearest
+    range)."""
     n = cos_a.shape[0]
     x, y, yaw = state[i, S_X], state[i, S_Y], state[i, S_YAW]
     hw, hh = arena[i, 0], arena[i, 1]
@@ -209,8 +213,9 @@ def _sense(
     obs_out[i, n] = min(d / math.hypot(2.0 * hw, 2.0 * hh), 1.0)
     obs_out[i, n + 1] = (-s * gx + c * gy) / d if d > 0 else 0.0
     obs_out[i, n + 2] = (c * gx + s * gy) / d if d > 0 else 1.0
-    obs_out[i, n + 3] = state[i, S_A0]
-    obs_out[i, n + 4] = state[i, S_A1]
+    if obs_out.shape[1] == n + 5:
+        obs_out[i, n + 3] = state[i, S_A0]
+        obs_out[i, n + 4] = state[i, S_A1]
     return clear, nearest
 
 
@@ -268,6 +273,8 @@ def step_batch(
     bodies,
     counts,
     arena,
+    field,
+    grid,
     params,
     weights,
     cos_a,
@@ -282,7 +289,8 @@ def step_batch(
 ):
     """One control period for every env with ``active[i]``: obstacles move, the robot drives
     the exact arc of (v, ω) — checked for contact every half radius along the way — then
-    the LiDAR, the goal test, the reward terms and the outcome."""
+    the LiDAR, the goal test, the reward terms and the outcome. ``field``/``grid`` hold each
+    env's geodesic distance field and its (nx, ny); read only when path_progress weighs."""
     vmin, vmax, wmax, radius, dt = (
         params[P_VMIN],
         params[P_VMAX],
@@ -290,6 +298,7 @@ def step_batch(
         params[P_RADIUS],
         params[P_DT],
     )
+    geodesic = weights[T_PATH] != 0.0
     for i in range(state.shape[0]):
         if not active[i]:
             continue
@@ -358,7 +367,9 @@ def step_batch(
             obs_out,
         )
         collided = collided or clear <= radius
-        d = math.hypot(state[i, S_GX] - x, state[i, S_GY] - y)
+        gx, gy = state[i, S_GX], state[i, S_GY]
+        d = math.hypot(gx - x, gy - y)
+        dpath = field_distance(field[i], grid[i, 0], grid[i, 1], x, y, gx, gy) if geodesic else 0.0
         reached = (not collided) and d < params[P_GOAL]
         for k in range(terms_out.shape[1]):
             terms_out[i, k] = 0.0
@@ -370,6 +381,8 @@ def step_batch(
             outcome_out[i] = OUT_GOAL
         else:
             terms_out[i, T_PROGRESS] = state[i, S_DPREV] - d
+            if geodesic:
+                terms_out[i, T_PATH] = state[i, S_DPATH] - dpath
             terms_out[i, T_TIME] = 1.0
             terms_out[i, T_PROXIMITY] = max(0.0, 1.0 - nearest)
             terms_out[i, T_ANGULAR] = abs(w) / wmax
@@ -377,6 +390,7 @@ def step_batch(
             limit = params[P_MAXSTEPS]
             outcome_out[i] = OUT_TIMEOUT if limit > 0 and state[i, S_STEPS] >= limit else OUT_NONE
         state[i, S_DPREV] = d
+        state[i, S_DPATH] = dpath
         r = 0.0
         for k in range(terms_out.shape[1]):
             r += weights[k] * terms_out[i, k]

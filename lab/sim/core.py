@@ -17,8 +17,20 @@ import numpy as np
 
 from lab.sim.batch_kernels import observe_batch, step_batch
 from lab.sim.episodes import choose_start_goal
+from lab.sim.geodesic import CROSSED, MOVE_LENGTH, MOVES, build_field, field_distance, free_mask
 from lab.sim.geometry import Geometry, compile_world
-from lab.sim.kernels import S_A0, S_A1, S_DPREV, S_GX, S_GY, S_PATH, S_STEPS, STATE_COLS
+from lab.sim.kernels import (
+    S_A0,
+    S_A1,
+    S_DPATH,
+    S_DPREV,
+    S_GX,
+    S_GY,
+    S_PATH,
+    S_STEPS,
+    STATE_COLS,
+    T_PATH,
+)
 from lab.sim.lidar import LidarSpec
 from lab.sim.planning import shortest_path_length
 from lab.sim.rewards import TERM_NAMES, RewardSpec
@@ -47,7 +59,12 @@ def resolve_world(world: str | Path | Mapping[str, Any] | World) -> World:
 
 
 class BatchSim:
-    """State and geometry of B envs; ``reset_envs`` starts episodes, ``step`` advances all."""
+    """State and geometry of B envs; ``reset_envs`` starts episodes, ``step`` advances all.
+
+    With a non-zero ``path_progress`` weight each env also holds a geodesic distance field to
+    its goal (``geodesic.py``), rebuilt when its layout or goal changes (a reset with a new
+    goal or procedural layout, ``set_world``); without one no field is ever built.
+    """
 
     def __init__(
         self,
@@ -59,7 +76,10 @@ class BatchSim:
         goal_radius: float,
         max_episode_steps: int | None,
         shortest_path: bool = True,
+        previous_action: bool = True,
     ) -> None:
+        if not isinstance(previous_action, bool):
+            raise ValueError(f"previous_action: must be True or False, got {previous_action!r}")
         if not dt > 0:
             raise ValueError(f"dt: must be > 0, got {dt}")
         if not goal_radius > 0:
@@ -71,7 +91,7 @@ class BatchSim:
                 f"max_episode_steps: must be a positive integer or None, got {max_episode_steps!r}"
             )
         self.num_envs, self.robot, self.lidar, self.reward = num_envs, robot, lidar, reward
-        self.shortest_path = shortest_path
+        self.shortest_path, self.previous_action = shortest_path, previous_action
         n = lidar.beams
         spacing = lidar.spacing if n > 1 else 2.0 * math.pi
         self.params = np.array(
@@ -92,19 +112,24 @@ class BatchSim:
             dtype=np.float64,
         )
         self.weights = reward.vector()
+        self.geodesic = bool(self.weights[T_PATH] != 0.0)
         self.angles = lidar.angles()
         self.cos_a, self.sin_a = np.cos(self.angles), np.sin(self.angles)
         self.state = np.zeros((num_envs, STATE_COLS))
         self.noise = np.zeros((num_envs, n))
         self.scratch = np.zeros((3, n))
         self.ranges = np.zeros((num_envs, n), dtype=np.float32)
-        self.obs = np.zeros((num_envs, n + 5), dtype=np.float32)
+        self.obs = np.zeros((num_envs, n + (5 if previous_action else 3)), dtype=np.float32)
         self.terms = np.zeros((num_envs, len(TERM_NAMES)))
         self.rewards = np.zeros(num_envs)
         self.outcomes = np.zeros(num_envs, dtype=np.int8)
         self.shortest = np.full(num_envs, math.nan)
         self.counts = np.zeros((num_envs, 4), dtype=np.int64)
         self.arena = np.ones((num_envs, 2))
+        self.field = np.full((num_envs, 1, 1), math.inf)  # grown when the first field is built
+        self.grid = np.zeros((num_envs, 2), dtype=np.int64)  # each env's field (nx, ny)
+        self._field_keys: list[tuple[Geometry, tuple[float, float]] | None] = [None] * num_envs
+        self._free: list[tuple[Geometry, np.ndarray] | None] = [None] * num_envs  # per layout
         self._alloc((1, 1, 1, 1))
         self.worlds: list[World | None] = [None] * num_envs  # the world each env was given
         self.episode_worlds: list[World | None] = [None] * num_envs  # this episode's layout
@@ -219,6 +244,33 @@ class BatchSim:
         row[S_GX], row[S_GY] = goal.x, goal.y
         row[S_DPREV] = math.hypot(goal.x - start.x, goal.y - start.y)
         self.shortest[i] = length
+        if self.geodesic:
+            self._update_field(i)
+
+    def _update_field(self, i: int) -> None:
+        """Env i's geodesic field for its layout and goal (kept while both are unchanged) and
+        D at the robot as D_{t−1}, so path_progress pays only for moves after this call."""
+        world = self.episode_worlds[i]
+        assert world is not None
+        static = self._compiled(world)[1]
+        goal = self.goal(i)
+        if self._free[i] is None or self._free[i][0] is not static:
+            self._free[i] = (static, free_mask(static, self.robot.radius))
+        free = self._free[i][1]
+        ny, nx = free.shape
+        key = self._field_keys[i]
+        if key is None or key[0] is not static or key[1] != goal:
+            _, cy, cx = self.field.shape
+            if ny > cy or nx > cx:
+                grown = np.full((self.num_envs, max(ny, cy), max(nx, cx)), math.inf)
+                grown[:, :cy, :cx] = self.field
+                self.field = grown
+            out = self.field[i, :ny, :nx]
+            build_field(free, goal[0], goal[1], MOVES, MOVE_LENGTH, CROSSED, out)
+            self.grid[i] = nx, ny
+            self._field_keys[i] = (static, goal)
+        x, y, _ = self.pose(i)
+        self.state[i, S_DPATH] = field_distance(self.field[i], nx, ny, x, y, goal[0], goal[1])
 
     def _draw_noise(self, idx: Any, rngs: Any) -> None:
         sigma = self.lidar.noise_std
@@ -247,6 +299,8 @@ class BatchSim:
             self.bodies,
             self.counts,
             self.arena,
+            self.field,
+            self.grid,
             self.params,
             self.weights,
             self.cos_a,
@@ -261,9 +315,12 @@ class BatchSim:
         )
 
     def set_world(self, i: int, world: World) -> None:
-        """Replace env i's world mid-episode, keeping the robot and goal where they are."""
+        """Replace env i's world mid-episode, keeping the robot and goal where they are (and
+        rebuilding its geodesic field, if any, from the robot's position on)."""
         self.worlds[i] = world
         self.load_world(i, world)
+        if self.geodesic:
+            self._update_field(i)
 
     def current_obstacles(self, i: int) -> list[Obstacle]:
         """Env i's obstacles where they are now (moving ones displaced and re-aimed)."""
@@ -298,3 +355,7 @@ class BatchSim:
 
     def distance_to_goal(self, i: int) -> float:
         return float(self.state[i, S_DPREV])
+
+    def path_distance_to_goal(self, i: int) -> float:
+        """D, the geodesic goal distance (0 unless path_progress weighs)."""
+        return float(self.state[i, S_DPATH])

@@ -19,10 +19,12 @@ from lab.sim.world import World
 _OPTION_KEYS = {"start", "goal", "world"}
 
 
-def observation_space(beams: int) -> gym.spaces.Box:
-    """Box of the observation layout documented on NavEnv."""
-    low = np.concatenate([np.zeros(beams + 1), -np.ones(4)]).astype(np.float32)
-    return gym.spaces.Box(low, np.ones(beams + 5, dtype=np.float32), dtype=np.float32)
+def observation_space(beams: int, previous_action: bool = True) -> gym.spaces.Box:
+    """Box of the observation layout documented on NavEnv (n + 5 entries, or n + 3 without
+    the previous action)."""
+    tail = 4 if previous_action else 2
+    low = np.concatenate([np.zeros(beams + 1), -np.ones(tail)]).astype(np.float32)
+    return gym.spaces.Box(low, np.ones(beams + 1 + tail, dtype=np.float32), dtype=np.float32)
 
 
 def action_space() -> gym.spaces.Box:
@@ -42,6 +44,7 @@ def build_sim(
     goal_radius: float,
     allow_reverse: bool,
     shortest_path: bool,
+    previous_action: bool,
 ) -> BatchSim:
     """The shared batch simulator both envs wrap, from the envs' keyword arguments."""
     if not isinstance(lidar_range, tuple | list) or len(lidar_range) != 2:
@@ -62,6 +65,7 @@ def build_sim(
         float(goal_radius),
         max_episode_steps,
         shortest_path,
+        previous_action,
     )
 
 
@@ -75,7 +79,8 @@ class NavEnv(gym.Env):
     constant (v, ω) for ``dt`` seconds.
 
     ## Observation space
-    ``Box(float32, (n + 5,))`` for n beams, every entry in [0, 1] or [−1, 1]:
+    ``Box(float32, (n + 5,))`` for n beams, every entry in [0, 1] or [−1, 1]
+    (``(n + 3,)`` with ``previous_action=False``, which leaves the last two entries out):
 
     | index    | meaning                                                    | range   |
     |----------|------------------------------------------------------------|---------|
@@ -83,6 +88,7 @@ class NavEnv(gym.Env):
     | n        | goal distance / arena diagonal (clipped)                   | [0, 1]  |
     | n+1, n+2 | sin, cos of the goal bearing in the robot frame            | [−1, 1] |
     | n+3, n+4 | previous action (a0, a1) as applied (clipped); 0 at reset  | [−1, 1] |
+    |          | (only with ``previous_action=True``, the default)          |         |
 
     Beams start at the robot's centre; 360° scans put beam 0 straight ahead and go
     counter-clockwise at 2π·i/n. Readings are clipped to [range_min, range_max]; a beam that
@@ -90,8 +96,11 @@ class NavEnv(gym.Env):
 
     ## Rewards
     A weighted sum of named terms (``lab.sim.REWARD_TERMS``): ``reward`` is a preset name
-    (``thesis``, ``sparse``, ``cimurs``, ``progress_time``, ``default``) or a dict of weights.
-    A terminal step pays only its terminal term; d_{t−1} restarts every episode.
+    (``thesis``, ``sparse``, ``cimurs``, ``progress_time``, ``default``, ``geodesic``) or a dict
+    of weights. A terminal step pays only its terminal term; d_{t−1} restarts every episode.
+    ``path_progress`` (in ``geodesic``) measures progress along the shortest path around the
+    static obstacles (moving ones ignored), from a distance field built at each reset (~1 ms;
+    only when it weighs) — privileged shaping for training, not part of the observation.
 
     ## Starting state
     The world's start and goal, or ``options["start"]``/``options["goal"]`` in ``reset``;
@@ -116,7 +125,8 @@ class NavEnv(gym.Env):
     ``world`` (preset name, JSON path, dict or World), ``robot`` ("burger", "waffle_pi" or
     a RobotSpec), ``lidar_beams``, ``lidar_fov`` (rad), ``lidar_range`` (min, max) m,
     ``lidar_noise_std`` m, ``reward``, ``max_episode_steps`` (None: no limit), ``dt`` s,
-    ``goal_radius`` m, ``allow_reverse``, ``shortest_path`` (plan the optimum each reset).
+    ``goal_radius`` m, ``allow_reverse``, ``shortest_path`` (plan the optimum each reset),
+    ``previous_action`` (append the previous action to the observation).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "render_fps": 10}
@@ -135,6 +145,7 @@ class NavEnv(gym.Env):
         goal_radius: float = 0.3,
         allow_reverse: bool = False,
         shortest_path: bool = True,
+        previous_action: bool = True,
         render_mode: str | None = None,
     ) -> None:
         if render_mode is not None:
@@ -154,9 +165,10 @@ class NavEnv(gym.Env):
             goal_radius,
             allow_reverse,
             shortest_path,
+            previous_action,
         )
         self.sim.worlds[0] = resolve_world(world)
-        self.observation_space = observation_space(self.sim.lidar.beams)
+        self.observation_space = observation_space(self.sim.lidar.beams, previous_action)
         self.action_space = action_space()
         self.beam_angles = self.sim.angles.astype(np.float32)
         self._action = np.zeros((1, 2))

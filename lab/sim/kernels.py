@@ -15,8 +15,9 @@ import math
 import numpy as np
 from numba import njit
 
-S_X, S_Y, S_YAW, S_GX, S_GY, S_DPREV, S_PATH, S_A0, S_A1, S_STEPS = range(10)
-STATE_COLS = 10
+# S_DPREV: Euclidean goal distance d_{t-1}; S_DPATH: geodesic goal distance D_{t-1}
+S_X, S_Y, S_YAW, S_GX, S_GY, S_DPREV, S_PATH, S_A0, S_A1, S_STEPS, S_DPATH = range(11)
+STATE_COLS = 11
 # params: v_min, v_max, w_max, radius, dt, range_min, range_max, goal_radius,
 #         first beam angle, beam spacing, full circle (0/1), max steps (0: none)
 (
@@ -34,7 +35,8 @@ STATE_COLS = 10
     P_MAXSTEPS,
 ) = range(12)
 OUT_NONE, OUT_GOAL, OUT_COLLISION, OUT_TIMEOUT = 0, 1, 2, 3
-T_GOAL, T_COLLISION, T_PROGRESS, T_TIME, T_PROXIMITY, T_ANGULAR, T_FORWARD = range(7)
+# reward terms, in rewards.TERM_NAMES order
+T_GOAL, T_COLLISION, T_PROGRESS, T_PATH, T_TIME, T_PROXIMITY, T_ANGULAR, T_FORWARD = range(8)
 
 JIT_OPTIONS = {"cache": True, "error_model": "numpy", "nogil": True}
 

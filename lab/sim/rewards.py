@@ -5,6 +5,12 @@ step (goal reached or collision) pays its terminal term only — the thesis form
 "r_goal if d_t < d_th; r_obstacle on collision; otherwise c·(d_{t−1} − d_t)" — so the shaping
 terms are zero there. d_{t−1} is the goal distance at reset on an episode's first step (the
 thesis never reset it and paid a spurious −58…−67 on every first step).
+
+``path_progress`` is ``progress`` measured along the shortest collision-free path (around the
+static obstacles; moving ones are ignored) instead of the straight line, so detours around a
+wall are not punished. It is privileged training-time shaping — the observation stays mapless —
+and costs a distance field per episode reset (``geodesic.py``), built only when its weight is
+non-zero; otherwise the term reads 0.
 """
 
 from __future__ import annotations
@@ -18,6 +24,10 @@ REWARD_TERMS: dict[str, str] = {
     "goal": "1 on the step the robot comes within goal_radius of the goal",
     "collision": "1 on the step the robot's footprint touches an obstacle or wall",
     "progress": "d_{t-1} - d_t: metres moved towards the goal this step",
+    "path_progress": (
+        "D_{t-1} - D_t: metres gained along the shortest path to the goal around static "
+        "obstacles (moving ones ignored); 0 unless weighted"
+    ),
     "time": "1 every non-terminal step (use a negative weight for a time penalty)",
     "proximity": "max(0, 1 - nearest beam range in m): 1 at contact, 0 beyond 1 m",
     "angular": "|ω| / ω_max: normalised turning rate",
@@ -46,6 +56,17 @@ REWARD_PRESETS: dict[str, dict[str, float]] = {
         "goal": 100.0,
         "collision": -100.0,
         "progress": 30.0,
+        "time": -0.05,
+        "angular": -0.05,
+        "proximity": -0.2,
+    },
+    # the default with progress measured along the shortest path (path_progress), so the
+    # detour around a wall pays instead of costing (escape: policies spun or timed out in
+    # front of the wall under plain progress)
+    "geodesic": {
+        "goal": 100.0,
+        "collision": -100.0,
+        "path_progress": 30.0,
         "time": -0.05,
         "angular": -0.05,
         "proximity": -0.2,

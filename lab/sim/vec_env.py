@@ -66,6 +66,7 @@ class NavVecEnv(gym.vector.VectorEnv):
         goal_radius: float = 0.3,
         allow_reverse: bool = False,
         shortest_path: bool = True,
+        previous_action: bool = True,
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs: must be a positive integer, got {num_envs!r}")
@@ -84,6 +85,7 @@ class NavVecEnv(gym.vector.VectorEnv):
             goal_radius,
             allow_reverse,
             shortest_path,
+            previous_action,
         )
         if isinstance(worlds, Sequence) and not isinstance(worlds, str):
             if len(worlds) != num_envs:
@@ -93,7 +95,7 @@ class NavVecEnv(gym.vector.VectorEnv):
             resolved = [resolve_world(worlds)] * num_envs
         self.sim.worlds[:] = resolved
         self.metadata = {"autoreset_mode": self.autoreset_mode, "render_modes": []}
-        self.single_observation_space = observation_space(self.sim.lidar.beams)
+        self.single_observation_space = observation_space(self.sim.lidar.beams, previous_action)
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)

@@ -108,7 +108,7 @@ def test_proximity_and_turning_terms() -> None:
 
 
 def test_terminal_steps_pay_the_terminal_term_only() -> None:
-    for name in ("thesis", "progress_time", "default", "cimurs", "sparse"):
+    for name in ("thesis", "progress_time", "default", "cimurs", "sparse", "geodesic"):
         _, reward, terminated, _, info = one_step(name, start=(0.69, 0.0, 0.0), goal=(1.0, 0.0))
         assert terminated and info["outcome"] == "goal" and reward == 100.0
         _, reward, terminated, _, info = one_step(name, start=(2 - 0.105 - 0.01, 0.0, 0.0))
@@ -118,7 +118,14 @@ def test_terminal_steps_pay_the_terminal_term_only() -> None:
 def test_custom_weights_and_errors() -> None:
     _, reward, _, _, _ = one_step({"progress": 10.0, "time": -1.0, "forward": 2.0})
     assert reward == pytest.approx(0.22 - 1.0 + 2.0, abs=1e-9)
-    assert set(REWARD_PRESETS) == {"thesis", "sparse", "cimurs", "progress_time", "default"}
+    assert set(REWARD_PRESETS) == {
+        "thesis",
+        "sparse",
+        "cimurs",
+        "progress_time",
+        "default",
+        "geodesic",
+    }
     assert all(set(w) <= set(REWARD_TERMS) for w in REWARD_PRESETS.values())
     with pytest.raises(ValueError, match=r"reward.speed: unknown term"):
         RewardSpec.from_config({"speed": 1.0})

@@ -20,6 +20,7 @@ from lab.sim import ENV_ID, NavEnv, World, WorldError
         {},
         {"world": "random", "lidar_noise_std": 0.01},
         {"world": "moving", "robot": "waffle_pi", "allow_reverse": True, "lidar_beams": 360},
+        {"previous_action": False, "reward": "geodesic"},
     ],
 )
 def test_check_env(kwargs: dict) -> None:
@@ -47,6 +48,26 @@ def test_make_with_the_documented_kwargs(tmp_path) -> None:
         for _ in range(5):
             _, _, terminated, truncated, info = env.step(np.array([-1.0, 0.2], np.float32))
         assert truncated and not terminated and info["outcome"] == "timeout"
+
+
+def test_previous_action_false_leaves_the_last_two_entries_out() -> None:
+    full = gym.make(ENV_ID, world="cluttered", lidar_beams=24)
+    short = gym.make(ENV_ID, world="cluttered", lidar_beams=24, previous_action=False)
+    venv = lab.sim.NavVecEnv(2, "cluttered", lidar_beams=24, previous_action=False)
+    assert short.observation_space.shape == venv.single_observation_space.shape == (27,)
+    assert full.observation_space.shape == (29,)
+    a, _ = full.reset(seed=5)
+    b, _ = short.reset(seed=5)
+    np.testing.assert_array_equal(a[:27], b)
+    for _ in range(5):
+        action = np.array([0.7, -0.3], np.float32)
+        a, b = full.step(action)[0], short.step(action)[0]
+        np.testing.assert_array_equal(a[:27], b)
+        assert b in short.observation_space and tuple(a[27:]) == pytest.approx((0.7, -0.3))
+    obs, _ = venv.reset(seed=0)
+    assert obs.shape == (2, 27)
+    with pytest.raises(ValueError, match="previous_action: must be True or False"):
+        NavEnv(previous_action="no")
 
 
 def test_own_step_limit_truncates_with_timeout() -> None:

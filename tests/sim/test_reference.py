@@ -23,20 +23,30 @@ MIXED = {
 
 
 @pytest.mark.parametrize(
-    ("world", "robot", "beams", "fov"),
+    ("world", "robot", "beams", "fov", "reward", "previous_action"),
     [
-        ("cluttered", "burger", 36, 2 * math.pi),
-        ("escape", "waffle_pi", 360, 2 * math.pi),
-        (MIXED, "burger", 24, math.radians(270)),
+        ("cluttered", "burger", 36, 2 * math.pi, "cimurs", True),
+        ("escape", "waffle_pi", 360, 2 * math.pi, "cimurs", True),
+        (MIXED, "burger", 24, math.radians(270), "cimurs", True),
+        ("escape", "burger", 36, 2 * math.pi, "geodesic", True),
+        (MIXED, "waffle_pi", 24, 2 * math.pi, "geodesic", False),
+        ("cluttered", "burger", 36, 2 * math.pi, {"path_progress": 1.0, "progress": -1.0}, True),
     ],
 )
-def test_batch_matches_reference_trajectories(world, robot: str, beams: int, fov: float) -> None:
-    kwargs = {"robot": robot, "lidar_beams": beams, "lidar_fov": fov, "reward": "cimurs"}
-    env = NavEnv(world, **kwargs, max_episode_steps=80)
+def test_batch_matches_reference_trajectories(
+    world, robot: str, beams: int, fov: float, reward, previous_action: bool
+) -> None:
+    kwargs = {"robot": robot, "lidar_beams": beams, "lidar_fov": fov, "reward": reward}
+    env = NavEnv(world, **kwargs, max_episode_steps=80, previous_action=previous_action)
     w = env.unwrapped.world if isinstance(world, dict) else World.preset(world)
     lidar = LidarSpec(beams=beams, fov=fov)
     ref = ReferenceNav(
-        w, ROBOTS[robot], lidar, RewardSpec.from_config("cimurs"), max_episode_steps=80
+        w,
+        ROBOTS[robot],
+        lidar,
+        RewardSpec.from_config(reward),
+        max_episode_steps=80,
+        previous_action=previous_action,
     )
     rng = np.random.default_rng(1)
     steps = outcomes = 0
@@ -52,6 +62,8 @@ def test_batch_matches_reference_trajectories(world, robot: str, beams: int, fov
             np.testing.assert_allclose(obs, ref_obs, atol=1e-6)
             np.testing.assert_allclose(info["ranges"], ref_info["ranges"], atol=1e-6)
             assert reward == pytest.approx(ref_reward, abs=1e-9)
+            for term, value in ref_info["reward_terms"].items():
+                assert info["reward_terms"][term] == pytest.approx(value, abs=1e-9), term
             assert info["outcome"] == ref_outcome
             assert info["pose"] == pytest.approx(ref_info["pose"], abs=1e-12)
             assert info["path_length"] == pytest.approx(ref_info["path_length"], abs=1e-12)

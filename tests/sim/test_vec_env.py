@@ -9,13 +9,14 @@ from gymnasium.vector import AutoresetMode
 from lab.sim import NavEnv, NavVecEnv
 
 WORLDS = ["cluttered", "escape", "random", "moving"]
-KW = {"lidar_noise_std": 0.01, "max_episode_steps": 60, "reward": "cimurs"}
+KW = {"lidar_noise_std": 0.01, "max_episode_steps": 60}
 
 
-def test_vector_env_equals_single_envs() -> None:
+@pytest.mark.parametrize("reward", ["cimurs", "geodesic"])
+def test_vector_env_equals_single_envs(reward: str) -> None:
     n, seed = len(WORLDS), 11
-    venv = NavVecEnv(n, WORLDS, **KW)
-    singles = [NavEnv(w, **KW) for w in WORLDS]
+    venv = NavVecEnv(n, WORLDS, **KW, reward=reward)
+    singles = [NavEnv(w, **KW, reward=reward) for w in WORLDS]
     obs, infos = venv.reset(seed=seed)
     single_obs = [e.reset(seed=seed + i)[0] for i, e in enumerate(singles)]
     np.testing.assert_array_equal(obs, np.stack(single_obs))
