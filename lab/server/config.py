@@ -13,7 +13,15 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from lab.server.toml_io import dumps_toml
 
@@ -70,11 +78,13 @@ class LidarConfig(_Section):
 
 
 class EnvConfig(_Section):
-    """Episode settings: time limit in steps, control period (s), goal radius (m)."""
+    """Episode settings: time limit in steps, control period (s), goal radius (m), and whether
+    the observation ends with the previous action (false: n + 3 entries instead of n + 5)."""
 
     max_episode_steps: int = Field(default=500, ge=1, le=100_000)
     dt: float = Field(default=0.1, gt=0.0, le=1.0)
     goal_radius: float = Field(default=0.3, gt=0.0, le=5.0)
+    previous_action: StrictBool = True
 
 
 class RewardConfig(_Section):
@@ -256,6 +266,7 @@ class ExperimentConfig(_Section):
             "max_episode_steps": self.env.max_episode_steps,
             "dt": self.env.dt,
             "goal_radius": self.env.goal_radius,
+            "previous_action": self.env.previous_action,
         }
 
     # -- checks that need the lower layers ----------------------------------------------------
