@@ -4,9 +4,12 @@ Click an obstacle (or the start arrow, or the goal disk) to select it: a gizmo a
 moves it on the floor plane (x/y arrows, the xy square) and turns it about the vertical axis (the
 ring) — nothing else, since the sim is 2-D. Each gizmo update is applied to the `WorldDoc` at
 once, so the playing robot sees the obstacle move while you drag; the whole drag is one undo step.
-"Add circle / box / wall" arms a placement: the next click on the floor puts one there. The size
-fields edit the selected obstacle; a bad value (a negative radius) is reported by name and range
-and changes nothing.
+A drag stops at the arena's walls (what stays inside: lab/ui/bounds.py); on release the gizmo
+snaps to where the item really is. "Add circle / box / wall" arms a placement: the next click on
+the floor inside the walls puts one there (a click outside is refused, and the next click tries
+again). The size fields edit the selected obstacle; a value that would make the world invalid (a
+negative radius, a moving obstacle grown through a wall) is reported naming the field and
+changes nothing.
 
 Selection and the gizmo are shared by all tabs, like the world itself (see lab/ui/app.py).
 """
@@ -21,6 +24,7 @@ import numpy as np
 import viser
 
 from lab.sim import World
+from lab.ui.bounds import START_MARGIN, clamp_obstacle, clamp_point, half_sizes, inside
 from lab.ui.notify import guarded, notify
 from lab.ui.scene import SceneView
 from lab.ui.shapes import obstacle_pose, quaternion_yaw, yaw_quaternion
@@ -144,8 +148,16 @@ class Editor:
         def on_size(_: Any) -> None:
             if self._syncing or self.selected is None:
                 return
+            value = float(self.size_inputs[name].value)
             try:
-                self._doc.set_field(self.selected, name, float(self.size_inputs[name].value))
+                self._doc.set_field(self.selected, name, value)
+            except ValueError as err:
+                field = f"obstacles[{self.selected.partition(':')[2]}].{name}"
+                if field in str(err):
+                    raise
+                # A whole-world rule broke (a moving obstacle must fit inside the walls):
+                # say which field the user changed, and why the world refused it.
+                raise ValueError(f"{field}: {value:g} is not allowed: {err}") from err
             finally:
                 self._refresh_selection()  # on a bad value, show the value still in force
 
@@ -160,6 +172,11 @@ class Editor:
             self._syncing = False
 
     # --- selection and the gizmo -----------------------------------------------------------
+
+    @property
+    def gizmo(self) -> viser.TransformControlsHandle | None:
+        """The drag gizmo on the selected item (None when nothing is selected)."""
+        return self._gizmo
 
     def pick(self, key: str) -> None:
         """A scene item was clicked: select it (the scene's ``on_pick``)."""
@@ -199,8 +216,9 @@ class Editor:
         return gizmo
 
     def _on_gizmo(self, key: str, event: viser.TransformControlsEvent) -> None:
-        """One gizmo event. An invalid pose (an obstacle pushed through the arena wall) is
-        skipped and reported once, at release; the gizmo then snaps back to the last valid one."""
+        """One gizmo event. A pose past the walls is clamped (`drag_to`); one the world still
+        refuses (a moving obstacle bigger than the arena) is skipped and reported once, at
+        release. On release the gizmo snaps to where the item is, so view and world agree."""
         if key != self.selected:
             return
         if event.phase == "start":
@@ -224,10 +242,22 @@ class Editor:
         self._doc.begin_drag()
 
     def drag_to(self, x: float, y: float, yaw: float) -> None:
-        """Put the selected item at pose (x, y, yaw) now (each gizmo update lands here)."""
-        if self.selected is None:
+        """Put the selected item at pose (x, y, yaw) now (each gizmo update lands here); a
+        position past the walls is clamped to the nearest allowed one (lab/ui/bounds.py)."""
+        key = self.selected
+        if key is None:
             raise ValueError("Drag: nothing selected")
-        self._doc.place(self.selected, x, y, yaw, record=not self._dragging)
+        arena = self._doc.data["arena"]
+        if key == "start":
+            x, y = clamp_point(arena, x, y, margin=START_MARGIN)
+        elif key == "goal":
+            x, y = clamp_point(arena, x, y)
+        else:
+            item = self._doc.item(key)
+            if item is None:
+                raise ValueError(f"selection: {key!r} no longer exists")
+            x, y = clamp_obstacle(arena, item, x, y, yaw)
+        self._doc.place(key, x, y, yaw, record=not self._dragging)
 
     def end_drag(self) -> None:
         """The gizmo was released."""
@@ -281,11 +311,19 @@ class Editor:
         hit = floor_point(np.asarray(event.ray_origin), np.asarray(event.ray_direction))
         if hit is None:
             return
-        kind, self.armed = self.armed, None
-        self.add_at(kind, *hit)
+        self.add_at(self.armed, *hit)  # outside the walls it raises: the next click tries again
+        self.armed = None
 
     def add_at(self, kind: str, x: float, y: float) -> str:
-        """Add an obstacle of ``kind`` at (x, y) and select it (what a floor click does)."""
+        """Add an obstacle of ``kind`` at (x, y) and select it (what a floor click does); a
+        point outside the arena is refused with a ValueError saying where the walls are."""
+        arena = self._doc.data["arena"]
+        if not inside(arena, x, y):
+            hw, hh = half_sizes(arena)
+            raise ValueError(
+                f"Add {kind}: ({x:.2f}, {y:.2f}) is outside the arena "
+                f"(|x| <= {hw:g}, |y| <= {hh:g}); click the floor inside the walls"
+            )
         key = self._doc.add(kind, x, y)
         self.select(key)
         return key

@@ -1,0 +1,85 @@
+"""Where in the arena the editor may put things: clamping dragged items inside the walls.
+
+The arena is the walled rectangle centred on the origin, ``width`` × ``height`` (the world
+dict's ``arena``). A drag that runs past a wall stops at the wall instead of carrying the item
+out of the world:
+
+- the **goal** keeps its centre inside the walls;
+- the **start** keeps the whole robot inside: its centre stays `START_MARGIN` from each wall,
+  the radius of the largest robot preset, because the edited world is played and trained with
+  any robot and a start that fits the largest one fits them all;
+- a **fixed obstacle** keeps its pose point (centre, wall midpoint, polygon centroid), where
+  the gizmo sits, inside: a shape that pokes through a wall is still a valid world (nothing
+  drives outside), and clamping only that point lets an obstacle be pushed right up to a wall;
+- a **moving obstacle** keeps its whole extent inside, which ``lab.sim.World`` requires of
+  them (they bounce off the walls from where they start).
+
+Everything works on the world format's plain dicts, like lab/ui/shapes.py.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from lab.sim import ROBOTS, Box, Circle, Polygon, Segment
+from lab.ui.shapes import placed
+
+#: How far the start's centre stays from the walls: the largest robot preset's radius (m).
+START_MARGIN = max(spec.radius for spec in ROBOTS.values())
+#: Clamped positions sit this far inside their bound, so rounding never lands them outside.
+EPS = 1e-6
+
+_SHAPES = {shape.kind: shape for shape in (Circle, Box, Polygon, Segment)}
+
+
+def half_sizes(arena: dict[str, Any]) -> tuple[float, float]:
+    """Half the arena's width and height: the walls are at |x| = hw and |y| = hh."""
+    return float(arena["width"]) / 2, float(arena["height"]) / 2
+
+
+def inside(arena: dict[str, Any], x: float, y: float) -> bool:
+    """Whether (x, y) is inside the walls (on a wall counts as inside, as in lab.sim)."""
+    hw, hh = half_sizes(arena)
+    return abs(x) <= hw and abs(y) <= hh
+
+
+def clamp_point(
+    arena: dict[str, Any], x: float, y: float, margin: float = 0.0
+) -> tuple[float, float]:
+    """(x, y) moved to the nearest point at least ``margin`` inside the walls (the centre
+    when the arena is narrower than two margins)."""
+    hw, hh = half_sizes(arena)
+    return _clamp(x, -hw + margin, hw - margin), _clamp(y, -hh + margin, hh - margin)
+
+
+def clamp_obstacle(
+    arena: dict[str, Any], ob: dict[str, Any], x: float, y: float, yaw: float
+) -> tuple[float, float]:
+    """The pose point nearest (x, y) allowed for obstacle ``ob`` posed there at ``yaw``: its
+    pose point inside the walls, or its whole extent for a moving obstacle (module docstring)."""
+    if ob.get("velocity") is None:
+        return clamp_point(arena, x, y)
+    x0, y0, x1, y1 = _extent(placed(ob, x, y, yaw))
+    hw, hh = half_sizes(arena)
+    # Offsets of the extent from the pose point do not change when the obstacle translates.
+    return (
+        _clamp(x, -hw + (x - x0), hw - (x1 - x)),
+        _clamp(y, -hh + (y - y0), hh - (y1 - y)),
+    )
+
+
+def _extent(ob: dict[str, Any]) -> tuple[float, float, float, float]:
+    """Axis-aligned bounds (xmin, ymin, xmax, ymax) of an obstacle dict, as lab.sim has them."""
+    shape = _SHAPES[ob["kind"]].from_dict(ob, "obstacle")
+    if isinstance(shape, Circle):
+        r = shape.radius
+        return shape.x - r, shape.y - r, shape.x + r, shape.y + r
+    xs, ys = zip(*shape.vertices(), strict=True)
+    return min(xs), min(ys), max(xs), max(ys)
+
+
+def _clamp(value: float, low: float, high: float) -> float:
+    low, high = low + EPS, high - EPS
+    if low > high:  # the item is wider than the room it has: centre it
+        return (low + high) / 2
+    return min(max(value, low), high)
