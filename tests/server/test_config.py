@@ -96,6 +96,14 @@ def test_overrides_use_dotted_keys_and_validate(tiny_config):
         tiny_config.with_overrides({"algo.name.x": 1})
 
 
+def test_the_geodesic_preset_and_path_progress_weight(tiny_config):
+    cfg = tiny_config.with_overrides({"reward.preset": "geodesic"})
+    weights = cfg.env_kwargs()["reward"]
+    assert weights["path_progress"] == 30.0 and "progress" not in weights
+    cfg = tiny_config.with_overrides({"reward.weights.path_progress": 5.0})
+    assert cfg.env_kwargs()["reward"]["path_progress"] == 5.0
+
+
 def test_world_path_is_relative_to_the_toml_and_inlined_when_resolved(tmp_path):
     from lab.sim import World
 

@@ -80,7 +80,7 @@ def test_path_progress_is_progress_on_a_straight_drive_in_open_space() -> None:
         progress.append(info["reward_terms"]["progress"])
         path.append(info["reward_terms"]["path_progress"])
     assert len(path) > 90
-    np.testing.assert_allclose(path, progress, rtol=0.1)
+    np.testing.assert_allclose(path, progress, rtol=0.03)
     assert sum(path) == pytest.approx(sum(progress), rel=0.02)
 
 
