@@ -22,7 +22,9 @@ from gymnasium.vector import VectorEnv
 from torch import nn
 
 from lab.algos.loop import EnvLoop
+from lab.algos.optim import FusedAdam
 from lab.algos.policy import Policy
+from lab.algos.precision import bf16_pairs, refresh_bf16_copies
 from lab.algos.spaces import ActionScaler, box_dims
 
 
@@ -64,8 +66,9 @@ def clone_state(obj: Any) -> Any:
 
 @contextmanager
 def frozen(module: nn.Module) -> Iterator[None]:
-    """Temporarily stop gradients into ``module``'s parameters (e.g. the critic in actor loss)."""
-    params = list(module.parameters())
+    """Temporarily stop gradients into ``module``'s parameters (e.g. the critic in actor loss),
+    and into their bfloat16 working copies in bf16 updates."""
+    params = [*module.parameters(), *bf16_pairs(module)[1]]
     for p in params:
         p.requires_grad_(False)
     try:
@@ -75,19 +78,25 @@ def frozen(module: nn.Module) -> Iterator[None]:
             p.requires_grad_(True)
 
 
+def target_copy(module: nn.Module) -> nn.Module:
+    """A target network: a copy of ``module`` that takes no gradients."""
+    target = copy.deepcopy(module).requires_grad_(False)
+    for c in bf16_pairs(target)[1]:
+        c.requires_grad_(False)
+    return target
+
+
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
-    """Polyak averaging θ' ← τ θ + (1 − τ) θ'."""
+    """Polyak averaging θ' ← τ θ + (1 − τ) θ' (in float32; bf16 copies follow)."""
     with torch.no_grad():
-        for t, s in zip(target.parameters(), source.parameters(), strict=True):
-            t.lerp_(s, tau)
+        torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
+    refresh_bf16_copies(target)
 
 
-def make_adam(
-    module: nn.Module | list[nn.Parameter], lr: float, eps: float = 1e-8
-) -> torch.optim.Adam:
-    """Adam with the fused multi-tensor kernel: one call updates all of a network's params."""
-    params = list(module.parameters()) if isinstance(module, nn.Module) else module
-    return torch.optim.Adam(params, lr=lr, eps=eps, fused=True)
+def make_adam(module: nn.Module, lr: float, eps: float = 1e-8) -> FusedAdam:
+    """Adam with the fused multi-tensor kernel: one call updates all of a network's params
+    (and, in bf16 updates, takes the gradients of its bfloat16 working copies)."""
+    return FusedAdam(module.parameters(), lr=lr, eps=eps, bf16=bf16_pairs(module))
 
 
 class Agent(ABC):

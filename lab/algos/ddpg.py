@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
 from typing import Any
 
@@ -10,7 +9,7 @@ import torch
 from gymnasium import spaces
 from torch import nn
 
-from lab.algos.base import frozen, soft_update
+from lab.algos.base import frozen, soft_update, target_copy
 from lab.algos.buffers import Batch
 from lab.algos.networks import DeterministicActor
 from lab.algos.noise import GaussianNoise, OrnsteinUhlenbeckNoise
@@ -42,7 +41,7 @@ class DDPG(OffPolicyAgent):
         **kwargs: Any,
     ) -> None:
         super().__init__(observation_space, action_space, **kwargs)
-        self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
+        self.actor_target = target_copy(self.actor)
         self.noise = noise or GaussianNoise(self.cfg.exploration_noise)
 
     def _make_actor(self) -> nn.Module:

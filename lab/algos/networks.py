@@ -14,16 +14,21 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
+from lab.algos.precision import Bf16Layer
+
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SAC's clamp (Haarnoja et al. 2018 reference code)
 
 
-class Fp32Linear(nn.Linear):
-    """A linear layer that stays in float32 under bf16 autocast (the output heads: Q-values of
-    a few hundred would lose their units digit in bf16)."""
+class Linear(Bf16Layer, nn.Linear):
+    """``nn.Linear`` that computes in bfloat16 inside bf16 updates (see
+    :mod:`lab.algos.precision`) unless ``bf16=False`` (the output heads stay float32)."""
+
+    def __init__(self, in_dim: int, out_dim: int, bf16: bool = True) -> None:
+        super().__init__(in_dim, out_dim)
+        self.bf16 = bf16
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        with torch.autocast("cpu", enabled=False):
-            return super().forward(x.float())
+        return nn.functional.linear(*self.operands(x))
 
 
 def mlp(
@@ -35,12 +40,12 @@ def mlp(
     fp32_out: bool = True,
 ) -> nn.Sequential:
     """A plain multi-layer perceptron ``in -> hidden... -> out`` with PyTorch's default init.
-    The output layer is an :class:`Fp32Linear` unless ``fp32_out=False``."""
+    The output layer stays float32 in bf16 updates unless ``fp32_out=False``."""
     layers: list[nn.Module] = []
     dims = [in_dim, *hidden]
     for a, b in itertools.pairwise(dims):
-        layers += [nn.Linear(a, b), activation()]
-    layers.append((Fp32Linear if fp32_out else nn.Linear)(dims[-1], out_dim))
+        layers += [Linear(a, b), activation()]
+    layers.append(Linear(dims[-1], out_dim, bf16=not fp32_out))
     if out_activation is not None:
         layers.append(out_activation())
     return nn.Sequential(*layers)
@@ -67,7 +72,7 @@ class SquashedGaussianActor(nn.Module):
     def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (256, 256)) -> None:
         super().__init__()
         self.trunk = mlp(obs_dim, hidden[-1], hidden[:-1], out_activation=nn.ReLU, fp32_out=False)
-        self.head = Fp32Linear(hidden[-1], 2 * act_dim)
+        self.head = Linear(hidden[-1], 2 * act_dim, bf16=False)
 
     def distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Mean and log standard deviation of the pre-tanh Gaussian."""
@@ -97,13 +102,13 @@ class SquashedGaussianActor(nn.Module):
         return nn.Sequential(*self.trunk, self.head), "tanh"
 
 
-class EnsembleLinear(nn.Module):
+class EnsembleLinear(Bf16Layer, nn.Module):
     """``n`` independent linear layers evaluated as one batched matmul (``torch.baddbmm``).
 
     Weight ``[n, in, out]``; input ``[n, B, in]`` (or ``[B, in]``, shared by all members).
     Each member is initialised on its own exactly like ``nn.Linear`` (U(±1/√in)), so the
     members start different and, having separate parameters, stay independent.
-    ``members=k`` evaluates only the first k. ``fp32=True`` keeps it float32 under autocast.
+    ``members=k`` evaluates only the first k. ``fp32=True`` keeps it float32 in bf16 updates.
     """
 
     def __init__(self, n: int, in_dim: int, out_dim: int, fp32: bool = False) -> None:
@@ -111,15 +116,14 @@ class EnsembleLinear(nn.Module):
         bound = 1.0 / math.sqrt(in_dim)
         self.weight = nn.Parameter(torch.empty(n, in_dim, out_dim).uniform_(-bound, bound))
         self.bias = nn.Parameter(torch.empty(n, 1, out_dim).uniform_(-bound, bound))
-        self.fp32 = fp32
+        self.bf16 = not fp32
 
     def forward(self, x: torch.Tensor, members: int | None = None) -> torch.Tensor:
-        weight, bias = self.weight[:members], self.bias[:members]
+        x, weight, bias = self.operands(x)
+        if members is not None:
+            weight, bias = weight[:members], bias[:members]
         if x.dim() == 2:
             x = x.expand(weight.shape[0], *x.shape)
-        if self.fp32:
-            with torch.autocast("cpu", enabled=False):
-                return torch.baddbmm(bias, x.float(), weight)
         return torch.baddbmm(bias, x, weight)
 
 
@@ -147,7 +151,7 @@ class CriticEnsemble(nn.Module):
         """Q-values ``[members or n, B]``; ``members=1`` evaluates Q_1 alone (TD3's actor loss)."""
         x = torch.cat([obs, act], dim=-1)
         for layer in self.layers[:-1]:
-            x = torch.relu(layer(x, members))
+            x = layer(x, members).relu_()  # in place: baddbmm's backward does not need its output
         return self.layers[-1](x, members).squeeze(-1)
 
 

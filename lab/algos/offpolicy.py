@@ -7,7 +7,6 @@ Gymnasium autoreset handling (via :class:`~lab.algos.loop.EnvLoop`), counters an
 
 from __future__ import annotations
 
-import copy
 from abc import abstractmethod
 from dataclasses import dataclass
 from typing import Any
@@ -18,9 +17,10 @@ from gymnasium import spaces
 from gymnasium.vector import VectorEnv
 from torch import nn
 
-from lab.algos.base import Agent, Callback, LoopStep, make_adam, seeded_build
+from lab.algos.base import Agent, Callback, LoopStep, make_adam, seeded_build, target_copy
 from lab.algos.buffers import Batch, ReplayBuffer
 from lab.algos.networks import CriticEnsemble
+from lab.algos.precision import add_bf16_copies, bf16_compute
 
 
 @dataclass
@@ -29,8 +29,9 @@ class OffPolicyConfig:
     and Haarnoja et al. 2018 (SAC), which agree on all of these — 256×256 ReLU networks, Adam
     3e-4, batch 256, γ 0.99, τ 0.005, a 1e6 buffer; ``learning_starts`` random-action steps
     come first (TD3: 10 000 for HalfCheetah/Ant). ``gradient_steps`` updates follow every
-    vector step once warm-up is over. ``bf16`` runs the updates' hidden layers in bfloat16
-    autocast (output heads, losses and weights stay float32) — faster on CPUs with AMX."""
+    vector step once warm-up is over. ``bf16`` runs the updates' hidden layers in bfloat16 on
+    working copies of the float32 weights (:mod:`lab.algos.precision`; output heads, losses,
+    optimiser and checkpoints stay float32) — faster on CPUs with AMX."""
 
     hidden: tuple[int, ...] = (256, 256)
     learning_rate: float = 3e-4
@@ -67,7 +68,10 @@ class OffPolicyAgent(Agent):
         self.critic = critic or seeded_build(
             seed + 1, lambda: CriticEnsemble(self.obs_dim, self.act_dim, cfg.hidden, self.n_critics)
         )
-        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        if cfg.bf16:
+            add_bf16_copies(self.actor)
+            add_bf16_copies(self.critic)
+        self.critic_target = target_copy(self.critic)
         self.actor_optim = make_adam(self.actor, cfg.learning_rate)
         self.critic_optim = make_adam(self.critic, cfg.learning_rate)
         self.buffer = buffer or ReplayBuffer(self.obs_dim, self.act_dim, cfg.buffer_size)
@@ -116,7 +120,7 @@ class OffPolicyAgent(Agent):
             if self.num_steps >= cfg.learning_starts and len(self.buffer) >= cfg.batch_size:
                 for _ in range(cfg.gradient_steps):
                     batch = self.buffer.sample(cfg.batch_size, self.generator)
-                    with torch.autocast("cpu", dtype=torch.bfloat16, enabled=cfg.bf16):
+                    with bf16_compute(cfg.bf16):
                         out = self._update(batch)
                     self.num_updates += 1
                 metrics = {k: float(v) for k, v in out.items()}

@@ -11,6 +11,8 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
 from lab.algos import ALGORITHMS, LoopStep, Policy, load_policy_state, make_agent
+from lab.algos.optim import FusedAdam
+from lab.algos.precision import bf16_compute, bf16_pairs
 from tests.algos.conftest import ALGOS, FAST, IdentityEnv
 
 
@@ -159,18 +161,77 @@ def test_stochastic_policy_samples_around_the_deterministic_one(name, pendulum):
         assert abs(np.median(a) - det[0, 0]) < 0.05
 
 
-@pytest.mark.parametrize("name", ["td3", "sac"])
-def test_bf16_updates_keep_float32_heads_and_weights(name, pendulum):
+def float_tensors(tree, path="state"):
+    """(path, tensor) for every floating-point tensor in a state tree."""
+    if isinstance(tree, torch.Tensor):
+        return [(path, tree)] if tree.is_floating_point() else []
+    if isinstance(tree, dict):
+        return [x for k, v in tree.items() for x in float_tensors(v, f"{path}.{k}")]
+    if isinstance(tree, list | tuple):
+        return [x for i, v in enumerate(tree) for x in float_tensors(v, f"{path}[{i}]")]
+    return []
+
+
+@pytest.mark.parametrize("name", ["ddpg", "td3", "sac"])
+def test_bf16_updates_keep_float32_heads_weights_and_checkpoints(name, pendulum):
     envs = pendulum(1)
     agent = build(name, envs, bf16=True)
     steps: list[LoopStep] = []
     agent.learn(envs, 150, steps.append)
     assert np.isfinite([v for s in steps for v in s.metrics.values()]).all()
     assert all(p.dtype == torch.float32 for p in agent.critic.parameters())
-    with torch.autocast("cpu", dtype=torch.bfloat16):
-        q = agent.critic(torch.zeros(4, 3), torch.zeros(4, 1))
-        hidden = agent.critic.layers[0](torch.zeros(4, 4))
+    state = agent.state_dict()
+    assert all(t.dtype == torch.float32 for _, t in float_tensors(state["components"]))
+    obs, act = torch.zeros(4, 3), torch.zeros(4, 1)
+    with bf16_compute():
+        q = agent.critic(obs, act)
+        hidden = agent.critic.layers[0](torch.cat([obs, act], -1))
     assert q.dtype == torch.float32 and hidden.dtype == torch.bfloat16
+    assert agent.critic.layers[0](torch.cat([obs, act], -1)).dtype == torch.float32
+    # The working copies are the float32 weights rounded, also in the target after soft updates.
+    for net in (agent.actor, agent.critic, agent.critic_target):
+        masters, copies = bf16_pairs(net)
+        assert len(masters) == 4
+        for m, c in zip(masters, copies, strict=True):
+            assert torch.equal(c, m.detach().to(torch.bfloat16))
+    # A bf16-trained checkpoint loads into a float32 agent and exports a float32 policy.
+    plain = build(name, envs, seed=5)
+    plain.load_state_dict(roundtrip(state))
+    obs = np.random.default_rng(1).normal(size=(8, 3)).astype(np.float32)
+    np.testing.assert_array_equal(
+        plain.act(obs, deterministic=True), agent.act(obs, deterministic=True)
+    )
+    exported = plain.policy().export_state()
+    assert all(t.dtype == torch.float32 for _, t in float_tensors(exported["layers"]))
+    np.testing.assert_array_equal(agent.policy().act(obs), plain.policy().act(obs))
+
+
+def test_fused_adam_is_torch_adam_bit_for_bit():
+    """Same parameters, state_dict and continuation after load as Adam(fused=True)."""
+    gen = torch.Generator().manual_seed(0)
+    init = [torch.randn(5, 3, generator=gen), torch.randn(3, generator=gen)]
+    ours = [torch.nn.Parameter(t.clone()) for t in init]
+    ref = [torch.nn.Parameter(t.clone()) for t in init]
+    opt, ref_opt = (
+        FusedAdam(ours, lr=1e-2, eps=1e-6),
+        torch.optim.Adam(ref, 1e-2, eps=1e-6, fused=True),
+    )
+    for step in range(6):
+        grads = [torch.randn(t.shape, generator=gen) for t in init]
+        for params, o in ((ours, opt), (ref, ref_opt)):
+            o.zero_grad()
+            for p, g in zip(params, grads, strict=True):
+                p.grad = g.clone()
+            o.step()
+        for a, b in zip(ours, ref, strict=True):
+            assert torch.equal(a, b), step
+        if step == 2:
+            saved = roundtrip(opt.state_dict())
+            for key, a in ref_opt.state_dict()["state"].items():
+                for k in a:
+                    assert torch.equal(saved["state"][key][k], a[k])
+            opt = FusedAdam(ours, lr=1.0)
+            opt.load_state_dict(saved)
 
 
 def test_ou_noise_is_correlated_resets_and_checkpoints(pendulum):

@@ -53,15 +53,21 @@ def test_same_seed_same_run_different_seed_different_run(name, pendulum):
     assert not all(np.array_equal(x, y) for (x, _), (y, _) in zip(a, c, strict=True))
 
 
-@pytest.mark.parametrize("name", ALGOS)
-def test_save_load_continue_equals_uninterrupted(name, pendulum):
+CASES = [(name, {}) for name in ALGOS] + [(n, {"bf16": True}) for n in ("ddpg", "td3", "sac")]
+
+
+@pytest.mark.parametrize(
+    ("name", "extra"), CASES, ids=lambda c: c if isinstance(c, str) else str(c)
+)
+def test_save_load_continue_equals_uninterrupted(name, extra, pendulum):
     """Checkpoint mid-learn (PPO: mid-rollout), load into a fresh agent, continue on the same
-    envs: final weights, optimiser state, RNG and buffer equal an uninterrupted run's."""
+    envs: final weights, optimiser state, RNG and buffer equal an uninterrupted run's (also
+    with bf16 updates, whose working copies are rebuilt from the float32 weights on load)."""
     total, cut = 240, 130
-    straight = build(name, pendulum(2), seed=7)
+    straight = build(name, pendulum(2), seed=7, **extra)
     straight_log = record(straight, pendulum(2), total)
 
-    first, envs = build(name, pendulum(2), seed=7), pendulum(2)
+    first, envs = build(name, pendulum(2), seed=7, **extra), pendulum(2)
     saved = {}
 
     def stop_at_cut(step):
@@ -73,7 +79,7 @@ def test_save_load_continue_equals_uninterrupted(name, pendulum):
         return True
 
     first.learn(envs, total, stop_at_cut)
-    resumed = build(name, pendulum(2), seed=99)  # a different seed: all must come from the file
+    resumed = build(name, pendulum(2), seed=99, **extra)  # another seed: all from the file
     resumed.load_state_dict(torch.load(io.BytesIO(saved["bytes"]), weights_only=True))
     log = []
     resumed.learn(

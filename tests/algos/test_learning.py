@@ -61,12 +61,13 @@ def evaluate(policy, episodes: int = 5) -> float:
     return float(np.mean(returns))
 
 
-def test_sac_solves_pendulum():
+@pytest.mark.parametrize("bf16", [False, True], ids=["fp32", "bf16"])
+def test_sac_solves_pendulum(bf16):
     envs = gym.make_vec("Pendulum-v1", num_envs=1, vectorization_mode="sync")
     agent = make_agent(
         "sac", envs.single_observation_space, envs.single_action_space, seed=0,
-        hidden=(64, 64), batch_size=128, learning_rate=1e-3, learning_starts=500,
+        hidden=(64, 64), batch_size=128, learning_rate=1e-3, learning_starts=500, bf16=bf16,
     )  # fmt: skip
     agent.learn(envs, 5000)
     score = evaluate(agent.policy())
-    assert score >= -400, f"SAC on Pendulum: mean return {score:.0f} after 5000 steps"
+    assert score >= -400, f"SAC (bf16={bf16}) on Pendulum: mean return {score:.0f} after 5000 steps"
