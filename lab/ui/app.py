@@ -4,10 +4,11 @@
 
 Flows (../shared/ARCHITECTURE.md): the editor changes one `WorldDoc`; every change redraws the
 scene and goes into the playing env between two steps. Playback (`Player`) runs in its own
-thread in this process and renders each frame in one ``server.atomic()`` batch. Training runs
-only in worker processes started by lab.server's ``JobManager``; a poller thread here reads
-progress, metric rows and new checkpoints a few times per second (``POLL_HZ``), never per
-training step.
+thread in this process and renders each frame in one ``server.atomic()`` batch; the editor asks
+it which robot drives (its radius), so a dragged start keeps exactly that robot inside the
+walls. Training runs only in worker processes started by lab.server's ``JobManager``; a poller
+thread here reads progress, metric rows and new checkpoints a few times per second
+(``POLL_HZ``), never per training step.
 
 **Several tabs.** viser's scene and GUI are global, and the lab keeps it that way: every tab
 shows the same world, the same selection and gizmo, the same robot and the same panels; an edit,
@@ -83,7 +84,13 @@ class LabApp:
             self.policy = CheckpointPanel(server, self.player, self.doc, shipped_policy)
             self.playback = PlaybackPanel(server, self.player, self.view)
         with tabs.add_tab("Edit", viser.Icon.EDIT):
-            self.editor = Editor(server, self.doc, self.view, worlds_dir=Path("worlds"))
+            self.editor = Editor(
+                server,
+                self.doc,
+                self.view,
+                worlds_dir=Path("worlds"),
+                robot_radius=lambda: self.player.robot_radius,
+            )
         with tabs.add_tab("Train", viser.Icon.BARBELL):
             self.training = TrainingPanel(
                 server, self.jobs, self.doc, self.runs_dir, on_select=self.select_run

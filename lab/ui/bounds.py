@@ -5,9 +5,11 @@ dict's ``arena``). A drag that runs past a wall stops at the wall instead of car
 out of the world:
 
 - the **goal** keeps its centre inside the walls;
-- the **start** keeps the whole robot inside: its centre stays `START_MARGIN` from each wall,
-  the radius of the largest robot preset, because the edited world is played and trained with
-  any robot and a start that fits the largest one fits them all;
+- the **start** keeps the whole robot inside: its centre stays the robot's radius from each
+  wall (`clamp_start`). The editor passes the radius of the robot that drives now (the
+  playback's, which a loaded checkpoint's config chooses), so the start can go exactly as close
+  to a wall as that robot fits; where no robot is known the margin is `LARGEST_ROBOT_RADIUS`,
+  since a start that fits the largest preset fits them all;
 - a **fixed obstacle** keeps its pose point (centre, wall midpoint, polygon centroid), where
   the gizmo sits, inside: a shape that pokes through a wall is still a valid world (nothing
   drives outside), and clamping only that point lets an obstacle be pushed right up to a wall;
@@ -24,8 +26,8 @@ from typing import Any
 from lab.sim import ROBOTS, Box, Circle, Polygon, Segment
 from lab.ui.shapes import placed
 
-#: How far the start's centre stays from the walls: the largest robot preset's radius (m).
-START_MARGIN = max(spec.radius for spec in ROBOTS.values())
+#: The largest robot preset's radius (m): the start's margin from the walls when no robot is known.
+LARGEST_ROBOT_RADIUS = max(spec.radius for spec in ROBOTS.values())
 #: Clamped positions sit this far inside their bound, so rounding never lands them outside.
 EPS = 1e-6
 
@@ -50,6 +52,15 @@ def clamp_point(
     when the arena is narrower than two margins)."""
     hw, hh = half_sizes(arena)
     return _clamp(x, -hw + margin, hw - margin), _clamp(y, -hh + margin, hh - margin)
+
+
+def clamp_start(
+    arena: dict[str, Any], x: float, y: float, robot_radius: float | None = None
+) -> tuple[float, float]:
+    """The start position nearest (x, y) where a robot of ``robot_radius`` is wholly inside
+    the walls (no robot known, None: the largest preset's radius)."""
+    margin = LARGEST_ROBOT_RADIUS if robot_radius is None else robot_radius
+    return clamp_point(arena, x, y, margin=margin)
 
 
 def clamp_obstacle(

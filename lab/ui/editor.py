@@ -4,8 +4,11 @@ Click an obstacle (or the start arrow, or the goal disk) to select it: a gizmo a
 moves it on the floor plane (x/y arrows, the xy square) and turns it about the vertical axis (the
 ring) — nothing else, since the sim is 2-D. Each gizmo update is applied to the `WorldDoc` at
 once, so the playing robot sees the obstacle move while you drag; the whole drag is one undo step.
-A drag stops at the arena's walls (what stays inside: lab/ui/bounds.py); on release the gizmo
-snaps to where the item really is. "Add circle / box / wall" arms a placement: the next click on
+Every update poses the item as it was when the drag began, turned by the gizmo's yaw and moved to
+its position: a polygon, which has no yaw of its own, turns by exactly the ring's angle however
+many updates a drag sends. A drag stops at the arena's walls (what stays inside:
+lab/ui/bounds.py; the start keeps the robot that drives now inside); on release the gizmo snaps
+to where the item really is. "Add circle / box / wall" arms a placement: the next click on
 the floor inside the walls puts one there (a click outside is refused, and the next click tries
 again). The size fields edit the selected obstacle; a value that would make the world invalid (a
 negative radius, a moving obstacle grown through a wall) is reported naming the field and
@@ -17,6 +20,7 @@ Selection and the gizmo are shared by all tabs, like the world itself (see lab/u
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +28,7 @@ import numpy as np
 import viser
 
 from lab.sim import World
-from lab.ui.bounds import START_MARGIN, clamp_obstacle, clamp_point, half_sizes, inside
+from lab.ui.bounds import clamp_obstacle, clamp_point, clamp_start, half_sizes, inside
 from lab.ui.notify import guarded, notify
 from lab.ui.scene import SceneView
 from lab.ui.shapes import obstacle_pose, quaternion_yaw, yaw_quaternion
@@ -37,19 +41,31 @@ ADD_KINDS = {"Add circle": "circle", "Add box": "box", "Add wall": "segment"}
 
 
 class Editor:
-    """The editor panel and the gizmo, bound to one `WorldDoc` and one `SceneView`."""
+    """The editor panel and the gizmo, bound to one `WorldDoc` and one `SceneView`.
+
+    ``robot_radius`` returns the radius of the robot that drives now (asked whenever the start
+    is dragged, since loading a checkpoint can change the robot); without it a dragged start
+    keeps the largest robot preset inside the walls.
+    """
 
     def __init__(
-        self, server: viser.ViserServer, doc: WorldDoc, view: SceneView, worlds_dir: Path
+        self,
+        server: viser.ViserServer,
+        doc: WorldDoc,
+        view: SceneView,
+        worlds_dir: Path,
+        robot_radius: Callable[[], float] | None = None,
     ) -> None:
         self._server = server
         self._doc = doc
         self._view = view
         self._worlds_dir = worlds_dir
+        self._robot_radius = robot_radius
         self.selected: str | None = None
         self.armed: str | None = None  # obstacle kind the next floor click adds
         self._gizmo: viser.TransformControlsHandle | None = None
         self._dragging = False
+        self._drag_from: dict[str, Any] | None = None  # the dragged item as the drag began
         self._drag_error: ValueError | None = None
         self._syncing = False
         self._build_gui()
@@ -187,6 +203,8 @@ class Editor:
         """Select ``key`` ("obstacle:<i>", "start", "goal") or nothing, and move the gizmo."""
         if key is not None and self._doc.item(key) is None:
             key = None
+        if key != self.selected:
+            self._drag_from = None  # it is the shape of the item that was grabbed
         self.selected = key
         self._view.select(key)
         if self._gizmo is not None:
@@ -237,31 +255,38 @@ class Editor:
                 raise error
 
     def begin_drag(self) -> None:
-        """A gizmo drag starts: the edits until `end_drag` are one undo step."""
+        """A gizmo drag starts: the edits until `end_drag` are one undo step, and each poses the
+        selected item as it is now."""
+        key = self.selected
         self._dragging = True
+        self._drag_from = self._doc.item(key) if key is not None else None
         self._doc.begin_drag()
 
     def drag_to(self, x: float, y: float, yaw: float) -> None:
         """Put the selected item at pose (x, y, yaw) now (each gizmo update lands here); a
-        position past the walls is clamped to the nearest allowed one (lab/ui/bounds.py)."""
+        position past the walls is clamped to the nearest allowed one (lab/ui/bounds.py). In a
+        drag an obstacle is posed from its shape as the drag began, so (x, y, yaw) is where the
+        gizmo is, not a step from the last update."""
         key = self.selected
         if key is None:
             raise ValueError("Drag: nothing selected")
         arena = self._doc.data["arena"]
+        base = None
         if key == "start":
-            x, y = clamp_point(arena, x, y, margin=START_MARGIN)
+            radius = self._robot_radius() if self._robot_radius is not None else None
+            x, y = clamp_start(arena, x, y, radius)
         elif key == "goal":
             x, y = clamp_point(arena, x, y)
         else:
-            item = self._doc.item(key)
-            if item is None:
+            base = self._drag_from if self._drag_from is not None else self._doc.item(key)
+            if base is None:
                 raise ValueError(f"selection: {key!r} no longer exists")
-            x, y = clamp_obstacle(arena, item, x, y, yaw)
-        self._doc.place(key, x, y, yaw, record=not self._dragging)
+            x, y = clamp_obstacle(arena, base, x, y, yaw)
+        self._doc.place(key, x, y, yaw, record=not self._dragging, base=base)
 
     def end_drag(self) -> None:
         """The gizmo was released."""
-        self._dragging = False
+        self._dragging, self._drag_from = False, None
         self._refresh_selection()
 
     def _pose_of(self, key: str) -> tuple[float, float, float]:

@@ -194,6 +194,12 @@ class Player:
         return self._step
 
     @property
+    def robot_radius(self) -> float:
+        """The radius (m) of the robot being played: the loaded checkpoint's, else the env's
+        default robot."""
+        return float(self._env.unwrapped.robot.radius)
+
+    @property
     def env(self) -> NavEnv:
         """The env being played (tests read its world and pose)."""
         return self._env

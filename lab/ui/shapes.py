@@ -69,7 +69,11 @@ def moved(ob: Obstacle, dx: float, dy: float, dyaw: float) -> Obstacle:
 
 
 def placed(ob: Obstacle, x: float, y: float, yaw: float) -> Obstacle:
-    """A copy of ``ob`` whose pose is (x, y, yaw) — how a gizmo drag lands in the world."""
+    """A copy of ``ob`` whose pose is (x, y, yaw) — how a gizmo drag lands in the world.
+
+    A polygon's pose yaw is always 0, so placing one turns it by ``yaw``: a drag places the
+    dict it had when the drag began, never the one the last update made (lab/ui/editor.py).
+    """
     x0, y0, yaw0 = obstacle_pose(ob)
     return moved(ob, x - x0, y - y0, yaw - yaw0)
 

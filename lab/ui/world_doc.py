@@ -8,7 +8,9 @@ the undo history as they were. Listeners (the scene, the playback env) are calle
 successful edit with the new `World` and its dict.
 
 A drag is one undoable edit however many pose updates it sends: `begin_drag` records the world
-once, and the updates that follow apply with ``record=False``.
+once, and the updates that follow apply with ``record=False``. Each update poses the obstacle as
+it was when the drag began (`place`'s ``base``), not as the last update left it: a polygon has
+no yaw of its own (lab/ui/shapes.py), so only that keeps a drag's turns from piling up.
 """
 
 from __future__ import annotations
@@ -106,8 +108,18 @@ class WorldDoc:
             self._undo.append(copy.deepcopy(self._data))
             del self._undo[:-UNDO_DEPTH]
 
-    def place(self, key: str, x: float, y: float, yaw: float, *, record: bool = True) -> World:
-        """Move the item ``key`` to pose (x, y, yaw); a goal ignores yaw."""
+    def place(
+        self,
+        key: str,
+        x: float,
+        y: float,
+        yaw: float,
+        *,
+        record: bool = True,
+        base: dict[str, Any] | None = None,
+    ) -> World:
+        """Move the item ``key`` to pose (x, y, yaw); a goal ignores yaw. An obstacle is posed
+        from ``base`` (its dict as a drag began) when given, else from its dict now."""
         data = self.data
         if key == "start":
             data["start"] = {"x": x, "y": y, "yaw": yaw}
@@ -115,7 +127,8 @@ class WorldDoc:
             data["goal"] = {"x": x, "y": y}
         else:
             index = self._require_obstacle(key)
-            data["obstacles"][index] = placed(data["obstacles"][index], x, y, yaw)
+            ob = data["obstacles"][index] if base is None else base
+            data["obstacles"][index] = placed(ob, x, y, yaw)
         return self.apply(data, record=record)
 
     def add(self, kind: str, x: float, y: float) -> str:

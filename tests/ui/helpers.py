@@ -1,11 +1,25 @@
-"""Helpers for the UI and browser tests: scripted policies, a tiny run's config, a server."""
+"""Helpers for the UI and browser tests: scripted policies, a tiny run's config, a server, and
+gizmo drags sent the way a browser sends them.
+
+Drags go through viser's own gizmo message handlers, with the messages a browser sends (drag
+start, pose updates, drag end), so the gizmo handle ends up where a browser would see it.
+"""
 
 from __future__ import annotations
 
+import asyncio
 import random
 
 import numpy as np
 import viser
+from viser._messages import TransformControlsDragEndMessage as End
+from viser._messages import TransformControlsDragStartMessage as Start
+from viser._messages import TransformControlsUpdateMessage
+
+from lab.ui.app import LabApp
+from lab.ui.shapes import yaw_quaternion
+
+GIZMO = "/gizmo"
 
 
 class Seeker:
@@ -42,3 +56,34 @@ TINY = {
 def make_server() -> viser.ViserServer:
     """A viser server on a free port (it moves up from the one asked for when taken)."""
     return viser.ViserServer(host="127.0.0.1", port=random.randint(20000, 40000), verbose=False)
+
+
+def grab(app: LabApp) -> None:
+    """Start dragging the gizmo (the browser's drag-start message)."""
+    asyncio.run(app.server.scene._handle_transform_controls_drag_start(0, Start(GIZMO)))
+
+
+def move(app: LabApp, x: float, y: float, yaw: float = 0.0) -> None:
+    """One pose update of a drag: the gizmo at floor point (x, y), turned to ``yaw``."""
+    update = TransformControlsUpdateMessage(GIZMO, yaw_quaternion(yaw), (x, y, 0.26))
+    asyncio.run(app.server.scene._handle_transform_controls_updates(0, update))
+
+
+def release(app: LabApp) -> None:
+    """Let go of the gizmo (the browser's drag-end message)."""
+    asyncio.run(app.server.scene._handle_transform_controls_drag_end(0, End(GIZMO)))
+
+
+def browser_drag(app: LabApp, path: list[tuple[float, float]], yaw: float = 0.0) -> None:
+    """Grab the gizmo, move it through ``path`` (floor points) at ``yaw`` and let go."""
+    grab(app)
+    for x, y in path:
+        move(app, x, y, yaw)
+    release(app)
+
+
+def gizmo_xy(app: LabApp) -> tuple[float, float]:
+    """Where the gizmo stands on the floor."""
+    assert app.editor.gizmo is not None
+    x, y, _ = app.editor.gizmo.position
+    return float(x), float(y)

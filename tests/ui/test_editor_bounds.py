@@ -1,25 +1,20 @@
 """The editor keeps the world inside its walls: drags stop at the walls, clicks outside add
 nothing, and size edits that break the world are refused naming the field.
 
-Drags go through viser's own gizmo message handlers, with the messages a browser sends (drag
-start, pose updates, drag end), so the gizmo handle ends up where a browser would see it.
+Drags go through viser's own gizmo message handlers (tests/ui/helpers.py).
 """
 
 from __future__ import annotations
 
-import asyncio
-
 import numpy as np
 import pytest
 import viser
-from viser._messages import TransformControlsDragEndMessage as End
-from viser._messages import TransformControlsDragStartMessage as Start
-from viser._messages import TransformControlsUpdateMessage
 
 import lab.ui.notify
+from lab.sim import ROBOTS
 from lab.ui.app import LabApp
-from lab.ui.bounds import START_MARGIN
-from lab.ui.shapes import yaw_quaternion
+from lab.ui.bounds import clamp_start
+from tests.ui.helpers import Straight, browser_drag, gizmo_xy
 
 HW, HH = 3.7 / 2, 3.85 / 2  # the presets' arena: walls at |x| = HW, |y| = HH
 
@@ -32,20 +27,6 @@ def notes(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, str]]:
     return seen
 
 
-def browser_drag(app: LabApp, path: list[tuple[float, float]], yaw: float = 0.0) -> None:
-    """Grab the gizmo, move it through ``path`` (floor points) and let go."""
-    scene, name, wxyz = app.server.scene, "/gizmo", yaw_quaternion(yaw)
-
-    async def drag() -> None:
-        await scene._handle_transform_controls_drag_start(0, Start(name))
-        for x, y in path:
-            update = TransformControlsUpdateMessage(name, wxyz, (x, y, 0.26))
-            await scene._handle_transform_controls_updates(0, update)
-        await scene._handle_transform_controls_drag_end(0, End(name))
-
-    asyncio.run(drag())
-
-
 def floor_click(app: LabApp, x: float, y: float) -> None:
     """A click on the floor at (x, y), seen from straight above, to every scene click handler."""
     event = viser.SceneClickEvent(
@@ -55,12 +36,6 @@ def floor_click(app: LabApp, x: float, y: float) -> None:
     for entry in app.server.scene._scene_pointer_cb:
         if entry.event_type == "click":
             entry.callback(event)
-
-
-def gizmo_xy(app: LabApp) -> tuple[float, float]:
-    assert app.editor.gizmo is not None
-    x, y, _ = app.editor.gizmo.position
-    return float(x), float(y)
 
 
 def test_an_obstacle_dragged_past_a_wall_stops_there_and_the_gizmo_snaps_back(
@@ -78,12 +53,20 @@ def test_an_obstacle_dragged_past_a_wall_stops_there_and_the_gizmo_snaps_back(
     assert app.doc.data["obstacles"][2] == before  # still one undo step
 
 
-def test_the_start_keeps_the_robot_inside_and_the_goal_its_centre(app: LabApp) -> None:
+def test_the_start_keeps_the_driving_robot_inside_and_the_goal_its_centre(app: LabApp) -> None:
+    burger, waffle = ROBOTS["burger"].radius, ROBOTS["waffle_pi"].radius
     app.editor.random_start_goal.value = False
     app.editor.select("start")
+    app.player.set_policy(Straight(), "waffle", {"robot": "waffle_pi"})  # as a checkpoint would
+    browser_drag(app, [(1.5, -1.5), (7.0, -8.0)])
+    start = app.doc.data["start"]
+    assert (start["x"], start["y"]) == pytest.approx((HW - waffle, -HH + waffle), abs=1e-5)
+
+    app.player.set_policy(None, "none", {})  # back to the env's default robot, the burger
+    assert app.player.robot_radius == burger
     browser_drag(app, [(-1.5, 1.5), (-7.0, 8.0)], yaw=0.5)
     start = app.doc.data["start"]
-    corner = (-HW + START_MARGIN, HH - START_MARGIN)
+    corner = (-HW + burger, HH - burger)  # the burger's footprint touches both walls
     assert (start["x"], start["y"]) == pytest.approx(corner, abs=1e-5)
     assert start["yaw"] == pytest.approx(0.5)
     assert gizmo_xy(app) == pytest.approx(corner, abs=1e-5)
@@ -92,6 +75,12 @@ def test_the_start_keeps_the_robot_inside_and_the_goal_its_centre(app: LabApp) -
     browser_drag(app, [(0.2, -1.0), (0.3, -30.0)])
     assert app.doc.data["goal"] == pytest.approx({"x": 0.3, "y": -HH}, abs=1e-5)
     assert gizmo_xy(app) == pytest.approx((0.3, -HH), abs=1e-5)
+
+
+def test_with_no_robot_known_the_start_keeps_the_largest_preset_inside() -> None:
+    arena, largest = {"width": 3.7, "height": 3.85}, ROBOTS["waffle_pi"].radius
+    assert clamp_start(arena, 9.0, -9.0) == pytest.approx((HW - largest, -HH + largest), abs=1e-5)
+    assert clamp_start(arena, 9.0, -9.0, robot_radius=0.1) == pytest.approx((HW - 0.1, -HH + 0.1))
 
 
 def test_a_moving_obstacle_is_kept_wholly_inside(app: LabApp, notes: list[tuple[str, str]]) -> None:
