@@ -44,11 +44,17 @@ def mlp(
     layers: list[nn.Module] = []
     dims = [in_dim, *hidden]
     for a, b in itertools.pairwise(dims):
-        layers += [Linear(a, b), activation()]
+        layers += [Linear(a, b), _activation(activation)]
     layers.append(Linear(dims[-1], out_dim, bf16=not fp32_out))
     if out_activation is not None:
-        layers.append(out_activation())
+        layers.append(_activation(out_activation))
     return nn.Sequential(*layers)
+
+
+def _activation(kind: type[nn.Module]) -> nn.Module:
+    """An activation layer; ReLU works in place (a linear layer's backward needs its input,
+    not its output, so overwriting the output saves an allocation and a pass)."""
+    return nn.ReLU(inplace=True) if kind is nn.ReLU else kind()
 
 
 class DeterministicActor(nn.Module):

@@ -85,16 +85,12 @@ class FusedAdam(torch.optim.Adam):
 
     def _take_bf16_grads(self) -> None:
         """Each master whose bfloat16 copy has a gradient gets it as its float32 ``.grad``."""
-        pairs = [
-            (m, b, c.grad)
-            for m, b, c in zip(self._masters, self._grad_buffers, self._copies, strict=True)
-            if c.grad is not None
-        ]
-        if pairs:
-            masters, buffers, grads = zip(*pairs, strict=True)
-            torch._foreach_copy_(list(buffers), list(grads))
-            for m, b in zip(masters, buffers, strict=True):
-                m.grad = b
+        have = [i for i, c in enumerate(self._copies) if c.grad is not None]
+        if have:
+            buffers = [self._grad_buffers[i] for i in have]
+            torch._foreach_copy_(buffers, [self._copies[i].grad for i in have])
+            for i, b in zip(have, buffers, strict=True):
+                self._masters[i].grad = b
 
     def _find_state(self) -> None:
         """After ``Adam.step()``: the state lists for the direct path, once all params have
