@@ -77,6 +77,16 @@ class TrainingPanel:
             self.total_steps = gui.add_number("Total steps", 20_000, step=1000)
             self.num_envs = gui.add_number("Parallel envs", 4, step=1)
             self.seed = gui.add_number("Seed", 0, step=1)
+            self.previous_action = gui.add_checkbox(
+                "Previous action in observation",
+                True,
+                hint=(
+                    "Append the policy's last action (v, ω) to its observation, after the "
+                    "LiDAR ranges and the goal, as the thesis does. Off: it sees only ranges "
+                    "and goal (two inputs fewer) and must act on what it senses now. Playback "
+                    "takes the setting from each checkpoint."
+                ),
+            )
             self.start_button = gui.add_button("Start", color="green", icon=viser.Icon.PLAYER_PLAY)
             self.control = gui.add_button_group("Run", ("Pause", "Resume", "Stop"))
             self.progress = gui.add_progress_bar(0.0, animated=False)
@@ -126,6 +136,7 @@ class TrainingPanel:
             {
                 "name": f"{algo}-{self._doc.world.name}",
                 "world": {"inline": self._doc.data},
+                "env": {"previous_action": bool(self.previous_action.value)},
                 "reward": {"preset": self.reward.value, "weights": weights},
                 "algo": {"name": algo, **hparams},
                 "train": {

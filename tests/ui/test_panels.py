@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import tomllib
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -56,10 +57,28 @@ def test_start_a_tiny_run_from_the_form(app: LabApp) -> None:
     cfg = jobs[0].run.config
     assert cfg.algo.name == "td3" and cfg.train.total_steps == 400
     assert cfg.make_world().to_dict() == app.doc.world.to_dict()  # the edited world is saved
+    assert cfg.env.previous_action is True  # the box starts ticked, like the config's default
     t.control.value = "Stop"
     app.jobs.wait(jobs[0].id, timeout=60)
     assert app.jobs.get(jobs[0].id).status in ("stopped", "finished")
     assert not app.jobs.get(jobs[0].id).alive
+
+
+def test_a_run_started_without_the_previous_action_records_it(app: LabApp) -> None:
+    t = app.training
+    t.algo.value = "td3"
+    t.total_steps.value = 400
+    t.num_envs.value = 1
+    t.previous_action.value = False
+    t.start_button.value = True
+    (job,) = app.jobs.jobs()
+    try:
+        assert job.run.config.env.previous_action is False
+        resolved = tomllib.loads((job.run.path / "config.toml").read_text())
+        assert resolved["env"]["previous_action"] is False
+    finally:
+        t.control.value = "Stop"
+        app.jobs.wait(job.id, timeout=60)
 
 
 def test_a_bad_form_value_is_reported_by_key_and_starts_nothing(
