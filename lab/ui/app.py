@@ -5,10 +5,12 @@
 Flows (../shared/ARCHITECTURE.md): the editor changes one `WorldDoc`; every change redraws the
 scene and goes into the playing env between two steps. Playback (`Player`) runs in its own
 thread in this process and renders each frame in one ``server.atomic()`` batch; the editor asks
-it which robot drives (its radius), so a dragged start keeps exactly that robot inside the
-walls. Training runs only in worker processes started by lab.server's ``JobManager``; a poller
-thread here reads progress, metric rows and new checkpoints a few times per second
-(``POLL_HZ``), never per training step.
+it which robot drives (its radius), so a dragged start or goal keeps exactly that robot inside
+the walls, and the world asks it before every edit whether that robot still fits at a fixed
+start and goal (an edit that leaves it no room is refused, as is a checkpoint whose robot does
+not fit: lab/ui/playback.py). Training runs only in worker processes started by lab.server's
+``JobManager``; a poller thread here reads progress, metric rows and new checkpoints a few
+times per second (``POLL_HZ``), never per training step.
 
 **Several tabs.** viser's scene and GUI are global, and the lab keeps it that way: every tab
 shows the same world, the same selection and gizmo, the same robot and the same panels; an edit,
@@ -74,10 +76,10 @@ class LabApp:
         server.initial_camera.look_at = (0.5, -0.15, 0.0)
         server.initial_camera.up = (0.0, 0.0, 1.0)
 
-        self.doc = WorldDoc(world)
+        self.player = Player(world, render=self._render)
+        self.doc = WorldDoc(world, check=self.player.check_world)
         self.view = SceneView(server.scene, on_pick=self._on_pick)
         self.view.draw_world(self.doc.data)
-        self.player = Player(world, render=self._render)
         self.jobs = jobs if jobs is not None else JobManager(runs_dir=self.runs_dir)
         tabs = server.gui.add_tab_group()
         with tabs.add_tab("Play", viser.Icon.ROBOT):

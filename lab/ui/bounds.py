@@ -4,12 +4,13 @@ The arena is the walled rectangle centred on the origin, ``width`` × ``height``
 dict's ``arena``). A drag that runs past a wall stops at the wall instead of carrying the item
 out of the world:
 
-- the **goal** keeps its centre inside the walls;
-- the **start** keeps the whole robot inside: its centre stays the robot's radius from each
-  wall (`clamp_start`). The editor passes the radius of the robot that drives now (the
-  playback's, which a loaded checkpoint's config chooses), so the start can go exactly as close
-  to a wall as that robot fits; where no robot is known the margin is `LARGEST_ROBOT_RADIUS`,
-  since a start that fits the largest preset fits them all;
+- the **start** and the **goal** keep the whole robot inside: their centre stays the robot's
+  radius from each wall (`clamp_robot`), since lab.sim starts no episode with either closer
+  (the robot has to stand at the goal, too). The editor passes the radius of the robot that
+  drives now (the playback's, which a loaded checkpoint's config chooses), so they can go
+  exactly as close to a wall as that robot fits; where no robot is known the margin is
+  `LARGEST_ROBOT_RADIUS`, since a place that fits the largest preset fits them all. (Room
+  from the obstacles is not clamped: the world refuses such an edit, lab/ui/world_doc.py);
 - a **fixed obstacle** keeps its pose point (centre, wall midpoint, polygon centroid), where
   the gizmo sits, inside: a shape that pokes through a wall is still a valid world (nothing
   drives outside), and clamping only that point lets an obstacle be pushed right up to a wall;
@@ -54,11 +55,11 @@ def clamp_point(
     return _clamp(x, -hw + margin, hw - margin), _clamp(y, -hh + margin, hh - margin)
 
 
-def clamp_start(
+def clamp_robot(
     arena: dict[str, Any], x: float, y: float, robot_radius: float | None = None
 ) -> tuple[float, float]:
-    """The start position nearest (x, y) where a robot of ``robot_radius`` is wholly inside
-    the walls (no robot known, None: the largest preset's radius)."""
+    """The start or goal position nearest (x, y) where a robot of ``robot_radius`` is wholly
+    inside the walls (no robot known, None: the largest preset's radius)."""
     margin = LARGEST_ROBOT_RADIUS if robot_radius is None else robot_radius
     return clamp_point(arena, x, y, margin=margin)
 

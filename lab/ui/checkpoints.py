@@ -10,6 +10,13 @@ LiDAR, reward), so the robot starts driving with it at once, in the world being 
 run selected the shipped policy drives (experiments/policies/default.pt); if that file is
 missing the lab says so and the robot stands still.
 
+Loading is all or nothing. A checkpoint the player refuses — its robot does not fit at the
+edited world's fixed start or goal (a waffle_pi, 0.19 m, where only the burger's 0.105 m fits),
+or any other failure to rebuild the env — is not loaded: the previous policy, robot and env
+keep driving, the panel (slider included) keeps naming them, and a notification says which
+checkpoint was refused, which start or goal, robot and radius, and what to do (move the start,
+or turn on random start/goal).
+
 "Evaluate here" runs N episodes of the chosen checkpoint's deterministic policy in the edited
 world (a background thread; lab.server's ``evaluate``) and reports the outcome rates.
 """
@@ -72,6 +79,7 @@ class CheckpointPanel:
         self._steps: list[tuple[int, Path]] = []
         self.path: Path | None = None  # the checkpoint driving now
         self._label = ""
+        self._driving_run: Run | None = None  # the run self.path belongs to
         self.last_result: dict[str, Any] | None = None  # the last "Evaluate here" rates
         self._syncing = False
         gui = server.gui
@@ -138,7 +146,21 @@ class CheckpointPanel:
         index = int(min(max(self.slider.value, 0), len(self._steps) - 1))
         step, path = self._steps[index]
         latest = " (latest)" if index == len(self._steps) - 1 else ""
-        self.load(path, f"step {step:,}{latest}")
+        try:
+            self.load(path, f"step {step:,}{latest}")
+        except Exception:
+            self._point_at_driving()  # not loaded: the slider shows what still drives
+            raise
+
+    def _point_at_driving(self) -> None:
+        index = next((i for i, (_, p) in enumerate(self._steps) if p == self.path), None)
+        if index is None or index == self.slider.value:
+            return
+        self._syncing = True
+        try:
+            self.slider.value = index
+        finally:
+            self._syncing = False
 
     def _on_jump(self, _: Any) -> None:
         if self._run is None:
@@ -151,20 +173,25 @@ class CheckpointPanel:
         best = self._run.best_checkpoint()
         if best is None:
             raise ValueError(f"Jump to: run {self._run.id} has no best.pt yet (no evaluation)")
-        self.follow.value = False
         self.load(best, "best")
+        self.follow.value = False
 
     def _reload(self) -> None:
         if self.path is not None:
-            self.load(self.path, self._label)
+            self._drive(self.path, self._label, self._driving_run)
 
     def load(self, path: Path | None, label: str) -> None:
-        """Drive with the checkpoint at ``path`` (None: stand still) and say so in the panel."""
-        self.path, self._label = path, label
-        source = "shipped policy" if self._run is None else f"run **{self._run.id}**"
+        """Drive with the checkpoint at ``path`` of the run shown (None: stand still) and say
+        so in the panel. A checkpoint the player refuses raises a ValueError naming it and what
+        keeps driving; then nothing has changed (module docstring)."""
+        self._drive(path, label, self._run)
+
+    def _drive(self, path: Path | None, label: str, run: Run | None) -> None:
+        source = "shipped policy" if run is None else f"run **{run.id}**"
         if path is None:
             self._player.set_policy(None, "none")
-            if self._run is None:
+            self.path, self._label, self._driving_run = None, label, run
+            if run is None:
                 self.driving_md.content = f"No shipped policy at `{self._shipped}`: train one."
                 notify(
                     self._server,
@@ -178,8 +205,15 @@ class CheckpointPanel:
         deterministic = bool(self.deterministic.value)
         policy = load_policy(path, deterministic=deterministic)
         env_kwargs = checkpoint_config(path).env_kwargs()
-        name = f"{self._run.id if self._run else 'shipped'}:{path.name}"
-        self._player.set_policy(policy, name, env_kwargs)
+        name = f"{run.id if run else 'shipped'}:{path.name}"
+        try:
+            self._player.set_policy(policy, name, env_kwargs)
+        except ValueError as err:  # the player changed nothing
+            still = (
+                "the robot stays put" if self.path is None else f"{self.path.name} keeps driving"
+            )
+            raise ValueError(f"{path.name} not loaded, {still}: {err}") from err
+        self.path, self._label, self._driving_run = path, label, run
         mode = "deterministic" if deterministic else "stochastic"
         self.driving_md.content = f"Driving: {source} · {label} · {mode}"
 

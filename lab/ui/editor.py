@@ -7,12 +7,15 @@ once, so the playing robot sees the obstacle move while you drag; the whole drag
 Every update poses the item as it was when the drag began, turned by the gizmo's yaw and moved to
 its position: a polygon, which has no yaw of its own, turns by exactly the ring's angle however
 many updates a drag sends. A drag stops at the arena's walls (what stays inside:
-lab/ui/bounds.py; the start keeps the robot that drives now inside); on release the gizmo snaps
-to where the item really is. "Add circle / box / wall" arms a placement: the next click on
-the floor inside the walls puts one there (a click outside is refused, and the next click tries
-again). The size fields edit the selected obstacle; a value that would make the world invalid (a
-negative radius, a moving obstacle grown through a wall) is reported naming the field and
-changes nothing.
+lab/ui/bounds.py; the start and the goal keep the robot that drives now inside); an update the
+world refuses (the start dragged where that robot would touch an obstacle) is skipped, and
+reported if the drag ends there; on release the gizmo snaps to where the item really is.
+"Add circle / box / wall" arms a placement: the next click on the floor inside the walls puts
+one there (a click outside is refused, and the next click tries again). The size fields edit
+the selected obstacle; a value that would make the world invalid (a negative radius, a moving
+obstacle grown through a wall) is reported naming the field and changes nothing, and so does
+one that leaves the driving robot no room at a fixed start or goal (an obstacle grown over the
+start): the world checks every edit (lab/ui/world_doc.py).
 
 Selection and the gizmo are shared by all tabs, like the world itself (see lab/ui/app.py).
 """
@@ -28,7 +31,7 @@ import numpy as np
 import viser
 
 from lab.sim import World
-from lab.ui.bounds import clamp_obstacle, clamp_point, clamp_start, half_sizes, inside
+from lab.ui.bounds import clamp_obstacle, clamp_robot, half_sizes, inside
 from lab.ui.notify import guarded, notify
 from lab.ui.scene import SceneView
 from lab.ui.shapes import obstacle_pose, quaternion_yaw, yaw_quaternion
@@ -44,8 +47,8 @@ class Editor:
     """The editor panel and the gizmo, bound to one `WorldDoc` and one `SceneView`.
 
     ``robot_radius`` returns the radius of the robot that drives now (asked whenever the start
-    is dragged, since loading a checkpoint can change the robot); without it a dragged start
-    keeps the largest robot preset inside the walls.
+    or the goal is dragged, since loading a checkpoint can change the robot); without it they
+    keep the largest robot preset inside the walls.
     """
 
     def __init__(
@@ -71,7 +74,7 @@ class Editor:
         self._build_gui()
         server.scene.on_click()(guarded(server, "Add obstacle")(self._on_scene_click))
         doc.subscribe(self._on_world_changed)
-        self._sync_random_checkbox()
+        self._sync_random_checkbox(self._doc.data)
 
     # --- the panel -------------------------------------------------------------------------
 
@@ -115,11 +118,15 @@ class Editor:
             return
         self.select(None)
         self._doc.load(World.preset(self.preset.value))
-        self._sync_random_checkbox()
 
     def _on_random(self, _: Any) -> None:
-        if not self._syncing:
+        if self._syncing:
+            return
+        try:
             self._doc.set_random_start_goal(self.random_start_goal.value)
+        except ValueError:  # refused (the driving robot does not fit): show what holds
+            self._sync_random_checkbox(self._doc.data)
+            raise
 
     def _on_save(self, event: Any) -> None:
         path = Path(self.file.value).expanduser()
@@ -132,7 +139,6 @@ class Editor:
     def _on_load(self, _: Any) -> None:
         self.select(None)
         self._doc.load(World.from_json(Path(self.file.value).expanduser()))
-        self._sync_random_checkbox()
 
     def _on_download(self, event: Any) -> None:
         target = event.client if event.client is not None else self._server
@@ -142,7 +148,6 @@ class Editor:
     def _on_upload(self, _: Any) -> None:
         self.select(None)
         self._doc.load(World.from_json(self.upload_button.value.content.decode()))
-        self._sync_random_checkbox()
 
     def _on_add(self, _: Any) -> None:
         self.armed = ADD_KINDS[self.add_buttons.value]
@@ -179,11 +184,15 @@ class Editor:
 
         return on_size
 
-    def _sync_random_checkbox(self) -> None:
-        data = self._doc.data
+    def _sync_random_checkbox(self, data: dict[str, Any]) -> None:
+        """Tick "Random start/goal" exactly when world ``data`` has neither start nor goal
+        (after any change: a toggle, a load, an undo)."""
+        random = data["start"] is None and data["goal"] is None
+        if self.random_start_goal.value == random:
+            return
         self._syncing = True
         try:
-            self.random_start_goal.value = data["start"] is None and data["goal"] is None
+            self.random_start_goal.value = random
         finally:
             self._syncing = False
 
@@ -272,11 +281,9 @@ class Editor:
             raise ValueError("Drag: nothing selected")
         arena = self._doc.data["arena"]
         base = None
-        if key == "start":
+        if key in ("start", "goal"):
             radius = self._robot_radius() if self._robot_radius is not None else None
-            x, y = clamp_start(arena, x, y, radius)
-        elif key == "goal":
-            x, y = clamp_point(arena, x, y)
+            x, y = clamp_robot(arena, x, y, radius)
         else:
             base = self._drag_from if self._drag_from is not None else self._doc.item(key)
             if base is None:
@@ -323,6 +330,7 @@ class Editor:
             self._gizmo.wxyz = yaw_quaternion(yaw)
 
     def _on_world_changed(self, world: World, data: dict[str, Any]) -> None:
+        self._sync_random_checkbox(data)
         if self.selected is not None and self._doc.item(self.selected) is None:
             self.select(None)
         elif not self._dragging:

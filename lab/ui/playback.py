@@ -10,6 +10,13 @@ one ``server.atomic()`` block. The player knows nothing of viser, so tests drive
 World edits reach the env through ``env.unwrapped.set_world`` between two steps (the robot stays
 where it is), which is how dragging an obstacle into the robot's path works while it drives.
 When an episode ends the outcome is counted, shown for ``OUTCOME_HOLD_S`` and a new one starts.
+
+**The robot must fit.** lab.sim refuses to start an episode at a fixed start or goal closer to
+a wall or an obstacle than the robot's radius, so a world that fits the burger (0.105 m) may
+not fit the waffle_pi (0.19 m). The player never lets that break playback: a checkpoint whose
+robot does not fit is refused (`Player.set_policy`), and the editor asks `Player.check_world`
+before every edit, so an edit that leaves the driving robot no room is refused too. Both raise
+a ``WorldError`` that names the start (or goal), the robot and its radius, and what to do.
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from lab.sim import NavEnv, World
+from lab.sim import ROBOTS, NavEnv, World, WorldError
 from lab.ui.shapes import obstacle_pose
 
 log = logging.getLogger(__name__)
@@ -61,18 +68,30 @@ class Frame:
     counts: dict[str, int] = field(default_factory=dict)
 
 
-def goal_from_obs(
-    obs: np.ndarray, pose: tuple[float, float, float], world: World
-) -> dict[str, float]:
-    """The episode's goal (x, y) recovered from the observation NavEnv documents: after the n
-    ranges come the goal distance / arena diagonal and the goal bearing's (sin, cos)."""
-    n = len(obs) - 5
-    distance = float(obs[n]) * math.hypot(world.arena.width, world.arena.height)
-    bearing = pose[2] + math.atan2(float(obs[n + 1]), float(obs[n + 2]))
-    return {
-        "x": pose[0] + distance * math.cos(bearing),
-        "y": pose[1] + distance * math.sin(bearing),
-    }
+def started_env(
+    world: World, env_kwargs: dict[str, Any], seed: int
+) -> tuple[NavEnv, np.ndarray, dict[str, Any]]:
+    """A NavEnv of ``env_kwargs`` in ``world``, reset with ``seed`` (its first observation and
+    info): proof that its robot can start an episode there. Where lab.sim refuses, the
+    ``WorldError`` is told the way the lab's user needs it: its message (which names the start
+    or goal and the radius) goes on with which robot does not fit and what to do about it."""
+    env = NavEnv(world=world, **env_kwargs)
+    try:
+        obs, info = env.reset(seed=seed)
+    except WorldError as err:
+        radius = env.unwrapped.robot.radius
+        robot = env_kwargs.get("robot")
+        if not isinstance(robot, str):  # NavEnv's default robot, or a RobotSpec: name it by size
+            robot = next((n for n, spec in ROBOTS.items() if spec.radius == radius), "")
+        who = f"the {robot} robot" if robot else "the robot"
+        place = str(err).partition(":")[0]  # "start", "goal", "world"...
+        todo = (
+            f"move the {place} or turn on random start/goal"
+            if place in ("start", "goal")
+            else "make room in the world"
+        )
+        raise WorldError(f"{err}; {who} (radius {radius:g} m) does not fit there: {todo}") from err
+    return env, obs, info
 
 
 class Player:
@@ -124,13 +143,30 @@ class Player:
         self, policy: ActsOnObs | None, name: str, env_kwargs: dict[str, Any] | None = None
     ) -> None:
         """Drive with ``policy`` from now on; new ``env_kwargs`` (robot, LiDAR...) rebuild the
-        env and start a new episode, otherwise the robot carries on where it is."""
+        env and start a new episode, otherwise the robot carries on where it is.
+
+        A rebuild that fails refuses the whole change: typically a checkpoint whose robot does
+        not fit at the world's fixed start (a waffle_pi, 0.19 m, where only the burger's
+        0.105 m fits; then a ``WorldError`` saying what to do, `started_env`), or any other
+        error building or resetting the new env. It raises and the player keeps driving the
+        previous policy, robot, env and episode exactly as before: loading is all or nothing,
+        so playback never ends up with an env it cannot reset.
+        """
         with self._lock:
-            self._policy, self.policy_name = policy, name
             if env_kwargs is not None and env_kwargs != self._env_kwargs:
-                self._env_kwargs = dict(env_kwargs)
-                self._env = NavEnv(world=self._world, **self._env_kwargs)
-                self._reset_env()
+                kwargs, seed = dict(env_kwargs), self._episode_seed + 1
+                env, obs, info = started_env(self._world, kwargs, seed)  # raises: no change
+                self._env, self._env_kwargs = env, kwargs
+                self._begin_episode(seed, obs, info)
+            self._policy, self.policy_name = policy, name
+
+    def check_world(self, world: World) -> None:
+        """Raise a ``WorldError`` (`started_env`) if the robot that drives now could not start
+        its next episode in ``world`` (a fixed start or goal it does not fit at); nothing
+        changes. The app's `WorldDoc` asks before every edit, so no edit can break playback."""
+        with self._lock:
+            kwargs, seed = dict(self._env_kwargs), self._episode_seed + 1
+        started_env(world, kwargs, seed)
 
     @property
     def policy(self) -> ActsOnObs | None:
@@ -139,16 +175,21 @@ class Player:
 
     def set_world(self, world: World) -> None:
         """Apply an edited world between two steps; the robot keeps its place. A moved fixed
-        goal restarts the episode from where the robot stands, so it heads for the new goal."""
+        goal restarts the episode from where the robot stands, so it heads for the new goal;
+        where no episode can start there (against the wall it just hit, or under an obstacle
+        dragged onto it), from the world's start instead."""
         with self._lock:
             goal_moved = world.goal is not None and world.goal != self._world.goal
             self._world = world
             self._env.unwrapped.set_world(world)
             if goal_moved:
                 x, y, yaw = self._pose()
-                self._reset_env(
-                    {"start": {"x": x, "y": y, "yaw": yaw}, "goal": world.goal.to_dict()}
-                )
+                try:
+                    self._reset_env(
+                        {"start": {"x": x, "y": y, "yaw": yaw}, "goal": world.goal.to_dict()}
+                    )
+                except WorldError:
+                    self._reset_env()
 
     def play(self) -> None:
         """Run (or continue) in real time × speed."""
@@ -265,8 +306,13 @@ class Player:
         return np.asarray(self._policy.act(self._obs), dtype=np.float32).reshape(-1)
 
     def _reset_env(self, options: dict[str, Any] | None = None) -> None:
-        self._episode_seed += 1
-        self._obs, self._info = self._env.reset(seed=self._episode_seed, options=options)
+        """Start a new episode; a reset the env refuses raises and changes nothing."""
+        seed = self._episode_seed + 1
+        obs, info = self._env.reset(seed=seed, options=options)
+        self._begin_episode(seed, obs, info)
+
+    def _begin_episode(self, seed: int, obs: np.ndarray, info: dict[str, Any]) -> None:
+        self._episode_seed, self._obs, self._info = seed, obs, info
         self._step = 0
         self._ended: str | None = None
         self._sim_time = 0.0
@@ -306,7 +352,8 @@ class Player:
             frame.new_episode = True
             fixed = self._world.start
             frame.start = fixed.to_dict() if fixed is not None else {"x": x1, "y": y1, "yaw": a1}
-            frame.goal = goal_from_obs(self._obs, (x1, y1, a1), world)
+            gx, gy = env.goal  # not from the observation, whose layout the config chooses
+            frame.goal = {"x": float(gx), "y": float(gy)}
             if world.procedural:
                 frame.world = world.to_dict()
         if world.moving:

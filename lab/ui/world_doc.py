@@ -4,8 +4,10 @@ The lab has exactly one edited world, shared by every browser tab; the editor pa
 the playback all go through `WorldDoc`. Every edit builds a new world-format dict and validates it
 with ``lab.sim.World.from_dict`` before anything changes, so a bad value (a negative radius, a
 goal outside the arena) raises ``lab.sim.WorldError`` naming the field and leaves the world and
-the undo history as they were. Listeners (the scene, the playback env) are called after each
-successful edit with the new `World` and its dict.
+the undo history as they were. Then ``check`` has its say (the app passes the playback's
+`Player.check_world`: a fixed start or goal the driving robot does not fit at is refused the
+same way, since lab.sim could not start an episode there). Listeners (the scene, the playback
+env) are called after each successful edit with the new `World` and its dict.
 
 A drag is one undoable edit however many pose updates it sends: `begin_drag` records the world
 once, and the updates that follow apply with ``record=False``. Each update poses the obstacle as
@@ -36,8 +38,9 @@ THESIS_GOAL = {"x": 1.0, "y": 1.0}
 class WorldDoc:
     """The edited world (validated), with undo and change listeners; safe to use from threads."""
 
-    def __init__(self, world: World) -> None:
+    def __init__(self, world: World, check: Callable[[World], None] | None = None) -> None:
         self._lock = threading.RLock()
+        self._check = check
         self._world = world
         self._data = world.to_dict()
         self._undo: list[dict[str, Any]] = []
@@ -67,6 +70,8 @@ class WorldDoc:
     def apply(self, data: dict[str, Any], *, record: bool = True) -> World:
         """Replace the world with ``data`` if it validates; ``record`` makes it undoable."""
         world = World.from_dict(data)  # raises WorldError naming the field; nothing changed yet
+        if self._check is not None:
+            self._check(world)  # raises too, still before anything changed
         with self._lock:
             if record:
                 self._undo.append(self._data)
@@ -78,12 +83,14 @@ class WorldDoc:
         return world
 
     def undo(self) -> bool:
-        """Go back to the world before the last recorded edit; False when there is none."""
+        """Go back to the world before the last recorded edit; False when there is none. A
+        refused undo (that world no longer fits the robot) raises and keeps the step."""
         with self._lock:
             if not self._undo:
                 return False
-            previous = self._undo.pop()
-        self.apply(previous, record=False)
+            previous = self._undo[-1]
+            self.apply(previous, record=False)
+            self._undo.pop()
         return True
 
     def load(self, world: World) -> None:

@@ -13,7 +13,7 @@ import viser
 import lab.ui.notify
 from lab.sim import ROBOTS
 from lab.ui.app import LabApp
-from lab.ui.bounds import clamp_start
+from lab.ui.bounds import clamp_robot
 from tests.ui.helpers import Straight, browser_drag, gizmo_xy
 
 HW, HH = 3.7 / 2, 3.85 / 2  # the presets' arena: walls at |x| = HW, |y| = HH
@@ -53,7 +53,7 @@ def test_an_obstacle_dragged_past_a_wall_stops_there_and_the_gizmo_snaps_back(
     assert app.doc.data["obstacles"][2] == before  # still one undo step
 
 
-def test_the_start_keeps_the_driving_robot_inside_and_the_goal_its_centre(app: LabApp) -> None:
+def test_the_start_and_the_goal_keep_the_driving_robot_inside(app: LabApp) -> None:
     burger, waffle = ROBOTS["burger"].radius, ROBOTS["waffle_pi"].radius
     app.editor.random_start_goal.value = False
     app.editor.select("start")
@@ -71,16 +71,16 @@ def test_the_start_keeps_the_driving_robot_inside_and_the_goal_its_centre(app: L
     assert start["yaw"] == pytest.approx(0.5)
     assert gizmo_xy(app) == pytest.approx(corner, abs=1e-5)
 
-    app.editor.select("goal")
+    app.editor.select("goal")  # the robot must fit at the goal too, or no episode starts
     browser_drag(app, [(0.2, -1.0), (0.3, -30.0)])
-    assert app.doc.data["goal"] == pytest.approx({"x": 0.3, "y": -HH}, abs=1e-5)
-    assert gizmo_xy(app) == pytest.approx((0.3, -HH), abs=1e-5)
+    assert app.doc.data["goal"] == pytest.approx({"x": 0.3, "y": -HH + burger}, abs=1e-5)
+    assert gizmo_xy(app) == pytest.approx((0.3, -HH + burger), abs=1e-5)
 
 
 def test_with_no_robot_known_the_start_keeps_the_largest_preset_inside() -> None:
     arena, largest = {"width": 3.7, "height": 3.85}, ROBOTS["waffle_pi"].radius
-    assert clamp_start(arena, 9.0, -9.0) == pytest.approx((HW - largest, -HH + largest), abs=1e-5)
-    assert clamp_start(arena, 9.0, -9.0, robot_radius=0.1) == pytest.approx((HW - 0.1, -HH + 0.1))
+    assert clamp_robot(arena, 9.0, -9.0) == pytest.approx((HW - largest, -HH + largest), abs=1e-5)
+    assert clamp_robot(arena, 9.0, -9.0, robot_radius=0.1) == pytest.approx((HW - 0.1, -HH + 0.1))
 
 
 def test_a_moving_obstacle_is_kept_wholly_inside(app: LabApp, notes: list[tuple[str, str]]) -> None:

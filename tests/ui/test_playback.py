@@ -7,7 +7,7 @@ import time
 import pytest
 
 from lab.sim import World
-from lab.ui.playback import Frame, Player, goal_from_obs
+from lab.ui.playback import Frame, Player
 from tests.ui.helpers import Seeker, Straight
 
 
@@ -76,14 +76,33 @@ def test_the_seeker_reaches_fixed_goals_and_the_frame_shows_them() -> None:
     assert frames[-1].outcome == "goal" and player.counts["goal"] == 1
 
 
-def test_goal_from_obs_matches_sampled_goals() -> None:
-    player = Player(World.preset("cluttered"), render=lambda f: None)
-    env = player.env
-    for seed in range(5):
-        obs, _ = env.reset(seed=seed)
-        goal = goal_from_obs(obs, env.pose, env.world)
-        obs2, _ = env.reset(seed=seed, options={"goal": goal})
-        assert obs2 == pytest.approx(obs, abs=1e-4)
+@pytest.mark.parametrize("previous_action", [True, False])
+def test_the_frame_shows_the_episodes_goal_whatever_the_observation_holds(
+    previous_action: bool,
+) -> None:
+    frames: list[Frame] = []
+    player = Player(
+        World.preset("cluttered"),
+        render=frames.append,
+        env_kwargs={"previous_action": previous_action},  # False: obs n + 3, not n + 5
+    )
+    for _ in range(3):
+        player.reset_episode()  # sampled goals
+        gx, gy = player.env.goal
+        assert frames[-1].new_episode
+        assert frames[-1].goal == pytest.approx({"x": gx, "y": gy})
+
+
+def test_moving_the_goal_after_a_crash_starts_afresh_instead_of_failing() -> None:
+    data = {**World.preset("empty").to_dict(), "start": {"x": 1.4, "y": 0, "yaw": 0}}
+    player = Player(World.from_dict({**data, "goal": {"x": -1, "y": 1}}), render=lambda f: None)
+    player.set_policy(Straight(), "straight")
+    while player.counts["collision"] == 0:  # into the east wall, where it stays
+        player.step_once()
+    player.set_world(World.from_dict({**data, "goal": {"x": -1, "y": -1}}))
+    assert player.step == 0 and player.env.pose == (1.4, 0.0, 0.0)  # from the world's start
+    assert player.env.goal == (-1.0, -1.0)
+    player.step_once()
 
 
 def test_editing_the_world_mid_episode_keeps_the_robot_in_place() -> None:
