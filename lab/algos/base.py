@@ -24,7 +24,7 @@ from torch import nn
 from lab.algos.loop import EnvLoop
 from lab.algos.optim import FusedAdam
 from lab.algos.policy import Policy
-from lab.algos.precision import bf16_pairs, refresh_bf16_copies
+from lab.algos.precision import bf16_pairs, refresh_bf16_copies, without_bf16_copies
 from lab.algos.spaces import ActionScaler, box_dims
 
 
@@ -252,7 +252,9 @@ class Agent(ABC):
             "num_steps": self.num_steps,
             **parts,
         }
-        return Policy(copy.deepcopy(net), metadata, deterministic=deterministic)
+        return Policy(
+            without_bf16_copies(copy.deepcopy(net)), metadata, deterministic=deterministic
+        )
 
 
 def seeded_build(seed: int, build: Callable[[], Any]) -> Any:

@@ -73,6 +73,14 @@ def add_bf16_copies(module: nn.Module) -> None:
             layer.register_load_state_dict_post_hook(_refresh_after_load)
 
 
+def without_bf16_copies(module: nn.Module) -> nn.Module:
+    """``module`` with its working copies dropped (the exported policy is float32 only)."""
+    for layer in module.modules():
+        if isinstance(layer, Bf16Layer):
+            layer.working = None
+    return module
+
+
 def bf16_pairs(module: nn.Module) -> tuple[list[nn.Parameter], list[torch.Tensor]]:
     """(float32 masters, their bfloat16 copies) of ``module``, in matching order."""
     masters: list[nn.Parameter] = []

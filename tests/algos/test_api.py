@@ -201,6 +201,7 @@ def test_bf16_updates_keep_float32_heads_weights_and_checkpoints(name, pendulum)
     np.testing.assert_array_equal(
         plain.act(obs, deterministic=True), agent.act(obs, deterministic=True)
     )
+    assert not bf16_pairs(agent.policy())[1]
     exported = plain.policy().export_state()
     assert all(t.dtype == torch.float32 for _, t in float_tensors(exported["layers"]))
     np.testing.assert_array_equal(agent.policy().act(obs), plain.policy().act(obs))
