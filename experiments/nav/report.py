@@ -1,15 +1,52 @@
-"""Markdown tables for experiments/README.md from results/table.csv (no hand-copied numbers).
+"""Markdown tables and comparison charts for experiments/README.md from results/table.csv
+(no hand-copied numbers).
 
-.venv/bin/python -m experiments.nav.report
+    .venv/bin/python -m experiments.nav.report
+
+Prints the verification table (every group not in a comparison), then one table per
+comparison in ``COMPARISONS`` — the four algorithms, the reward presets and the ablations on
+`cluttered` at one budget — and draws each comparison's success rates with their 95%
+intervals to ``results/compare_<name>.png``.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 RESULTS = Path(__file__).resolve().parent / "results"
+ROW_ORDER = ("empty", "cluttered", "random", "escape", "moving")  # verification table order
+
+# comparison -> (title, [(group, label)]): SAC + `default` on `cluttered`, 120k steps, 3 seeds,
+# is the common reference (`cmp_sac`); each other group changes one thing.
+COMPARISONS: dict[str, tuple[str, list[tuple[str, str]]]] = {
+    "algos": (
+        "Algorithms (cluttered, 120k steps, default reward)",
+        [("cmp_sac", "SAC"), ("cmp_td3", "TD3"), ("cmp_ddpg", "DDPG"), ("cmp_ppo", "PPO")],
+    ),
+    "rewards": (
+        "Reward presets (cluttered, 120k steps, SAC)",
+        [
+            ("cmp_sac", "default"),
+            ("cmp_reward_geodesic", "geodesic"),
+            ("cmp_reward_progress_time", "progress_time"),
+            ("cmp_reward_thesis", "thesis"),
+            ("cmp_reward_cimurs", "cimurs"),
+            ("cmp_reward_sparse", "sparse"),
+        ],
+    ),
+    "ablations": (
+        "Ablations of the default recipe (cluttered, 120k steps, SAC)",
+        [
+            ("cmp_sac", "default (all terms, previous action observed)"),
+            ("cmp_no_angular", "without the angular (turning) penalty"),
+            ("cmp_no_time", "without the time penalty"),
+            ("cmp_no_prev_action", "without the previous action in the observation"),
+        ],
+    ),
+}
 
 
 def _cell(row: pd.Series, key: str, pct: bool = True, digits: int = 1) -> str:
@@ -44,6 +81,57 @@ def markdown(table: pd.DataFrame) -> str:
     return head + "\n".join(lines) + "\n"
 
 
+def comparison_markdown(table: pd.DataFrame, name: str) -> str:
+    """One comparison's table: the groups of COMPARISONS[name] that have been evaluated."""
+    title, groups = COMPARISONS[name]
+    by_group = table.set_index("group")
+    head = (
+        f"**{title}** — held-out `cluttered`, 200 episodes, mean ± 95% CI over seeds\n\n"
+        "| variant | group | success | collision | timeout | SPL | spins | near-goal fail "
+        "| still | train wall-clock (s) |\n|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    lines = []
+    for group, label in groups:
+        if group not in by_group.index:
+            continue
+        r = by_group.loc[group]
+        lines.append(
+            f"| {label} | {group} | {_cell(r, 'success_rate')} | {_cell(r, 'collision_rate')} "
+            f"| {_cell(r, 'timeout_rate')} | {_cell(r, 'spl', pct=False, digits=3)} "
+            f"| {_cell(r, 'spin_rate')} | {_cell(r, 'near_goal_fail_rate')} "
+            f"| {_cell(r, 'still_rate')} | {_cell(r, 'train_wall_s', pct=False, digits=0)} |"
+        )
+    return head + "\n".join(lines) + "\n"
+
+
+def comparison_chart(table: pd.DataFrame, name: str, path: Path) -> None:
+    """Horizontal bars of held-out success with 95% CI whiskers, one bar per variant."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    title, groups = COMPARISONS[name]
+    by_group = table.set_index("group")
+    present = [(g, label) for g, label in groups if g in by_group.index]
+    if not present:
+        return
+    means = [100 * by_group.loc[g, "success_rate"] for g, _ in present]
+    halves = [100 * float(np.nan_to_num(by_group.loc[g, "success_rate_ci95"])) for g, _ in present]
+    fig, ax = plt.subplots(figsize=(7.5, 0.5 * len(present) + 1.2))
+    y = np.arange(len(present))[::-1]
+    ax.barh(y, means, xerr=halves, color="#3a76d8", ecolor="black", capsize=4)
+    ax.set_yticks(y, [label for _, label in present])
+    ax.set_xlim(0, 100)
+    ax.set_xlabel("held-out success rate (%), mean and 95% CI over 3 seeds")
+    ax.set_title(title, fontsize=10)
+    for yi, m in zip(y, means, strict=True):
+        ax.text(min(m + 1, 88), yi, f"{m:.1f}", va="center", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
 def exploration_markdown(table: pd.DataFrame) -> str:
     """The recipe-search table: one line per single-seed run of results/exploration.csv."""
     head = (
@@ -63,7 +151,14 @@ def exploration_markdown(table: pd.DataFrame) -> str:
 
 
 def main() -> None:
-    print(markdown(pd.read_csv(RESULTS / "table.csv")))
+    table = pd.read_csv(RESULTS / "table.csv")
+    compared = {g for _, groups in COMPARISONS.values() for g, _ in groups}
+    rows = table[~table["group"].isin(compared)]
+    order = rows["row"].map({row: i for i, row in enumerate(ROW_ORDER)})
+    print(markdown(rows.iloc[order.argsort(kind="stable")]))
+    for name in COMPARISONS:
+        print(comparison_markdown(table, name))
+        comparison_chart(table, name, RESULTS / f"compare_{name}.png")
     if (RESULTS / "exploration.csv").is_file():
         print(exploration_markdown(pd.read_csv(RESULTS / "exploration.csv")))
 
