@@ -126,7 +126,7 @@ def comparison_chart(table: pd.DataFrame, name: str, path: Path) -> None:
     ax.set_xlabel("held-out success rate (%), mean and 95% CI over 3 seeds")
     ax.set_title(title, fontsize=10)
     for yi, m in zip(y, means, strict=True):
-        ax.text(min(m + 1, 88), yi, f"{m:.1f}", va="center", fontsize=8)
+        ax.text(2, yi, f"{m:.1f}%", va="center", color="white", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
