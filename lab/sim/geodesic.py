@@ -5,7 +5,7 @@ of straight towards the goal, so a detour around a wall is not punished. D is pr
 training-time shaping: the policy's observation stays mapless.
 
 The arena is covered by square cells of ``CELL`` m centred on the origin (74 × 77 = 5,698
-cells for the 3.7 × 3.85 m presets). ``free_cells`` (once per layout) marks a cell blocked when
+cells for the 3.7 × 3.85 m presets). ``free_mask`` (once per layout) marks a cell blocked when
 its centre lies within one robot radius of a *static* obstacle or an arena wall (clearance
 <= r, the collision rule); moving obstacles are ignored, as the shortest-path planner ignores
 them. ``build_field`` (once per goal) runs Dijkstra from the goal — with Dial's bucket queue,
@@ -24,7 +24,7 @@ cell, or the goal cannot be reached from here — D is the best ``D(c) + |p − 
 cells c within two cells of p, and beyond that the Euclidean distance to the goal.
 
 Cost on the default arena (2-core CPU shared with training, so min / median of 500):
-``build_field`` 0.55 / 1.0 ms per goal, ``free_cells`` 0.2–0.5 ms per layout (empty,
+``build_field`` 0.55 / 1.0 ms per goal, ``free_mask`` 0.2–0.7 ms per layout (empty,
 cluttered, escape); so a reset costs ~1 ms more, ~1.5 ms for a procedural layout. A lookup is
 a handful of flops inside the step kernel. ``BatchSim`` builds fields only when
 ``path_progress`` has a non-zero weight, and keeps one while its layout and goal stay (fixed
@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit
 
 from lab.sim.geometry import Geometry
-from lab.sim.kernels import JIT_OPTIONS, clearance_at
+from lab.sim.kernels import JIT_OPTIONS, clearance_points
 
 CELL = 0.05  # m, grid spacing
 SEED_CELLS = 3.0  # free cells this many cells from the goal start at their Euclidean distance
@@ -98,30 +98,6 @@ def _moves() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 MOVES, MOVE_LENGTH, CROSSED = _moves()
-
-
-@njit(**JIT_OPTIONS)
-def free_cells(circles, boxes, segs, seg_poly, hw, hh, radius, free):
-    """Fill ``free`` [ny, nx] (its shape is the grid): whether a cell centre is more than
-    ``radius`` from every obstacle (static ones only, as given) and wall."""
-    ny, nx = free.shape
-    x0, y0 = -0.5 * (nx - 1) * CELL, -0.5 * (ny - 1) * CELL
-    for j in range(ny):
-        for i in range(nx):
-            c, _ = clearance_at(
-                x0 + i * CELL,
-                y0 + j * CELL,
-                circles,
-                circles.shape[0],
-                boxes,
-                boxes.shape[0],
-                segs,
-                seg_poly,
-                segs.shape[0],
-                hw,
-                hh,
-            )
-            free[j, i] = c > radius
 
 
 @njit(**JIT_OPTIONS)
@@ -216,12 +192,16 @@ def field_distance(field, nx, ny, x, y, gx, gy):
 
 def free_mask(geom: Geometry, radius: float) -> np.ndarray:
     """Free cells [ny, nx] of ``geom``'s grid for a robot of ``radius`` (compile the world with
-    ``static_only=True``); one mask serves every goal in that layout."""
+    ``static_only=True``): a cell is free when its centre is more than ``radius`` from every
+    obstacle and wall. One mask serves every goal in that layout."""
     nx, ny = grid_shape(*geom.half)
-    free = np.empty((ny, nx), dtype=np.bool_)
+    xs = (np.arange(nx) - 0.5 * (nx - 1)) * CELL
+    ys = (np.arange(ny) - 0.5 * (ny - 1)) * CELL
+    centres = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)  # row-major: [j, i]
+    clearance = np.empty(len(centres))
     hw, hh = geom.half
-    free_cells(geom.circles, geom.boxes, geom.segs, geom.seg_poly, hw, hh, radius, free)
-    return free
+    clearance_points(centres, geom.circles, geom.boxes, geom.segs, geom.seg_poly, hw, hh, clearance)
+    return (clearance > radius).reshape(ny, nx)
 
 
 def goal_distance_field(geom: Geometry, goal: tuple[float, float], radius: float) -> np.ndarray:

@@ -11,10 +11,19 @@ from pathlib import Path
 
 import pytest
 
+import lab.ui.notify
 from lab.server import ExperimentConfig, Run, train_config
 from lab.sim import World
 from lab.ui.app import LabApp
 from tests.ui.helpers import TINY, make_server
+
+
+@pytest.fixture
+def notes(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, str]]:
+    """Every notification the guarded handlers raise, as (title, body)."""
+    seen: list[tuple[str, str]] = []
+    monkeypatch.setattr(lab.ui.notify, "notify", lambda s, t, b, **k: seen.append((t, b)))
+    return seen
 
 
 @pytest.fixture(scope="session")

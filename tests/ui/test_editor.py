@@ -7,20 +7,7 @@ from pathlib import Path
 
 import pytest
 
-import lab.ui.notify
 from lab.ui.app import LabApp
-
-
-@pytest.fixture
-def notes(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, str]]:
-    """Every notification the handlers raise, as (title, body)."""
-    seen: list[tuple[str, str]] = []
-
-    def record(server, title, body, **kwargs) -> None:
-        seen.append((title, body))
-
-    monkeypatch.setattr(lab.ui.notify, "notify", record)
-    return seen
 
 
 def obstacle(app: LabApp, i: int) -> dict:

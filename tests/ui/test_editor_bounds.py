@@ -10,21 +10,12 @@ import numpy as np
 import pytest
 import viser
 
-import lab.ui.notify
 from lab.sim import ROBOTS
 from lab.ui.app import LabApp
 from lab.ui.bounds import clamp_robot
 from tests.ui.helpers import Straight, browser_drag, gizmo_xy
 
 HW, HH = 3.7 / 2, 3.85 / 2  # the presets' arena: walls at |x| = HW, |y| = HH
-
-
-@pytest.fixture
-def notes(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, str]]:
-    """Every notification the guarded handlers raise, as (title, body)."""
-    seen: list[tuple[str, str]] = []
-    monkeypatch.setattr(lab.ui.notify, "notify", lambda s, t, b, **k: seen.append((t, b)))
-    return seen
 
 
 def floor_click(app: LabApp, x: float, y: float) -> None:

@@ -10,18 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import lab.ui.notify
 from lab.server import Run, StochasticPolicy
 from lab.sim import World
 from lab.ui.app import LabApp
 from tests.ui.helpers import make_server
-
-
-@pytest.fixture
-def notes(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, str]]:
-    seen: list[tuple[str, str]] = []
-    monkeypatch.setattr(lab.ui.notify, "notify", lambda s, t, b, **k: seen.append((t, b)))
-    return seen
 
 
 @pytest.fixture

@@ -15,7 +15,6 @@ from pathlib import Path
 import pytest
 import torch
 
-import lab.ui.notify
 from lab.server import Run, load_checkpoint
 from lab.sim import ROBOTS, World
 from lab.ui.app import LabApp
@@ -37,18 +36,6 @@ TIGHT = World.from_dict(
 #: Room for either robot: the start in the open, 0.5 m from the circle.
 ROOMY = World.from_dict({**TIGHT.to_dict(), "start": {"x": 0.5, "y": -1.0, "yaw": 0.0}})
 WAFFLE = {"robot": "waffle_pi"}
-
-
-@pytest.fixture
-def notes(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, str]]:
-    """Every notification the guarded handlers raise, as (title, body)."""
-    seen: list[tuple[str, str]] = []
-
-    def record(server, title, body, **kwargs) -> None:
-        seen.append((title, body))
-
-    monkeypatch.setattr(lab.ui.notify, "notify", record)
-    return seen
 
 
 def assert_tells_what_to_do(body: str, field: str = "start") -> None:
