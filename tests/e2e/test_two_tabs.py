@@ -33,5 +33,6 @@ def test_two_tabs_share_one_lab(browser: Browser, lab: LabApp, tab) -> None:
     assert checkbox.is_checked(timeout=slow)  # cluttered samples start and goal
     page.get_by_role("checkbox", name="Random start/goal").click(timeout=slow)
     wait_until(lambda: not checkbox.is_checked(), 30, "the other tab's checkbox")
-    assert lab.doc.data["goal"] is not None  # the one shared world changed
+    # viser shows the new value in every tab before the server's callback has run: wait for it
+    wait_until(lambda: lab.doc.data["goal"] is not None, 30, "the one shared world to change")
     other.context.close()
