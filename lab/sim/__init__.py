@@ -12,7 +12,18 @@ from lab.sim.lidar import LidarSpec
 from lab.sim.planning import shortest_path_length
 from lab.sim.rewards import REWARD_PRESETS, REWARD_TERMS, RewardSpec
 from lab.sim.robot import ROBOTS, RobotSpec
-from lab.sim.shapes import Arena, Box, Circle, Point, Polygon, Pose, Segment, WorldError
+from lab.sim.shapes import (
+    Arena,
+    Box,
+    Circle,
+    Point,
+    Polygon,
+    Pose,
+    Segment,
+    WorldError,
+    extent,
+    obstacle_from_dict,
+)
 from lab.sim.vec_env import NavVecEnv
 from lab.sim.world import World
 
@@ -46,5 +57,7 @@ __all__ = [
     "Segment",
     "World",
     "WorldError",
+    "extent",
+    "obstacle_from_dict",
     "shortest_path_length",
 ]

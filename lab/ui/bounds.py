@@ -24,15 +24,13 @@ from __future__ import annotations
 
 from typing import Any
 
-from lab.sim import ROBOTS, Box, Circle, Polygon, Segment
+from lab.sim import ROBOTS, extent, obstacle_from_dict
 from lab.ui.shapes import placed
 
 #: The largest robot preset's radius (m): the start's margin from the walls when no robot is known.
 LARGEST_ROBOT_RADIUS = max(spec.radius for spec in ROBOTS.values())
 #: Clamped positions sit this far inside their bound, so rounding never lands them outside.
 EPS = 1e-6
-
-_SHAPES = {shape.kind: shape for shape in (Circle, Box, Polygon, Segment)}
 
 
 def half_sizes(arena: dict[str, Any]) -> tuple[float, float]:
@@ -71,23 +69,13 @@ def clamp_obstacle(
     pose point inside the walls, or its whole extent for a moving obstacle (module docstring)."""
     if ob.get("velocity") is None:
         return clamp_point(arena, x, y)
-    x0, y0, x1, y1 = _extent(placed(ob, x, y, yaw))
+    x0, y0, x1, y1 = extent(obstacle_from_dict(placed(ob, x, y, yaw), "obstacle"))
     hw, hh = half_sizes(arena)
     # Offsets of the extent from the pose point do not change when the obstacle translates.
     return (
         _clamp(x, -hw + (x - x0), hw - (x1 - x)),
         _clamp(y, -hh + (y - y0), hh - (y1 - y)),
     )
-
-
-def _extent(ob: dict[str, Any]) -> tuple[float, float, float, float]:
-    """Axis-aligned bounds (xmin, ymin, xmax, ymax) of an obstacle dict, as lab.sim has them."""
-    shape = _SHAPES[ob["kind"]].from_dict(ob, "obstacle")
-    if isinstance(shape, Circle):
-        r = shape.radius
-        return shape.x - r, shape.y - r, shape.x + r, shape.y + r
-    xs, ys = zip(*shape.vertices(), strict=True)
-    return min(xs), min(ys), max(xs), max(ys)
 
 
 def _clamp(value: float, low: float, high: float) -> float:
