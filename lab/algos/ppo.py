@@ -30,7 +30,10 @@ class PPOConfig:
     """The paper's MuJoCo values (table 3): horizon 2048, Adam 3e-4, 10 epochs, minibatch 64,
     γ 0.99, λ 0.95, clip 0.2, 64×64 tanh networks; Adam ε 1e-5, gradient-norm clip 0.5 and
     value coefficient 0.5 from OpenAI Baselines' ``ppo2``. ``n_steps`` is per env.
-    ``clip_range_vf`` (None = off) clips the value update as ``ppo2`` does."""
+    ``clip_range_vf`` (None = off) clips the value update as ``ppo2`` does. ``anneal_lr`` decays
+    the step size linearly from ``learning_rate`` to 0 over the ``total_steps`` of ``learn``
+    (the paper's Atari setting, table 5; off by default as in its MuJoCo runs): late updates
+    then stay small when the policy's σ has shrunk and a fixed step size moves the ratio far."""
 
     hidden: tuple[int, ...] = (64, 64)
     learning_rate: float = 3e-4
@@ -48,6 +51,7 @@ class PPOConfig:
     normalize_advantage: bool = True
     normalize_obs: bool = True
     normalize_reward: bool = True
+    anneal_lr: bool = False
 
 
 def gaussian_log_prob(x: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
@@ -150,6 +154,8 @@ class PPO(Agent):
             self.num_steps += raw.shape[0]
             metrics: dict[str, float] = {}
             if self.rollout.full:
+                if cfg.anneal_lr:
+                    self._anneal(total_steps)
                 with torch.no_grad():
                     last_value = self.model.value(self._norm_obs(torch.from_numpy(loop.obs)))
                 metrics = self._update(last_value)
@@ -161,6 +167,15 @@ class PPO(Agent):
                 )  # fmt: skip
                 if callback(info) is False:
                     break
+
+    def _anneal(self, total_steps: int) -> None:
+        """Step size for the update of the rollout that ends at ``num_steps``: the rollout's
+        start as a fraction of the budget, decayed linearly (a function of the step counter,
+        so a resumed run anneals exactly as an uninterrupted one)."""
+        start = self.num_steps - self.rollout.n_steps * self.num_envs
+        lr = self.cfg.learning_rate * max(0.0, 1.0 - start / total_steps)
+        for group in self.optim.param_groups:
+            group["lr"] = lr
 
     def _update(self, last_value: torch.Tensor) -> dict[str, float]:
         """``n_epochs`` passes of minibatch gradient steps on the clipped PPO objective."""

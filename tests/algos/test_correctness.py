@@ -117,3 +117,22 @@ def test_ppo_bootstraps_truncation_and_masks_reset_steps(mode, make_vec):
     np.testing.assert_allclose(rewards[5], 1.0 + 0.5 * v_final, rtol=1e-6)
     assert ro.dones[: ro.t, 0][valid].tolist() == [0, 0, 1, 0, 0, 1]
     assert int((~valid).sum()) == (2 if mode is AutoresetMode.NEXT_STEP else 0)
+
+
+def test_ppo_anneal_lr_decays_linearly_from_each_rollouts_start(make_vec):
+    """With anneal_lr each update steps at lr · (1 − rollout start / total_steps)."""
+    envs = make_vec(lambda: CounterEnv(length=3), n=2)
+    agent = build(
+        "ppo", envs, n_steps=5, batch_size=10, n_epochs=3, learning_rate=1e-3, anneal_lr=True
+    )
+    used: list[float] = []
+    step = agent.optim.step
+
+    def recording_step(*args, **kwargs):
+        used.append(agent.optim.param_groups[0]["lr"])
+        return step(*args, **kwargs)
+
+    agent.optim.step = recording_step
+    agent.learn(envs, 40)  # 4 rollouts of 5 steps x 2 envs, one minibatch x 3 epochs each
+    expected = [1e-3 * (1 - start / 40) for start in (0, 10, 20, 30) for _ in range(3)]
+    np.testing.assert_allclose(used, expected)

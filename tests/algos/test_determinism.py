@@ -53,7 +53,11 @@ def test_same_seed_same_run_different_seed_different_run(name, pendulum):
     assert not all(np.array_equal(x, y) for (x, _), (y, _) in zip(a, c, strict=True))
 
 
-CASES = [(name, {}) for name in ALGOS] + [(n, {"bf16": True}) for n in ("ddpg", "td3", "sac")]
+CASES = (
+    [(name, {}) for name in ALGOS]
+    + [(n, {"bf16": True}) for n in ("ddpg", "td3", "sac")]
+    + [("ppo", {"anneal_lr": True})]
+)
 
 
 @pytest.mark.parametrize(
