@@ -5,46 +5,20 @@ Each subcommand is a pair of functions: ``_add_<name>(subparsers)`` declares its
 bad flags) are raised as ``ValueError``/``FileNotFoundError`` by the engine and printed as one
 clear line with exit code 2, never as a bare traceback.
 
-`lab train` treats SIGTERM (``kill``, a scheduler's stop) like Ctrl-C: the signal raises
-`Terminated`, a ``KeyboardInterrupt``, wherever training is, so the run is marked "interrupted"
-with its metric files flushed, the command exits with 128 + 15, and ``lab train --resume``
-continues from the last checkpoint exactly as after Ctrl-C.
+`lab train` and `lab tune` treat SIGTERM (``kill``, a scheduler's stop) like Ctrl-C
+(:mod:`lab.server.signals`): the run is marked "interrupted" with its metric files flushed (a
+tuning trial is marked failed, in every worker process), the command exits with 128 + 15, and
+``lab train --resume`` / the same ``lab tune`` command continue as after Ctrl-C.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import logging
 import signal
 import sys
-import threading
-from collections.abc import Callable, Iterator, Sequence
-from types import FrameType
-
-
-class Terminated(KeyboardInterrupt):
-    """A SIGTERM, raised as a KeyboardInterrupt so that it unwinds training like Ctrl-C."""
-
-
-@contextlib.contextmanager
-def _sigterm_interrupts() -> Iterator[None]:
-    """While the block runs, SIGTERM raises `Terminated` in the main thread (where training
-    runs); the previous handler is back afterwards. Off the main thread nothing changes
-    (Python delivers signals only there)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def raise_terminated(signum: int, _frame: FrameType | None) -> None:
-        raise Terminated(signum)
-
-    previous = signal.signal(signal.SIGTERM, raise_terminated)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+from collections.abc import Callable, Sequence
 
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
@@ -120,6 +94,8 @@ def _run_tune(args: argparse.Namespace) -> int:
     from tqdm import tqdm
     from tqdm.contrib.logging import logging_redirect_tqdm
 
+    from lab.server.signals import sigterm_interrupts
+
     logging.getLogger("optuna").setLevel(logging.WARNING)  # the bar shows what Optuna would log
     fields = t.TuneSettings.__dataclass_fields__
     settings = t.TuneSettings(**{k: v for k, v in vars(args).items() if k in fields})
@@ -134,7 +110,7 @@ def _run_tune(args: argparse.Namespace) -> int:
         bars[0].set_postfix_str(f"pruned {p.pruned} failed {p.failed} best {best} ETA {eta}")
 
     try:
-        with logging_redirect_tqdm():
+        with sigterm_interrupts(), logging_redirect_tqdm():
             final = t.tune(settings, on_progress=show)
     finally:
         for bar in bars:
@@ -158,8 +134,9 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
 
 def _run_train(args: argparse.Namespace) -> int:
     from lab.server.console import train_cli
+    from lab.server.signals import sigterm_interrupts
 
-    with _sigterm_interrupts():
+    with sigterm_interrupts():
         results = train_cli(args.experiment, seeds=args.seeds, name=args.name,
                             resume=args.resume, runs_dir=args.runs_dir, jobs=args.jobs,
                             overrides=args.set)  # fmt: skip
@@ -309,10 +286,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, FileNotFoundError, NotADirectoryError, PermissionError) as err:
         print(f"lab {args.command}: error: {err}", file=sys.stderr)
         return 2
-    except Terminated:
-        return 128 + signal.SIGTERM
-    except KeyboardInterrupt:
-        return 130
+    except KeyboardInterrupt as stop:
+        from lab.server.signals import Terminated
+
+        return 128 + signal.SIGTERM if isinstance(stop, Terminated) else 130
 
 
 if __name__ == "__main__":

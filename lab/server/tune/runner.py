@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import logging
 import multiprocessing as mp
+import signal
+import sys
 import time
 import uuid
 from collections.abc import Callable
@@ -26,6 +28,7 @@ from pathlib import Path
 
 import optuna
 
+from lab.server.signals import Terminated, sigterm_interrupts
 from lab.server.tune.experiment import TuneExperiment, load_experiment
 from lab.server.tune.objective import DEFAULT_OBJECTIVE, TrialObjective, direction_of
 from lab.server.tune.progress import StudyProgress, snapshot
@@ -224,6 +227,13 @@ def _run_workers(
             if progress.done != done:
                 done = progress.done
                 log.info("%s", progress.summary())
+    except Terminated:
+        # A SIGTERM reached this process only (Ctrl-C reaches the whole process group):
+        # pass it on, so that each worker fails its trial and stops cleanly.
+        for w in workers:
+            if w.is_alive():
+                w.terminate()
+        raise
     finally:
         for w in workers:
             w.join(timeout=30)
@@ -239,4 +249,8 @@ def _worker_main(settings: TuneSettings, command: _Command, index: int, log_leve
     messages left to the parent's progress reports."""
     logging.basicConfig(level=log_level, format="%(levelname)s %(name)s: %(message)s")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    run_worker(settings, command, index)
+    try:
+        with sigterm_interrupts():
+            run_worker(settings, command, index)
+    except KeyboardInterrupt as stop:  # the trial is failed and its run interrupted by now
+        sys.exit(128 + signal.SIGTERM if isinstance(stop, Terminated) else 130)

@@ -3,6 +3,7 @@ sharing one study on a real PostgreSQL server (started by .ci/run)."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -141,3 +142,33 @@ def test_two_workers_share_one_study_on_postgresql(write_experiment, tmp_path: P
                 proc.kill()
         if trials_of(study, url):
             optuna.delete_study(study_name=study, storage=storage_url(url))
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_sigterm_fails_the_running_trials_and_exits(write_experiment, tmp_path, jobs) -> None:
+    """`kill` of the `lab tune` process (its workers are not signalled) is a user stop: every
+    running trial is marked failed instead of staying RUNNING, its training run is marked
+    "interrupted", and the command exits 128 + 15 with no worker left behind."""
+    exp = write_experiment(SEARCH, total_steps=100_000)  # trials far longer than the test
+    storage = f"sqlite:///{tmp_path}/optuna.db"
+    runs = tmp_path / "runs"
+    log = tmp_path / "tune.log"
+    proc = lab_tune(exp, "--trials", "4", "--jobs", str(jobs), "--study", "s",
+                    "--storage", storage, "--runs-dir", str(runs), log=log)  # fmt: skip
+    store = make_storage(storage)
+    deadline = time.time() + 120
+    while len(list(runs.glob("*/train.csv"))) < jobs:  # every worker is inside training
+        assert proc.poll() is None, f"lab tune exited early:\n{log.read_text()}"
+        assert time.time() < deadline, f"trials did not start in 120 s:\n{log.read_text()}"
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 128 + signal.SIGTERM, log.read_text()
+    trials = trials_of("s", store)
+    assert len(trials) == jobs
+    assert [t.state for t in trials] == [TrialState.FAIL] * jobs, log.read_text()
+    statuses = [json.loads(p.read_text())["status"] for p in runs.glob("*/status.json")]
+    assert statuses == ["interrupted"] * jobs
+    for t in trials:  # "host:pid" of the process that ran it
+        pid = int(t.user_attrs["worker"].split(":")[1])
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
