@@ -56,7 +56,9 @@ CELLS: list[Cell] = [  # cheapest first within each group, so short sittings fin
     Cell("Pendulum-v1", "ddpg", 20_000, 1000, hparams=_PEND_TD3),
     Cell("InvertedPendulum-v5", "ppo", 100_000, 5000),
     Cell("InvertedPendulum-v5", "sac", 20_000, 1000, hparams=_MUJOCO_OFF),
-    Cell("InvertedPendulum-v5", "td3", 20_000, 1000, hparams=_MUJOCO_OFF),
+    Cell(  # Adam 1e-3, the TD3 paper's value: at 3e-4 neither library's TD3 gets there in 20k
+        "InvertedPendulum-v5", "td3", 20_000, 1000, hparams={**_MUJOCO_OFF, "learning_rate": 1e-3}
+    ),
     Cell("InvertedPendulum-v5", "ddpg", 20_000, 1000, hparams=_MUJOCO_OFF),
     Cell("HalfCheetah-v5", "sac", 100_000, 5000, hparams={**_OFF, "learning_starts": 10_000}),
     Cell("HalfCheetah-v5", "td3", 100_000, 5000, hparams={**_OFF, "learning_starts": 10_000}),

@@ -36,6 +36,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "--groups", nargs="+", default=["pendulum", "inverted_pendulum"], choices=sorted(GROUPS)
     )
+    p.add_argument("--envs", nargs="+", help="only these env ids of the groups (e.g. Hopper-v5)")
     p.add_argument("--algos", nargs="+", default=["sac", "td3", "ddpg", "ppo"])
     p.add_argument("--libs", nargs="+", default=["lab", "sb3"], choices=["lab", "sb3"])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
@@ -45,6 +46,11 @@ def main(argv: list[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
 
     envs = [e for g in args.groups for e in GROUPS[g]]
+    if args.envs:
+        unknown = sorted(set(args.envs) - set(envs))
+        if unknown:
+            p.error(f"--envs: {unknown} not in the groups {args.groups}; choose from {envs}")
+        envs = args.envs
     todo = [
         (cell, lib, seed, run_path(args.out, cell.env, cell.algo, lib, seed))
         for cell in CELLS

@@ -83,35 +83,79 @@ def train_lab(cell: Cell, seed: int, out: Path) -> None:
     writer.finish()
 
 
+# lab.algos config names → SB3 constructor names, for the settings both libraries share. Every
+# one is passed explicitly from lab's resolved config (its defaults overridden by the cell), so
+# SB3's own defaults never leak in: its TD3 and DDPG default to Adam 1e-3 where lab (following
+# the TD3 authors' current code) uses 3e-4, which made the InvertedPendulum TD3 cell unequal.
+_SHARED_OFF_POLICY = {
+    "learning_rate": "learning_rate", "buffer_size": "buffer_size", "batch_size": "batch_size",
+    "gamma": "gamma", "tau": "tau", "learning_starts": "learning_starts",
+}  # fmt: skip
+_SHARED_BY_ALGO = {
+    "ppo": {
+        "learning_rate": "learning_rate", "n_steps": "n_steps", "batch_size": "batch_size",
+        "n_epochs": "n_epochs", "gamma": "gamma", "gae_lambda": "gae_lambda",
+        "clip_range": "clip_range", "clip_range_vf": "clip_range_vf", "ent_coef": "ent_coef",
+        "vf_coef": "vf_coef", "max_grad_norm": "max_grad_norm",
+        "normalize_advantage": "normalize_advantage",
+    },
+    "sac": {**_SHARED_OFF_POLICY, "target_entropy": "target_entropy"},
+    "td3": {
+        **_SHARED_OFF_POLICY, "policy_noise": "target_policy_noise",
+        "noise_clip": "target_noise_clip", "policy_delay": "policy_delay",
+    },
+    "ddpg": _SHARED_OFF_POLICY,
+}  # fmt: skip
+
+
+def lab_config(cell: Cell) -> dict[str, Any]:
+    """lab.algos' resolved hyper-parameters for ``cell``: the algorithm's defaults, then the
+    cell's overrides."""
+    from lab.algos import ALGORITHMS
+
+    return {**ALGORITHMS[cell.algo].defaults, **cell.hparams}
+
+
+def sb3_kwargs(cell: Cell) -> dict[str, Any]:
+    """SB3 constructor arguments carrying lab's resolved settings for ``cell``."""
+    cfg = lab_config(cell)
+    kwargs = {sb3: cfg[lab] for lab, sb3 in _SHARED_BY_ALGO[cell.algo].items()}
+    if cell.algo == "sac":
+        if kwargs["target_entropy"] is None:
+            kwargs["target_entropy"] = "auto"  # −|A|, as lab's None
+        kwargs["ent_coef"] = f"auto_{cfg['init_alpha']}"
+    if cell.algo == "ppo":
+        kwargs["policy_kwargs"] = {
+            "net_arch": {"pi": list(cfg["hidden"]), "vf": list(cfg["hidden"])},
+            "optimizer_kwargs": {"eps": cfg["adam_eps"]},
+        }
+    else:
+        kwargs["policy_kwargs"] = {"net_arch": list(cfg["hidden"])}
+        kwargs.update(train_freq=1, gradient_steps=cfg["gradient_steps"])
+    return kwargs
+
+
 def _sb3_model(cell: Cell, seed: int) -> tuple[Any, Any]:
-    """The SB3 model for ``cell`` with lab's hyper-parameters mapped, and its VecNormalize."""
+    """The SB3 model for ``cell`` with lab's resolved hyper-parameters, and its VecNormalize."""
     from stable_baselines3 import DDPG, PPO, SAC, TD3
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import VecNormalize
 
-    hp = dict(cell.hparams)
+    kwargs = sb3_kwargs(cell)
     common = {"seed": seed, "device": "cpu", "verbose": 0}
     venv = make_vec_env(cell.env, n_envs=cell.num_envs, seed=seed)
     if cell.algo == "ppo":
-        defaults = {"n_steps": 2048, "gamma": 0.99}
-        hp = {**defaults, **hp}
-        hidden = list(hp.pop("hidden", (64, 64)))
-        venv = VecNormalize(venv, gamma=hp["gamma"])
-        model = PPO(
-            "MlpPolicy",
-            venv,
-            policy_kwargs={"net_arch": {"pi": hidden, "vf": hidden}},
-            **hp,
-            **common,
-        )
-        return model, venv
-    hidden = list(hp.pop("hidden", (256, 256)))
-    n_act = venv.action_space.shape[0]
-    noise = 0.1  # lab's exploration σ, in SB3's (and lab's) normalised action units
-    kwargs = {"policy_kwargs": {"net_arch": hidden}, "train_freq": 1, "gradient_steps": 1, **hp}
+        cfg = lab_config(cell)
+        venv = VecNormalize(
+            venv, norm_obs=cfg["normalize_obs"], norm_reward=cfg["normalize_reward"],
+            gamma=cfg["gamma"],
+        )  # fmt: skip
+        return PPO("MlpPolicy", venv, **kwargs, **common), venv
     if cell.algo in ("td3", "ddpg"):
-        kwargs["action_noise"] = NormalActionNoise(np.zeros(n_act), noise * np.ones(n_act))
+        n_act = venv.action_space.shape[0]
+        sigma = lab_config(cell)["exploration_noise"]  # normalised action units in both
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(n_act), sigma * np.ones(n_act))
     cls = {"sac": SAC, "td3": TD3, "ddpg": DDPG}[cell.algo]
     return cls("MlpPolicy", venv, **kwargs, **common), None
 
