@@ -1,12 +1,13 @@
-"""Summarise the recipe-search runs on `cluttered`: success against env steps and wall-clock.
+"""Summarise recipe-search runs: success against env steps and wall-clock.
 
-    .venv/bin/python -m experiments.nav.exploration --runs-dir runs/x
+    .venv/bin/python -m experiments.nav.exploration --runs-dir runs/x         # cluttered
+    .venv/bin/python -m experiments.nav.exploration --runs-dir runs/escape_x -o escape_exploration.csv
 
 One line per run in the folder: algorithm, envs, network, reward, steps done, training
 wall-clock (train.csv `time_s`, which excludes pauses), throughput, the best and the last
-evaluation (50 episodes on the engine's eval set, seed 10000), and the first step and
-wall-clock second at which the evaluation success rate reached 0.8 and 0.9. Writes
-results/exploration.csv. These are single-seed searches, not the seeded comparison.
+evaluation (the run's eval episodes on the engine's eval set, seed 10000), and the first step
+and wall-clock second at which the evaluation success rate reached 0.8 and 0.9. Writes
+results/exploration.csv (or ``-o``). These are single-seed searches, not the seeded comparison.
 """
 
 from __future__ import annotations
@@ -64,10 +65,11 @@ def summarise(runs_dir: str) -> pd.DataFrame:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs-dir", default="runs/x")
+    parser.add_argument("-o", "--output", default="exploration.csv", help="file in results/")
     args = parser.parse_args()
     table = summarise(args.runs_dir)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    table.to_csv(RESULTS / "exploration.csv", index=False)
+    table.to_csv(RESULTS / args.output, index=False)
     print(table.to_string(index=False))
 
 
