@@ -7,8 +7,10 @@ evenly spread, the first and the newest always, and follow the run as checkpoint
 through lab.server (``load_policy``, weights-only, CPU) and handed to the `Player`, together
 with the env settings it was trained with (``checkpoint_config(path).env_kwargs()``: robot,
 LiDAR, reward), so the robot starts driving with it at once, in the world being edited. With no
-run selected the shipped policy drives (experiments/policies/default.pt); if that file is
-missing the lab says so and the robot stands still.
+run selected a shipped policy drives: experiments/policies/default.pt at first, or whichever
+file of that folder the "Shipped" dropdown names (empty, escape, moving, random...; each one
+trained on the world the panel names, which the Edit tab's presets can load); if the file is
+missing the lab says so and the robot stands still. The dropdown is off while a run is shown.
 
 Loading is all or nothing. A checkpoint the player refuses — its robot does not fit at the
 edited world's fixed start or goal (a waffle_pi, 0.19 m, where only the burger's 0.105 m fits),
@@ -65,6 +67,23 @@ def set_marks(slider: viser.GuiSliderHandle, marks: list[tuple[int, str]]) -> No
     slider._marks = tuple(GuiSliderMark(float(v), label) for v, label in marks) or None
 
 
+def shipped_names(default: Path) -> tuple[str, ...]:
+    """The shipped policies next to ``default`` (file stems), ``default`` first."""
+    others = sorted(p.stem for p in default.parent.glob("*.pt") if p != default)
+    return (default.stem, *others)
+
+
+def trained_world(path: Path) -> str:
+    """The world a checkpoint was trained on, as its config names it: the preset, the world
+    file's stem, or the saved world's own name."""
+    world = checkpoint_config(path).world
+    if world.preset:
+        return world.preset
+    if world.path:
+        return Path(world.path).stem
+    return str((world.inline or {}).get("name") or "an unnamed world")
+
+
 class CheckpointPanel:
     """The "Policy" folder: choose a checkpoint, toggle stochastic, evaluate in this world."""
 
@@ -74,7 +93,7 @@ class CheckpointPanel:
         self._server = server
         self._player = player
         self._doc = doc
-        self._shipped = shipped
+        self._shipped = shipped  # the shipped file that drives when no run is shown
         self._run: Run | None = None
         self._steps: list[tuple[int, Path]] = []
         self.path: Path | None = None  # the checkpoint driving now
@@ -85,6 +104,10 @@ class CheckpointPanel:
         gui = server.gui
         with gui.add_folder("Policy"):
             self.driving_md = gui.add_markdown("")
+            names = shipped_names(shipped)
+            self.shipped_choice = gui.add_dropdown(
+                "Shipped", names, initial_value=shipped.stem, disabled=len(names) < 2
+            )
             self.slider = gui.add_slider("Checkpoint", 0, 1, 1, 0, disabled=True)
             self.jump = gui.add_button_group("Jump to", ("Latest", "Best"))
             self.follow = gui.add_checkbox("Follow latest", True)
@@ -92,6 +115,7 @@ class CheckpointPanel:
             self.episodes = gui.add_number("Eval episodes", 20, step=1)
             self.eval_button = gui.add_button("Evaluate here", icon=viser.Icon.CHART_BAR)
             self.eval_md = gui.add_markdown("")
+        self.shipped_choice.on_update(guarded(server, "Shipped")(self._on_shipped))
         self.slider.on_update(guarded(server, "Checkpoint")(self._on_slider))
         self.jump.on_click(guarded(server, "Checkpoint")(self._on_jump))
         self.deterministic.on_update(guarded(server, "Deterministic")(lambda _: self._reload()))
@@ -103,9 +127,10 @@ class CheckpointPanel:
         """Offer ``run``'s checkpoints (None: the shipped policy) and drive with its newest."""
         self._run = run
         self._steps = []
+        self.shipped_choice.disabled = run is not None or len(self.shipped_choice.options) < 2
         if run is None:
             self._set_slider_range()
-            self.load(self._shipped if self._shipped.is_file() else None, self._shipped.name)
+            self._load_shipped(self._shipped)
             return
         self.poll(force=True)
         if not self._steps:
@@ -139,6 +164,27 @@ class CheckpointPanel:
             self._on_slider(None)  # same position, new file list: load it anyway
         else:
             self.slider.value = index  # fires _on_slider
+
+    def _on_shipped(self, _: Any) -> None:
+        if self._syncing or self._run is not None:
+            return
+        chosen = self._shipped.with_name(f"{self.shipped_choice.value}.pt")
+        try:
+            self._load_shipped(chosen)
+        except Exception:
+            self._syncing = True  # not loaded: the dropdown names what still drives
+            try:
+                self.shipped_choice.value = self._shipped.stem
+            finally:
+                self._syncing = False
+            raise
+        self._shipped = chosen
+
+    def _load_shipped(self, path: Path) -> None:
+        if not path.is_file():
+            self.load(None, path.name)
+            return
+        self.load(path, f"{path.name} (trained on `{trained_world(path)}`)")
 
     def _on_slider(self, _: Any) -> None:
         if self._syncing or not self._steps:

@@ -137,3 +137,37 @@ def test_evaluate_here_reports_rates_in_the_edited_world(run_app: LabApp, tiny_r
 def test_missing_shipped_policy_leaves_the_robot_standing(app: LabApp, tmp_path: Path) -> None:
     assert app.player.policy is None
     assert "No shipped policy" in app.policy.driving_md.content
+
+
+def test_the_shipped_dropdown_switches_between_the_shipped_policies(
+    tiny_run: Run, tmp_path: Path
+) -> None:
+    """With no run shown, "Shipped" picks which file of the policies folder drives (default
+    first) and the panel names the world it was trained on; showing a run turns it off."""
+    shipped = Path(__file__).resolve().parents[2] / "experiments" / "policies"
+    folder = tmp_path / "policies"
+    folder.mkdir()
+    for name in ("default.pt", "escape.pt"):
+        (folder / name).write_bytes((shipped / name).read_bytes())
+    server = make_server()
+    app = LabApp(
+        server,
+        World.preset("cluttered"),
+        runs_dir=tiny_run.path.parent,
+        shipped_policy=folder / "default.pt",
+    )
+    try:
+        choice = app.policy.shipped_choice
+        assert tuple(choice.options) == ("default", "escape") and not choice.disabled
+        assert app.player.policy_name == "shipped:default.pt"
+        assert "trained on `cluttered`" in app.policy.driving_md.content
+        choice.value = "escape"
+        assert app.player.policy_name == "shipped:escape.pt"
+        assert "escape.pt (trained on `escape_random`)" in app.policy.driving_md.content
+        app.training.runs.value = tiny_run.id
+        assert choice.disabled and app.player.policy_name.startswith(f"{tiny_run.id}:")
+        app.training.runs.value = app.training.runs.options[0]  # back to the shipped policy
+        assert not choice.disabled and app.player.policy_name == "shipped:escape.pt"
+    finally:
+        app.close()
+        server.stop()
