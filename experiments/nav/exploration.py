@@ -1,7 +1,8 @@
 """Summarise recipe-search runs: success against env steps and wall-clock.
 
-    .venv/bin/python -m experiments.nav.exploration --runs-dir runs/x         # cluttered
-    .venv/bin/python -m experiments.nav.exploration --runs-dir runs/escape_x -o escape_exploration.csv
+    .venv/bin/python -m experiments.nav.exploration --runs-dir runs/x   # cluttered
+    .venv/bin/python -m experiments.nav.exploration --runs-dir runs/escape_x \
+        -o escape_exploration.csv
 
 One line per run in the folder: algorithm, envs, network, reward, steps done, training
 wall-clock (train.csv `time_s`, which excludes pauses), throughput, the best and the last
