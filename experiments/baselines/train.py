@@ -116,15 +116,14 @@ def lab_config(cell: Cell) -> dict[str, Any]:
     return {**ALGORITHMS[cell.algo].defaults, **cell.hparams}
 
 
-def sb3_kwargs(cell: Cell) -> dict[str, Any]:
-    """SB3 constructor arguments carrying lab's resolved settings for ``cell``."""
-    cfg = lab_config(cell)
-    kwargs = {sb3: cfg[lab] for lab, sb3 in _SHARED_BY_ALGO[cell.algo].items()}
-    if cell.algo == "sac":
+def sb3_kwargs(algo: str, cfg: dict[str, Any]) -> dict[str, Any]:
+    """SB3 constructor arguments carrying lab's resolved settings ``cfg`` (`lab_config`)."""
+    kwargs = {sb3: cfg[lab] for lab, sb3 in _SHARED_BY_ALGO[algo].items()}
+    if algo == "sac":
         if kwargs["target_entropy"] is None:
             kwargs["target_entropy"] = "auto"  # −|A|, as lab's None
         kwargs["ent_coef"] = f"auto_{cfg['init_alpha']}"
-    if cell.algo == "ppo":
+    if algo == "ppo":
         kwargs["policy_kwargs"] = {
             "net_arch": {"pi": list(cfg["hidden"]), "vf": list(cfg["hidden"])},
             "optimizer_kwargs": {"eps": cfg["adam_eps"]},
@@ -142,11 +141,11 @@ def _sb3_model(cell: Cell, seed: int) -> tuple[Any, Any]:
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import VecNormalize
 
-    kwargs = sb3_kwargs(cell)
+    cfg = lab_config(cell)
+    kwargs = sb3_kwargs(cell.algo, cfg)
     common = {"seed": seed, "device": "cpu", "verbose": 0}
     venv = make_vec_env(cell.env, n_envs=cell.num_envs, seed=seed)
     if cell.algo == "ppo":
-        cfg = lab_config(cell)
         venv = VecNormalize(
             venv, norm_obs=cfg["normalize_obs"], norm_reward=cfg["normalize_reward"],
             gamma=cfg["gamma"],
@@ -154,7 +153,7 @@ def _sb3_model(cell: Cell, seed: int) -> tuple[Any, Any]:
         return PPO("MlpPolicy", venv, **kwargs, **common), venv
     if cell.algo in ("td3", "ddpg"):
         n_act = venv.action_space.shape[0]
-        sigma = lab_config(cell)["exploration_noise"]  # normalised action units in both
+        sigma = cfg["exploration_noise"]  # normalised action units in both
         kwargs["action_noise"] = NormalActionNoise(np.zeros(n_act), sigma * np.ones(n_act))
     cls = {"sac": SAC, "td3": TD3, "ddpg": DDPG}[cell.algo]
     return cls("MlpPolicy", venv, **kwargs, **common), None

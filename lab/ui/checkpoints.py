@@ -73,10 +73,10 @@ def shipped_names(default: Path) -> tuple[str, ...]:
     return (default.stem, *others)
 
 
-def trained_world(path: Path) -> str:
-    """The world a checkpoint was trained on, as its config names it: the preset, the world
-    file's stem, or the saved world's own name."""
-    world = checkpoint_config(path).world
+def trained_world(config: Any) -> str:
+    """The world a checkpoint was trained on, as its config (`checkpoint_config`) names it:
+    the preset, the world file's stem, or the saved world's own name."""
+    world = config.world
     if world.preset:
         return world.preset
     if world.path:
@@ -181,10 +181,7 @@ class CheckpointPanel:
         self._shipped = chosen
 
     def _load_shipped(self, path: Path) -> None:
-        if not path.is_file():
-            self.load(None, path.name)
-            return
-        self.load(path, f"{path.name} (trained on `{trained_world(path)}`)")
+        self.load(path if path.is_file() else None, path.name)
 
     def _on_slider(self, _: Any) -> None:
         if self._syncing or not self._steps:
@@ -250,7 +247,8 @@ class CheckpointPanel:
             return
         deterministic = bool(self.deterministic.value)
         policy = load_policy(path, deterministic=deterministic)
-        env_kwargs = checkpoint_config(path).env_kwargs()
+        config = checkpoint_config(path)
+        env_kwargs = config.env_kwargs()
         name = f"{run.id if run else 'shipped'}:{path.name}"
         try:
             self._player.set_policy(policy, name, env_kwargs)
@@ -261,7 +259,8 @@ class CheckpointPanel:
             raise ValueError(f"{path.name} not loaded, {still}: {err}") from err
         self.path, self._label, self._driving_run = path, label, run
         mode = "deterministic" if deterministic else "stochastic"
-        self.driving_md.content = f"Driving: {source} · {label} · {mode}"
+        shown = label if run else f"{label} (trained on `{trained_world(config)}`)"
+        self.driving_md.content = f"Driving: {source} · {shown} · {mode}"
 
     # --- evaluating ------------------------------------------------------------------------
 
