@@ -105,7 +105,8 @@ def _move_bodies(
     circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm, hw, hh, dt
 ):
     """Advance moving obstacles: reflect off walls (exact extents) and off other shapes
-    (bounding circle vs exact shape); a blocked body stays put and bounces."""
+    (bounding circle vs exact shape); a blocked body stays put and bounces. A body that
+    starts in contact may leave it (moves that reduce its overlap are allowed)."""
     for m in range(nm):
         ox, oy, vx, vy = bodies[m, 0], bodies[m, 1], bodies[m, 2], bodies[m, 3]
         rb, ex, ey = bodies[m, 4], bodies[m, 5], bodies[m, 6]
@@ -121,6 +122,15 @@ def _move_bodies(
         depth, nx, ny = _contact(
             x, y, rb, m, circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm
         )
+        if depth > 0.0:
+            # A body placed in contact (the editor allows it) may move out of it: only a
+            # move that leaves it no less deep than where it was is blocked.
+            before = _contact(
+                ox, oy, rb, m, circles, circ_body, nc, boxes, box_body, nb, segs, seg_body,
+                ns, bodies, nm,
+            )[0]  # fmt: skip
+            if depth < before:
+                depth = 0.0
         if depth > 0.0:
             dot = vx * nx + vy * ny
             if dot < 0.0:

@@ -51,6 +51,15 @@ def _mapping(value: Any, field: str) -> Mapping[str, Any]:
     return value
 
 
+def _known(d: Mapping[str, Any], allowed: tuple[str, ...], where: str) -> Mapping[str, Any]:
+    """``d`` itself, after checking it has no field outside ``allowed`` (a typo such as
+    ``velocty`` would otherwise be ignored and silently change the world)."""
+    unknown = sorted(set(d) - set(allowed))
+    if unknown:
+        raise WorldError(f"{where}.{unknown[0]}: unknown field (allowed: {sorted(allowed)})")
+    return d
+
+
 def _velocity(d: Mapping[str, Any], where: str) -> tuple[float, float] | None:
     """Optional ``velocity: [vx, vy]`` in m/s; a moving obstacle bounces off walls and shapes."""
     v = d.get("velocity")
@@ -79,7 +88,7 @@ class Arena:
 
     @classmethod
     def from_dict(cls, d: Any, where: str = "arena") -> Arena:
-        d = _mapping(d, where)
+        d = _known(_mapping(d, where), ("width", "height"), where)
         return cls(
             _number(d, "width", where, positive=True), _number(d, "height", where, positive=True)
         )
@@ -102,7 +111,7 @@ class Pose:
 
     @classmethod
     def from_dict(cls, d: Any, where: str = "start") -> Pose:
-        d = _mapping(d, where)
+        d = _known(_mapping(d, where), ("x", "y", "yaw"), where)
         return cls(
             _number(d, "x", where), _number(d, "y", where), _number(d, "yaw", where, default=0.0)
         )
@@ -120,7 +129,7 @@ class Point:
 
     @classmethod
     def from_dict(cls, d: Any, where: str = "goal") -> Point:
-        d = _mapping(d, where)
+        d = _known(_mapping(d, where), ("x", "y"), where)
         return cls(_number(d, "x", where), _number(d, "y", where))
 
     def to_dict(self) -> dict[str, Any]:
@@ -139,6 +148,7 @@ class Circle:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], where: str) -> Circle:
+        _known(d, ("kind", "x", "y", "radius", "velocity"), where)
         return cls(
             _number(d, "x", where),
             _number(d, "y", where),
@@ -173,6 +183,7 @@ class Box:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], where: str) -> Box:
+        _known(d, ("kind", "x", "y", "width", "height", "yaw", "velocity"), where)
         return cls(
             _number(d, "x", where),
             _number(d, "y", where),
@@ -217,6 +228,7 @@ class Polygon:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], where: str) -> Polygon:
+        _known(d, ("kind", "points", "velocity"), where)
         pts = d.get("points")
         if not isinstance(pts, list | tuple) or len(pts) < 3:
             raise WorldError(f"{where}.points: must be a list of at least 3 [x, y] pairs")
@@ -269,6 +281,7 @@ class Segment:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], where: str) -> Segment:
+        _known(d, ("kind", "x1", "y1", "x2", "y2", "thickness", "velocity"), where)
         seg = cls(
             _number(d, "x1", where),
             _number(d, "y1", where),

@@ -200,3 +200,38 @@ def test_procedural_layouts_are_redrawn_around_a_fixed_start() -> None:
 def test_step_before_reset_is_an_error() -> None:
     with pytest.raises(gym.error.ResetNeeded):
         NavEnv().step(np.zeros(2, np.float32))
+
+
+def test_lidar_noise_has_the_asked_sigma_on_hits_and_none_beyond_range() -> None:
+    pose = {"start": {"x": 0.1, "y": -0.2, "yaw": 0.3}, "goal": {"x": 1.0, "y": 1.0}}
+    clean = NavEnv("empty", lidar_beams=360).reset(seed=0, options=pose)[1]["ranges"]
+    noisy = NavEnv("empty", lidar_beams=360, lidar_noise_std=0.05)
+    residuals = [noisy.reset(seed=s, options=pose)[1]["ranges"] - clean for s in range(20)]
+    assert np.std(residuals) == pytest.approx(0.05, rel=0.05)
+    assert abs(np.mean(residuals)) < 0.005
+    wide = {"arena": {"width": 10.0, "height": 10.0}, "obstacles": []}
+    far = NavEnv(wide, lidar_beams=36, lidar_noise_std=0.05).reset(seed=0, options=pose)[1]
+    assert (far["ranges"] == 3.5).all()  # nothing hit: the max range, not a noisy one
+
+
+def test_reset_with_a_world_option_switches_the_world() -> None:
+    pose = {"start": {"x": -1.0, "y": 0.0, "yaw": 0.0}, "goal": {"x": 1.0, "y": 1.0}}
+    env = NavEnv("empty")
+    env.reset(seed=0)
+    _, info = env.reset(seed=0, options={"world": "escape", **pose})
+    assert env.unwrapped.world.name == "escape"
+    np.testing.assert_array_equal(info["ranges"], NavEnv("escape").reset(options=pose)[1]["ranges"])
+    _, info = env.reset(seed=0, options={"world": World.preset("empty").to_dict(), **pose})
+    assert env.unwrapped.world.name == "empty" and info["ranges"].min() > 0.8
+
+
+def test_sampled_goals_keep_their_clearance() -> None:
+    from lab.sim.geometry import clearance_np, compile_world
+
+    env = NavEnv("cluttered")
+    geom = compile_world(World.preset("cluttered"))
+    goals = []
+    for seed in range(100):
+        env.reset(seed=seed)
+        goals.append(env.unwrapped.goal)
+    assert clearance_np(geom, np.array(goals)).min() >= 0.105 + 0.1 - 1e-9

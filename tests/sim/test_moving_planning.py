@@ -138,3 +138,48 @@ def test_planner_agrees_with_a_fine_grid_search(seed: int) -> None:
     # 8-connected grid paths are up to 8.24 % longer than the optimum; the planner is at most
     # 1.3 % longer; cells snap start and goal by up to one cell diagonal each
     assert grid / 1.0824 - 0.06 <= planned <= grid * 1.013 + 0.06
+
+
+def _mover_world(x: float, vx: float) -> dict:
+    return {
+        "arena": {"width": 3.0, "height": 3.0},
+        "obstacles": [
+            {"kind": "circle", "x": 0.0, "y": 0.0, "radius": 0.3},
+            {"kind": "circle", "x": x, "y": 0.0, "radius": 0.2, "velocity": [vx, 0.0]},
+        ],
+        "start": {"x": -1.2, "y": -1.2},
+        "goal": {"x": 1.2, "y": -1.2},
+    }
+
+
+def test_a_mover_placed_in_contact_can_leave_it_but_not_go_deeper() -> None:
+    still = np.array([-1.0, 0.0], np.float32)
+    env = NavEnv(_mover_world(0.4, 0.3))  # overlaps the static circle by 0.1 m, moving away
+    env.reset(seed=0)
+    for _ in range(10):
+        env.step(still)
+    assert env.unwrapped.current_obstacles()[1].x == pytest.approx(0.7)
+    env = NavEnv(_mover_world(0.4, -0.3))  # the same overlap, moving into it
+    env.reset(seed=0)
+    env.step(still)
+    mover = env.unwrapped.current_obstacles()[1]
+    assert mover.x == pytest.approx(0.4) and mover.velocity == (0.3, 0.0)  # bounced, stayed
+
+
+def test_a_mover_that_hits_the_robot_ends_the_episode_as_a_collision() -> None:
+    world = {
+        "arena": {"width": 3.0, "height": 3.0},
+        "obstacles": [{"kind": "circle", "x": 0.8, "y": 0.0, "radius": 0.1, "velocity": [-0.5, 0]}],
+        "start": {"x": 0.0, "y": 0.0, "yaw": 1.5708},
+        "goal": {"x": -1.2, "y": 1.2},
+    }
+    env = NavEnv(world)
+    env.reset(seed=0)
+    outcomes = []
+    for _ in range(20):  # the robot stands; the gap of 0.8 - 0.205 m closes at 0.05 m a step
+        *_, terminated, _, info = env.step(np.array([-1.0, 0.0], np.float32))
+        outcomes.append(info["outcome"])
+        if terminated:
+            break
+    assert outcomes[-1] == "collision" and set(outcomes[:-1]) == {None}
+    assert len(outcomes) == 12  # centres 0.2 m apart after 12 moves: the first overlap

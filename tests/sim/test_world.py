@@ -30,6 +30,8 @@ def test_thesis_worlds_have_spec_numbers() -> None:
     escape = World.preset("escape")
     assert Box(-0.077, 0.299, 0.071, 1.6, 0.642) in escape.obstacles
     assert Box(-0.023, -0.607, 0.032, 2.432, -1.249) in escape.obstacles
+    assert Circle(0.101, 1.452, 0.206) in escape.obstacles
+    assert Circle(1.0, -1.0, 0.138) in escape.obstacles
     assert escape.start == Pose(-1.0, 0.0, 0.0) and escape.goal == Point(1.0, 1.0)
     assert cluttered.start is None and cluttered.goal is None
     assert World.preset("moving").moving and not cluttered.moving
@@ -111,6 +113,14 @@ def test_issue_example_loads_and_saves(tmp_path) -> None:
         (lambda d: d.update(goal={"x": 0.0}), r"goal\.y: missing"),
         (lambda d: d.update(version=2), r"version: must be 1"),
         (lambda d: d.update(colour="red"), r"colour: unknown field"),
+        (
+            lambda d: d["obstacles"][0].update(velocty=[1, 0]),
+            r"obstacles\[0\]\.velocty: unknown field",
+        ),
+        (lambda d: d["obstacles"][1].update(radius=3), r"obstacles\[1\]\.radius: unknown field"),
+        (lambda d: d["arena"].update(depth=1), r"arena\.depth: unknown field"),
+        (lambda d: d.update(start={"x": 0, "y": 0, "heading": 1}), r"start\.heading: unknown"),
+        (lambda d: d.update(goal={"x": 0, "y": 0, "yaw": 1}), r"goal\.yaw: unknown field"),
     ],
 )
 def test_bad_worlds_name_the_field(mutate, message: str) -> None:
