@@ -6,7 +6,8 @@ callers read live progress without touching files. Pause blocks the worker insid
 callback; stop makes it checkpoint and exit; an exception in the worker becomes status
 "failed" with its traceback, a worker that dies without a word (killed, segfault) becomes
 "failed" with its exit code, and a NaN loss becomes "diverged". A worker whose parent died
-checkpoints and stops by itself (even while paused), so no orphan trains on.
+checkpoints and stops by itself (even while paused), so no orphan trains on; so does a worker
+sent SIGTERM. Workers ignore SIGINT: Ctrl-C goes to the caller, whose shutdown stops them.
 """
 
 from __future__ import annotations
@@ -63,20 +64,36 @@ class Job:
 
 
 class _StopFlag:
-    """The worker's stop signal: the manager's event, or the worker's parent having died
-    (checked on every call, so a paused orphan notices too)."""
+    """The worker's stop signal: the manager's event, a SIGTERM sent to the worker itself, or
+    the worker's parent having died (checked on every call, so a paused orphan notices too)."""
 
     def __init__(self, event: Any, parent: int) -> None:
         self.event = event
         self.parent = parent
+        self.terminated = False
+
+    def request(self, *_: object) -> None:
+        """The SIGTERM handler: stop like the manager's stop (checkpoint, status "stopped")."""
+        self.terminated = True
 
     def is_set(self) -> bool:
-        return self.event.is_set() or os.getppid() != self.parent
+        return self.terminated or self.event.is_set() or os.getppid() != self.parent
 
 
 def _worker(run_path: str, resume: bool, q: Any, pause: Any, stop: Any, parent: int) -> None:
-    """Entry point of a worker process: train, then post one final message."""
+    """Entry point of a worker process: train, then post one final message.
+
+    Ctrl-C in a terminal signals the whole process group; the worker ignores SIGINT and
+    leaves it to its manager, which stops every worker in turn (a worker interrupted on its
+    own would record a KeyboardInterrupt as "failed"). SIGTERM stops it cleanly.
+    """
+    import signal
+
     import torch
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    stop_flag = _StopFlag(stop, parent)
+    signal.signal(signal.SIGTERM, stop_flag.request)
 
     torch.set_num_threads(1)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -87,9 +104,7 @@ def _worker(run_path: str, resume: bool, q: Any, pause: Any, stop: Any, parent: 
     def on_progress(p: Progress) -> None:
         q.put(("progress", run_id, dataclasses.asdict(p)))
 
-    hooks = TrainHooks(
-        on_progress=on_progress, stop_event=_StopFlag(stop, parent), pause_event=pause
-    )
+    hooks = TrainHooks(on_progress=on_progress, stop_event=stop_flag, pause_event=pause)
     try:
         res = train_run(run_path, resume=resume, hooks=hooks)
         q.put(("done", run_id, {"status": res.status, "reason": res.reason, "step": res.step,

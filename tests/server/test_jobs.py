@@ -58,3 +58,19 @@ def test_control_and_failures_of_concurrent_workers(tmp_path, tiny_config):
         assert job.status == "stopped" and not job.alive
         assert job.result["step"] == job.run.checkpoints()[-1][0] > paused_at
         assert job.run.status()["status"] == "stopped"
+
+
+@pytest.mark.slow
+def test_ctrl_c_is_left_to_the_manager_and_sigterm_stops_a_worker_cleanly(tmp_path, tiny_config):
+    long = tiny_config.with_overrides({"train.total_steps": 10**6, "train.eval_episodes": 0})
+    with JobManager(tmp_path) as jm:
+        job = jm.start(long, name="w")
+        _until(lambda: jm.progress("w").step > 0, jm, what="steps")
+        os.kill(job.process.pid, signal.SIGINT)  # what a terminal's Ctrl-C sends the group
+        time.sleep(1.0)
+        jm.poll()
+        assert job.alive and job.status == "running"
+        os.kill(job.process.pid, signal.SIGTERM)
+        jm.wait("w", timeout=60)
+        assert job.status == "stopped" and job.run.status()["status"] == "stopped"
+        assert job.result["step"] == job.run.checkpoints()[-1][0] > 0
