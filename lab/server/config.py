@@ -8,8 +8,8 @@ dotted key and what is allowed (`ConfigError`, a `ValueError`, so the CLI prints
 
 from __future__ import annotations
 
-import math
 import tomllib
+import typing
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +29,8 @@ from lab.server.config_sections import (
     Section,
     TrainConfig,
     WorldConfig,
+    check_integer,
+    check_number,
 )
 from lab.server.toml_io import dumps_toml
 
@@ -200,14 +202,17 @@ class ExperimentConfig(Section):
         from lab.algos import ALGORITHMS
 
         _choice("algo.name", self.algo.name, ALGORITHMS)
-        defaults = ALGORITHMS[self.algo.name].defaults
+        agent = ALGORITHMS[self.algo.name]
+        hints = typing.get_type_hints(agent.Config)
         for key, value in self.algo.hparams.items():
-            if key not in defaults:
+            if key not in agent.defaults:
                 raise ConfigError(
                     f"algo.{key}: unknown hyper-parameter for {self.algo.name} "
-                    f"(allowed: {', '.join(sorted(defaults))})"
+                    f"(allowed: {', '.join(sorted(agent.defaults))})"
                 )
-            self.algo.hparams[key] = _coerce_like(f"algo.{key}", value, defaults[key])
+            self.algo.hparams[key] = _check_hparam(
+                f"algo.{key}", value, agent.defaults[key], hints[key]
+            )
 
 
 def load_config(path: str | Path) -> ExperimentConfig:
@@ -237,43 +242,58 @@ def _choice(key: str, value: str, allowed, what: str = "value") -> None:
 
 
 _UNIT_INTERVAL = {"gamma", "tau", "gae_lambda"}
+# Hyper-parameters whose default is None (off, or derived from the spaces) but that must be
+# > 0 when given; the other optional ones (SAC's target_entropy) take any finite number.
+_POSITIVE_WHEN_GIVEN = {"clip_range_vf"}
 
 
-def _coerce_like(key: str, value: Any, default: Any) -> Any:
-    """Check a hyper-parameter against its default's type (ints may stand in for floats)."""
-    if isinstance(default, bool):
+def _check_hparam(key: str, value: Any, default: Any, hint: Any) -> Any:
+    """Check a hyper-parameter against its Config field: the type from the field's annotation,
+    the range from its default (> 0 where the default is > 0, >= 0 where it is 0; gamma, tau,
+    gae_lambda in (0, 1]). Lists (network sizes) are checked element by element; an optional
+    field (default None) needs a value of its other type, as TOML has no null."""
+    if typing.get_origin(hint) in (tuple, list):
+        if not isinstance(value, list | tuple):
+            raise ConfigError(f"{key}: must be a list like {list(default)!r}, got {value!r}")
+        if not value:
+            raise ConfigError(f"{key}: must not be empty (e.g. {list(default)!r})")
+        (element, *_) = typing.get_args(hint)
+        return [_check_hparam(f"{key}[{i}]", v, default[0], element) for i, v in enumerate(value)]
+    kinds = [a for a in typing.get_args(hint) if a is not type(None)] or [hint]
+    value = _check_type(key, value, kinds[0])
+    _check_range(key, value, default)
+    return value
+
+
+def _check_type(key: str, value: Any, kind: Any) -> Any:
+    """`value` as a `kind` (ints may stand in for floats, whole floats for ints), or ConfigError."""
+    if kind is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{key}: must be true or false, got {value!r}")
         return value
-    if isinstance(default, int) and not isinstance(value, bool):
-        if isinstance(value, float) and value.is_integer():
-            value = int(value)
-        if not isinstance(value, int) or isinstance(value, bool):
-            raise ConfigError(f"{key}: must be an integer, got {value!r}")
-        if default > 0 and value <= 0:
-            raise ConfigError(f"{key}: must be > 0, got {value}")
-        return value
-    if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ConfigError(f"{key}: must be a number, got {value!r}")
-        if not math.isfinite(value):
-            raise ConfigError(f"{key}: must be finite, got {value}")
-        if default > 0 and value <= 0:
-            raise ConfigError(f"{key}: must be > 0, got {value}")
-        if key.rsplit(".", 1)[-1] in _UNIT_INTERVAL and not 0.0 < value <= 1.0:
-            raise ConfigError(f"{key}: must be in (0, 1], got {value}")
-        return float(value)
-    if isinstance(default, list | tuple):
-        if not isinstance(value, list | tuple):
-            raise ConfigError(f"{key}: must be a list like {list(default)!r}, got {value!r}")
-        return list(value)
-    if default is None:
-        if isinstance(value, bool) or not isinstance(value, int | float | str):
-            raise ConfigError(f"{key}: must be a number, got {value!r}")
-        return value
-    if not isinstance(value, type(default)):
-        raise ConfigError(f"{key}: must be {type(default).__name__}, got {value!r}")
+    check = {int: check_integer, float: check_number}.get(kind)
+    if check is not None:
+        try:
+            return check(value)
+        except ValueError as err:
+            raise ConfigError(f"{key}: {err}") from None
+    if not isinstance(value, kind):
+        raise ConfigError(f"{key}: must be {kind.__name__}, got {value!r}")
     return value
+
+
+def _check_range(key: str, value: Any, default: Any) -> None:
+    """The sign and interval rules of `_check_hparam` for a number already of the right type."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return
+    name = key.rsplit(".", 1)[-1]
+    if name in _UNIT_INTERVAL and not 0.0 < value <= 1.0:
+        raise ConfigError(f"{key}: must be in (0, 1], got {value}")
+    positive = name in _POSITIVE_WHEN_GIVEN if default is None else default > 0
+    if positive and value <= 0:
+        raise ConfigError(f"{key}: must be > 0, got {value}")
+    if default == 0 and value < 0:
+        raise ConfigError(f"{key}: must be >= 0, got {value}")
 
 
 _SECTIONS: dict[str, type[BaseModel]] = {

@@ -1,21 +1,47 @@
 """The tables of an experiment config (`[world]`, `[robot]`, `[lidar]`, `[env]`, `[reward]`,
 `[algo]`, `[train]`), each a strict pydantic model that rejects unknown keys; `config.py`
 assembles them into `ExperimentConfig` and turns validation errors into `ConfigError`s.
+
+Numbers and booleans are strict about their type: pydantic's lax mode would read the string
+"100" as 100 and "no" as False, so a quoted value in a TOML file or a UI form would pass
+unnoticed. Integers still accept whole floats (``total_steps = 1e5``) and floats accept ints.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Annotated, Any
 
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Field,
     StrictBool,
-    field_validator,
     model_validator,
 )
+
+
+def check_integer(value: Any) -> int:
+    """An int or a whole float; anything else (a string, a bool, 2.5) is an error."""
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"must be an integer, got {value!r}")
+    return value
+
+
+def check_number(value: Any) -> float:
+    """A finite int or float; a string or a bool is an error, not read as a number."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"must be finite, got {value!r}")
+    return float(value)
+
+
+Int = Annotated[int, BeforeValidator(check_integer)]
+Number = Annotated[float, BeforeValidator(check_number)]
 
 
 class ConfigError(ValueError):
@@ -32,7 +58,7 @@ class WorldConfig(Section):
     """Where the training world comes from: one of a preset, a JSON file or an inline dict."""
 
     preset: str | None = None
-    seed: int | None = Field(default=None, ge=0)
+    seed: Int | None = Field(default=None, ge=0)
     path: str | None = None
     inline: dict[str, Any] | None = None
 
@@ -50,17 +76,17 @@ class RobotConfig(Section):
     """The robot preset (lab.sim ROBOTS) and whether it may drive backwards."""
 
     preset: str = "burger"
-    allow_reverse: bool = False
+    allow_reverse: StrictBool = False
 
 
 class LidarConfig(Section):
     """The simulated LiDAR: beam count, field of view (rad), range limits (m), range noise (m)."""
 
-    beams: int = Field(default=36, ge=1, le=1080)
-    fov: float = Field(default=2 * math.pi, gt=0.0, le=2 * math.pi + 1e-9)
-    range_min: float = Field(default=0.12, ge=0.0, le=10.0)
-    range_max: float = Field(default=3.5, gt=0.0, le=100.0)
-    noise_std: float = Field(default=0.0, ge=0.0, le=1.0)
+    beams: Int = Field(default=36, ge=1, le=1080)
+    fov: Number = Field(default=2 * math.pi, gt=0.0, le=2 * math.pi + 1e-9)
+    range_min: Number = Field(default=0.12, ge=0.0, le=10.0)
+    range_max: Number = Field(default=3.5, gt=0.0, le=100.0)
+    noise_std: Number = Field(default=0.0, ge=0.0, le=1.0)
 
     @model_validator(mode="after")
     def _ordered(self) -> LidarConfig:
@@ -75,9 +101,9 @@ class EnvConfig(Section):
     """Episode settings: time limit in steps, control period (s), goal radius (m), and whether
     the observation ends with the previous action (false: n + 3 entries instead of n + 5)."""
 
-    max_episode_steps: int = Field(default=500, ge=1, le=100_000)
-    dt: float = Field(default=0.1, gt=0.0, le=1.0)
-    goal_radius: float = Field(default=0.3, gt=0.0, le=5.0)
+    max_episode_steps: Int = Field(default=500, ge=1, le=100_000)
+    dt: Number = Field(default=0.1, gt=0.0, le=1.0)
+    goal_radius: Number = Field(default=0.3, gt=0.0, le=5.0)
     previous_action: StrictBool = True
 
 
@@ -85,15 +111,7 @@ class RewardConfig(Section):
     """A reward preset (lab.sim REWARD_PRESETS) with optional per-term weight overrides."""
 
     preset: str = "default"
-    weights: dict[str, float] = Field(default_factory=dict)
-
-    @field_validator("weights")
-    @classmethod
-    def _finite(cls, weights: dict[str, float]) -> dict[str, float]:
-        for term, w in weights.items():
-            if not math.isfinite(w):
-                raise ValueError(f"weight of {term!r} must be finite, got {w}")
-        return weights
+    weights: dict[str, Number] = Field(default_factory=dict)
 
 
 class AlgoConfig(Section):
@@ -119,13 +137,13 @@ class AlgoConfig(Section):
 class TrainConfig(Section):
     """The training schedule: budget, parallel envs, seed, checkpoint/eval/log intervals."""
 
-    total_steps: int = Field(default=100_000, ge=1, le=10**10)
-    num_envs: int = Field(default=1, ge=1, le=1024)
-    seed: int = Field(default=0, ge=0, le=2**31 - 1)
-    checkpoint_every: int = Field(default=10_000, ge=1)
-    eval_every: int = Field(default=10_000, ge=1)
-    eval_episodes: int = Field(default=20, ge=0, le=100_000)
-    eval_seed: int = Field(default=10_000, ge=0, le=2**31 - 1)
+    total_steps: Int = Field(default=100_000, ge=1, le=10**10)
+    num_envs: Int = Field(default=1, ge=1, le=1024)
+    seed: Int = Field(default=0, ge=0, le=2**31 - 1)
+    checkpoint_every: Int = Field(default=10_000, ge=1)
+    eval_every: Int = Field(default=10_000, ge=1)
+    eval_episodes: Int = Field(default=20, ge=0, le=100_000)
+    eval_seed: Int = Field(default=10_000, ge=0, le=2**31 - 1)
     eval_worlds: list[str | dict[str, Any]] = Field(default_factory=list)
-    save_replay_buffer: bool = False
-    log_every: int = Field(default=1_000, ge=1)
+    save_replay_buffer: StrictBool = False
+    log_every: Int = Field(default=1_000, ge=1)

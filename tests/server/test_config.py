@@ -16,7 +16,16 @@ EXAMPLES = sorted((Path(__file__).parents[2] / "experiments" / "nav").glob("*.to
     ("data", "expected"),
     [
         ({"train": {"num_envs": 0}}, "train.num_envs: must be greater than or equal to 1, got 0"),
-        ({"train": {"total_steps": "x"}}, "train.total_steps: must be a valid integer"),
+        ({"train": {"total_steps": "x"}}, "train.total_steps: must be an integer, got 'x'"),
+        # Strict types: lax pydantic would read these strings as 100 / False / 5.0.
+        ({"train": {"total_steps": "100"}}, "train.total_steps: must be an integer, got '100'"),
+        ({"train": {"total_steps": True}}, "train.total_steps: must be an integer, got True"),
+        ({"lidar": {"beams": "36"}}, "lidar.beams: must be an integer, got '36'"),
+        ({"env": {"dt": "0.1"}}, "env.dt: must be a number, got '0.1'"),
+        ({"robot": {"allow_reverse": "no"}}, "robot.allow_reverse: must be a valid boolean"),
+        ({"train": {"save_replay_buffer": 1}}, "train.save_replay_buffer: must be a valid boolean"),
+        ({"reward": {"weights": {"goal": "5"}}}, "reward.weights.goal: must be a number, got '5'"),
+        ({"reward": {"weights": {"goal": float("nan")}}}, "reward.weights.goal: must be finite"),
         ({"train": {"foo": 1}}, "train.foo: unknown key (allowed: total_steps,"),
         ({"trian": {}}, "trian: unknown key (allowed: name, world,"),
         ({"lidar": {"beams": 0}}, "lidar.beams: must be greater than or equal to 1"),
@@ -42,6 +51,19 @@ EXAMPLES = sorted((Path(__file__).parents[2] / "experiments" / "nav").glob("*.to
             {"algo": {"name": "ppo", "normalize_obs": 1}},
             "algo.normalize_obs: must be true or false",
         ),
+        # Lists element by element, optional (default None) fields by their annotated type.
+        ({"algo": {"hidden": [-1, 16]}}, "algo.hidden[0]: must be > 0, got -1"),
+        ({"algo": {"hidden": [16, "a"]}}, "algo.hidden[1]: must be an integer, got 'a'"),
+        ({"algo": {"hidden": [16.5]}}, "algo.hidden[0]: must be an integer, got 16.5"),
+        ({"algo": {"hidden": []}}, "algo.hidden: must not be empty"),
+        ({"algo": {"hidden": "wide"}}, "algo.hidden: must be a list like [256, 256]"),
+        ({"algo": {"target_entropy": "abc"}}, "algo.target_entropy: must be a number, got 'abc'"),
+        ({"algo": {"learning_rate": "1e-3"}}, "algo.learning_rate: must be a number, got '1e-3'"),
+        ({"algo": {"batch_size": "32"}}, "algo.batch_size: must be an integer, got '32'"),
+        ({"algo": {"name": "ppo", "clip_range_vf": "x"}}, "algo.clip_range_vf: must be a number"),
+        ({"algo": {"name": "ppo", "clip_range_vf": -0.1}}, "algo.clip_range_vf: must be > 0"),
+        ({"algo": {"name": "ppo", "clip_range": 0}}, "algo.clip_range: must be > 0, got 0"),
+        ({"algo": {"name": "ppo", "ent_coef": -0.01}}, "algo.ent_coef: must be >= 0, got -0.01"),
     ],
 )
 def test_bad_values_name_the_key(data, expected):
@@ -49,6 +71,25 @@ def test_bad_values_name_the_key(data, expected):
         ExperimentConfig.from_dict(data)
     assert str(err.value).startswith(expected), str(err.value)
     assert "\n" not in str(err.value)
+
+
+def test_numbers_keep_their_lenient_forms():
+    """Ints stand in for floats and whole floats for ints (TOML `1e5`, a UI's 256.0)."""
+    cfg = ExperimentConfig.from_dict(
+        {
+            "env": {"dt": 1},
+            "train": {"total_steps": 1e5},
+            "reward": {"weights": {"goal": 50}},
+            "algo": {"learning_rate": 1, "hidden": [64.0, 64], "target_entropy": -2},
+        }
+    )
+    assert cfg.env.dt == 1.0 and isinstance(cfg.env.dt, float)
+    assert cfg.train.total_steps == 100_000 and isinstance(cfg.train.total_steps, int)
+    assert cfg.reward.weights == {"goal": 50.0}
+    assert cfg.algo.hparams == {"learning_rate": 1.0, "hidden": [64, 64], "target_entropy": -2.0}
+    assert all(isinstance(h, int) for h in cfg.algo.hparams["hidden"])
+    ppo = ExperimentConfig.from_dict({"algo": {"name": "ppo", "clip_range_vf": 0.2}})
+    assert ppo.algo.hparams == {"clip_range_vf": 0.2}
 
 
 def test_defaults_and_toml_round_trip(tmp_path, tiny_config):
