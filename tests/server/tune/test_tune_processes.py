@@ -1,8 +1,9 @@
 """`lab tune` as real processes: resuming after kill -9, `--jobs` workers, and two workers
-sharing one study on a real PostgreSQL server (started by .ci/run)."""
+sharing one study on a real PostgreSQL server (started by .ci/run, or by the test itself)."""
 
 from __future__ import annotations
 
+import glob
 import json
 import os
 import signal
@@ -10,13 +11,14 @@ import subprocess
 import sys
 import time
 import uuid
+from collections.abc import Iterator
 from pathlib import Path
 
 import optuna
 import pytest
 import sqlalchemy
 from optuna.storages import RDBStorage
-from optuna.trial import TrialState
+from optuna.trial import FrozenTrial, TrialState
 
 from lab.cli import main
 from lab.server.tune import TuneSettings, tune
@@ -25,6 +27,8 @@ from lab.server.tune.study import make_storage, storage_url
 SEARCH = '"algo.learning_rate" = { type = "float", low = 1e-4, high = 1e-2, log = true }'
 FINISHED = (TrialState.COMPLETE, TrialState.PRUNED)
 QUICK = ("--objective", "mean_return", "--pruner", "none")
+CI_POSTGRES = Path(__file__).resolve().parents[3] / ".ci" / "postgres"
+PG_INITDB = "/usr/lib/postgresql/*/bin/initdb"  # Debian's layout, where .ci/postgres looks
 
 
 def lab_tune(exp: Path, *args: str, log: Path) -> subprocess.Popen:
@@ -96,29 +100,69 @@ def test_jobs_run_trials_in_worker_processes(write_experiment, tmp_path: Path) -
     assert all(t.user_attrs["worker"].split(":")[1] != str(os.getpid()) for t in trials)
 
 
-def postgres_url() -> str:
-    """The test server's URL; skip without one, except in CI, where it is a failure."""
-    url = os.environ.get("LAB_TEST_POSTGRES_URL")
+def _connects(url: str) -> str | None:
+    """None if ``url`` accepts a connection, else why not."""
+    try:
+        with sqlalchemy.create_engine(storage_url(url)).connect():
+            return None
+    except sqlalchemy.exc.SQLAlchemyError as err:
+        return f"cannot connect to {url}: {err}"
+
+
+def _ci_postgres(command: str, state: Path) -> subprocess.CompletedProcess:
+    """Run ``.ci/postgres start|stop`` with its own state file (where it notes its data
+    folder), so that it neither stops nor reuses a server that CI or a developer started."""
+    return subprocess.run(
+        [str(CI_POSTGRES), command],
+        env={**os.environ, "LAB_PG_STATE": str(state)},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+@pytest.fixture(scope="session")
+def postgres_url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+    """A PostgreSQL server for the distributed test: $LAB_TEST_POSTGRES_URL if set, else a
+    throwaway one that `.ci/postgres start` makes here, stopped when the session ends. Skips
+    only outside CI on a machine without PostgreSQL; in CI every way of failing fails."""
     in_ci = os.environ.get("CI") == "true"
-    if not url:
-        why = "LAB_TEST_POSTGRES_URL is not set"
-    else:
-        try:
-            with sqlalchemy.create_engine(storage_url(url)).connect():
-                return url
-        except sqlalchemy.exc.SQLAlchemyError as err:
-            why = f"cannot connect to {url}: {err}"
-    hint = "start one with: export LAB_TEST_POSTGRES_URL=$(.ci/postgres start)"
-    if in_ci:
-        pytest.fail(f"CI=true but no PostgreSQL: {why} (.ci/run should start one)")
-    pytest.skip(f"no PostgreSQL server for the distributed test ({why}); {hint}")
+    given = os.environ.get("LAB_TEST_POSTGRES_URL")
+    if given:
+        if why := _connects(given):
+            pytest.fail(f"LAB_TEST_POSTGRES_URL: {why}")
+        yield given
+        return
+    if not in_ci and not glob.glob(PG_INITDB):
+        pytest.skip(
+            f"no PostgreSQL for the distributed test: LAB_TEST_POSTGRES_URL is not set and "
+            f"there is no {PG_INITDB} to start one with (apt-get install postgresql)"
+        )
+    state = tmp_path_factory.mktemp("postgres") / "state"
+    started = _ci_postgres("start", state)
+    try:
+        if started.returncode != 0:
+            pytest.fail(f".ci/postgres start failed:\n{started.stderr}")
+        url = started.stdout.strip()
+        if why := _connects(url):
+            pytest.fail(f".ci/postgres start: {why}")
+        yield url
+    finally:
+        stopped = _ci_postgres("stop", state)
+        assert stopped.returncode == 0, f".ci/postgres stop failed:\n{stopped.stderr}"
 
 
-def test_two_workers_share_one_study_on_postgresql(write_experiment, tmp_path: Path) -> None:
-    url = postgres_url()
-    exp = write_experiment(SEARCH)
+def _overlap(a: FrozenTrial, b: FrozenTrial) -> bool:
+    """Whether two finished trials were running at some moment together."""
+    return a.datetime_start < b.datetime_complete and b.datetime_start < a.datetime_complete
+
+
+def test_two_workers_share_one_study_on_postgresql(
+    postgres_url: str, write_experiment, tmp_path: Path
+) -> None:
+    exp = write_experiment(SEARCH, total_steps=1000)  # trials long enough to outlast start-up
     study = f"dist-{uuid.uuid4().hex[:8]}"
-    common = ["--study", study, "--storage", url, "--runs-dir", str(tmp_path / "runs")]
+    common = ["--study", study, "--storage", postgres_url, "--runs-dir", str(tmp_path / "runs")]
     logs = [tmp_path / "a.log", tmp_path / "b.log"]
     procs = [
         lab_tune(exp, "--trials", "2", "--seed", "0", *common, log=logs[0]),
@@ -127,21 +171,24 @@ def test_two_workers_share_one_study_on_postgresql(write_experiment, tmp_path: P
     try:
         for proc, log in zip(procs, logs, strict=True):
             assert proc.wait(timeout=180) == 0, log.read_text()
-        trials = trials_of(study, url)
-        sessions: dict[str, list[int]] = {}
+        trials = trials_of(study, postgres_url)
+        sessions: dict[str, list[FrozenTrial]] = {}
         for t in trials:
             assert t.state in FINISHED
-            sessions.setdefault(t.user_attrs["session"], []).append(t.number)
-        assert sorted(len(n) for n in sessions.values()) == [2, 3]  # both workers contributed
+            sessions.setdefault(t.user_attrs["session"], []).append(t)
+        assert sorted(len(ts) for ts in sessions.values()) == [2, 3]  # both workers contributed
         numbers = [t.number for t in trials]
         assert sorted(numbers) == list(range(5))  # unique, and the total is the sum
         assert len({t.user_attrs["worker"] for t in trials}) == 2
+        first, second = sessions.values()
+        spans = [(t.number, str(t.datetime_start), str(t.datetime_complete)) for t in trials]
+        assert any(_overlap(a, b) for a in first for b in second), f"one after the other: {spans}"
     finally:
         for proc in procs:
             if proc.poll() is None:
                 proc.kill()
-        if trials_of(study, url):
-            optuna.delete_study(study_name=study, storage=storage_url(url))
+        if trials_of(study, postgres_url):
+            optuna.delete_study(study_name=study, storage=storage_url(postgres_url))
 
 
 @pytest.mark.parametrize("jobs", [1, 2])
