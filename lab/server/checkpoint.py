@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import pickle
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -36,8 +37,7 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError) as err:
-        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-        raise ValueError(f"{path}: not a readable checkpoint ({first})") from None
+        raise ValueError(_load_error(path, err)) from None
     if not isinstance(state, dict) or any(k not in state for k in _REQUIRED):
         raise ValueError(f"{path}: not a Mapless Lab checkpoint (missing keys)")
     if state["format"] != FORMAT:
@@ -45,6 +45,22 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
             f"{path}: checkpoint format {state['format']} (this version reads {FORMAT})"
         )
     return state
+
+
+def _load_error(path: Path, err: Exception) -> str:
+    """One line for a failed load. A file that needs more than the weights-only unpickler (a
+    pickled object whose loading would call some function) is refused as such, naming what it
+    asked for, instead of passing on torch's advice to retry with weights_only=False."""
+    lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+    if not lines:
+        return f"{path}: not a readable checkpoint ({type(err).__name__})"
+    if lines[0].startswith("Weights only load failed"):
+        blocked = next((line for line in lines if "GLOBAL" in line), None)
+        if blocked is not None:
+            return f"{path}: refused: not plain data, loading it could run code ({blocked})"
+        after = [b for a, b in pairwise(lines) if a.endswith("WeightsUnpickler error:")]
+        return f"{path}: not a readable checkpoint ({(after or lines)[0]})"
+    return f"{path}: not a readable checkpoint ({lines[0]})"
 
 
 def checkpoint_config(path: str | Path) -> ExperimentConfig:

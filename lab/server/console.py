@@ -72,7 +72,11 @@ def train_cli(
     jobs: int = 1,
     overrides: list[str] | None = None,
 ) -> list[dict[str, Any]]:
-    """`lab train`: new runs from an experiment file, or `resume` (a run, its path or a group)."""
+    """`lab train`: new runs from an experiment file, or `resume` (a run, its path or a group).
+
+    Every argument is checked before a run folder is made, so a bad flag leaves no folder."""
+    if jobs < 1:
+        raise ValueError(f"--jobs: must be >= 1, got {jobs}")
     if resume is not None:
         if experiment is not None or seeds != 1 or overrides:
             raise ValueError("--resume takes no experiment file, --seeds or --set")
@@ -87,8 +91,6 @@ def train_cli(
         if cfg.name is None:
             cfg = cfg.with_overrides({"name": Path(experiment).stem})
         runs = create_runs(cfg, seeds=seeds, name=name, runs_dir=runs_dir)
-    if jobs < 1:
-        raise ValueError(f"--jobs: must be >= 1, got {jobs}")
     if jobs == 1 or len(runs) == 1:
         return [_train_here(run, resume is not None) for run in runs]
     return _train_in_workers(runs, resume is not None, jobs, runs_dir)

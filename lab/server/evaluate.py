@@ -32,6 +32,7 @@ from lab.server.metrics_io import EVAL_JSON_KEYS
 SPIN_TURNS = 2.0
 SPIN_PROGRESS_M = 0.1
 OUTCOMES = ("goal", "collision", "timeout")
+MAX_SEED = 2**31 - 1  # as train.eval_seed
 
 
 class ActsOnBatch(Protocol):
@@ -163,8 +164,7 @@ def evaluate(
     """
     from lab.sim import NavEnv
 
-    if episodes < 1:
-        raise ValueError(f"--episodes: must be >= 1, got {episodes}")
+    _check_counts(episodes, seed, num_envs)
     cfg = config if config is not None else ExperimentConfig()
     world_list = resolve_worlds(worlds) if worlds is not None else cfg.make_eval_worlds()
     kwargs = cfg.env_kwargs()
@@ -198,6 +198,16 @@ def evaluate(
     for slot in slots:
         slot.env.close()
     return summarise(sorted(records, key=lambda r: r.index), cfg.env.dt, cfg.env.goal_radius)
+
+
+def _check_counts(episodes: int, seed: int, num_envs: int) -> None:
+    """One-line errors (named after `lab eval`'s flags) for counts that cannot work."""
+    if episodes < 1:
+        raise ValueError(f"--episodes: must be >= 1, got {episodes}")
+    if num_envs < 1:
+        raise ValueError(f"--num-envs: must be >= 1, got {num_envs}")
+    if not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"--seed: must be in 0..{MAX_SEED}, got {seed}")
 
 
 def _record(slot: _Slot, info: dict[str, Any], truncated: bool) -> EpisodeRecord:

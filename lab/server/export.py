@@ -13,6 +13,8 @@ from lab.server.checkpoint import load_policy
 def export_onnx(checkpoint: str | Path, out: str | Path) -> Path:
     """Write `checkpoint`'s policy as ONNX: input "obs" [B, d] float32, output "action" [B, a]."""
     out = Path(out)
+    if out.is_dir():
+        raise ValueError(f"-o: {out} is a folder; give the ONNX file to write, e.g. policy.onnx")
     if out.parent and not out.parent.is_dir():
         raise FileNotFoundError(f"output folder does not exist: {out.parent}")
     policy = load_policy(checkpoint)

@@ -38,8 +38,15 @@ def _success_curve(run: Run) -> pd.Series | None:
     return pd.Series(ev["success_rate"].to_numpy(), index=ev["step"].to_numpy())
 
 
+def _png_path(out: str | Path) -> Path:
+    """The file savefig writes: without a suffix it appends ".png", so name that file."""
+    out = Path(out)
+    return out if out.suffix else out.with_name(out.name + ".png")
+
+
 def plot_runs(specs: list[str | Path], out: str | Path, runs_dir: str | Path = "runs") -> Path:
-    """Draw return and success-rate curves for each run or group in `specs` into `out` (PNG)."""
+    """Draw return and success-rate curves for each run or group in `specs` into `out` (PNG);
+    returns the path written (`out`, plus ".png" when it has no suffix)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -78,7 +85,7 @@ def plot_runs(specs: list[str | Path], out: str | Path, runs_dir: str | Path = "
         if ax.lines:
             ax.legend(fontsize="small")
     axes[1].set_ylim(-0.02, 1.02)
-    out = Path(out)
+    out = _png_path(out)
     fig.savefig(out, dpi=120)
     plt.close(fig)
     return out
