@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -39,7 +41,13 @@ def test_run_folder_contents(tmp_path, tiny_config):
     assert run.config == tiny_config.resolved()
     meta = run.meta
     assert meta["versions"]["torch"] and meta["group"] == "evil"
-    assert "commit" in (meta["git"] or {"commit": None})
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parents[2],
+                          capture_output=True, text=True)  # fmt: skip
+    if head.returncode == 0:  # a git checkout (as in development and CI): the commit is recorded
+        assert re.fullmatch(r"[0-9a-f]{40}", meta["git"]["commit"]), meta["git"]
+        assert isinstance(meta["git"]["dirty"], bool)
+    else:
+        assert meta["git"] is None
     assert run.status()["status"] == "created"
     assert run.checkpoints() == [] and run.latest_checkpoint() is None
     assert run.episodes().columns.tolist() == ["step", "env", "return", "length", "outcome"]
