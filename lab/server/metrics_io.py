@@ -32,6 +32,12 @@ EVAL_COLUMNS = ["step", *EVAL_JSON_KEYS, "spins"]
 TRAIN_BASE_COLUMNS = ["step", "time_s", "steps_per_s"]
 
 
+def eval_rank(row: dict[str, Any]) -> tuple[float, float]:
+    """How evaluations compare for best.pt and `Run.best_eval`: success rate first, then mean
+    return (higher is better); the earliest of equally ranked evaluations stays the best."""
+    return float(row["success_rate"]), float(row["mean_return"])
+
+
 class CsvLog:
     """Append rows to a CSV file with a fixed header; `flush()` writes the buffered rows.
 

@@ -25,6 +25,7 @@ from lab.server.metrics_io import (
     EVAL_COLUMNS,
     TRAIN_BASE_COLUMNS,
     MetricTail,
+    eval_rank,
     read_table,
 )
 
@@ -129,14 +130,10 @@ class Run:
         return read_table(self._table_path("train"), TRAIN_BASE_COLUMNS)
 
     def best_eval(self) -> dict[str, Any] | None:
-        """The evaluation row with the highest success rate, then mean return."""
+        """The evaluation row best.pt holds: highest success rate, then mean return (earliest
+        of equals)."""
         ev = self.evals()
-        if ev.empty:
-            return None
-        best = ev.sort_values(
-            ["success_rate", "mean_return", "step"], ascending=[False, False, True]
-        )
-        return best.iloc[0].to_dict()
+        return None if ev.empty else max(ev.to_dict("records"), key=eval_rank)
 
     def _table_path(self, table: str) -> Path:
         if table not in TABLES:

@@ -28,7 +28,7 @@ from lab.server.checkpoint import load_checkpoint, save_checkpoint
 from lab.server.config import ExperimentConfig
 from lab.server.evaluate import evaluate
 from lab.server.fsio import atomic_copy, remove_temp_files
-from lab.server.metrics_io import EVAL_COLUMNS, CsvLog, truncate_after
+from lab.server.metrics_io import EVAL_COLUMNS, CsvLog, eval_rank, truncate_after
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
 from lab.server.recorder import Recorder
 from lab.server.runs import LIVE_STATUSES, Run, create_run
@@ -234,10 +234,7 @@ class _Trainer:
         self.evals_log.append(row)
         self.evals_log.flush()
         self.last_eval = row
-        if self.best is None or (row["success_rate"], row["mean_return"]) > (
-            self.best["success_rate"],
-            self.best["mean_return"],
-        ):
+        if self.best is None or eval_rank(row) > eval_rank(self.best):
             self.best = row
             self.checkpoint(step)
             ckpts = self.run.checkpoint_dir

@@ -79,6 +79,40 @@ def test_best_checkpoint_tracks_the_best_evaluation(tmp_path, tiny_config):
     assert (run.checkpoint_dir / f"step_{best_step}.pt").is_file()  # best is a kept step
 
 
+def test_best_is_the_highest_success_rate_then_the_highest_return(
+    tmp_path, tiny_config, monkeypatch
+):
+    """Crafted evaluations (the tiny run never succeeds): a higher success rate wins over a
+    higher return, a higher return breaks a success tie, an equal one keeps the earlier best.
+    best.pt (the trainer's rule) and Run.best_eval (read from evals.csv) must agree."""
+    from types import SimpleNamespace
+
+    from lab.server import training
+
+    # (success_rate, mean_return) of the evaluation at step 100·i, and the best step after it.
+    script = [((0.0, -50.0), 100), ((0.0, -10.0), 200), ((0.5, -80.0), 300),
+              ((0.5, -90.0), 300), ((0.25, 100.0), 300), ((0.5, -80.0), 300),
+              ((0.5, -70.0), 700), ((1.0, -200.0), 800)]  # fmt: skip
+    rows = iter(script)
+
+    def crafted(*_args, **_kwargs):
+        (success, ret), _ = next(rows)
+        return SimpleNamespace(to_row=lambda step: {
+            "step": step, "episodes": 4, "success_rate": success, "collision_rate": 1 - success,
+            "timeout_rate": 0.0, "spl": success, "mean_return": ret,
+            "mean_time_to_goal_s": None, "spins": 0})  # fmt: skip
+
+    monkeypatch.setattr(training, "evaluate", crafted)
+    trainer = training._Trainer(create_run(tiny_config, runs_dir=tmp_path), TrainHooks())
+    trainer.setup(resume=False)
+    for i, (_, best_step) in enumerate(script, start=1):
+        trainer.evaluate(100 * i)
+        assert load_checkpoint(trainer.run.best_checkpoint())["step"] == best_step, i
+        assert trainer.run.best_eval()["step"] == best_step, i
+    assert trainer.best["success_rate"] == 1.0 and trainer.best["mean_return"] == -200.0
+    trainer.envs.close()
+
+
 def test_on_eval_returning_false_stops_early_with_a_checkpoint(tmp_path, tiny_config):
     calls: list[int] = []
 
