@@ -3,8 +3,9 @@
 Everything is read from the study's storage — the same SQLite file or PostgreSQL database
 that optuna-dashboard opens — so a report needs only the study name and the storage URL:
 the base experiment config and the search space were stored with the study when it was
-created. ``best.toml`` is that base config with the best trial's parameters applied,
-written by the engine's own `to_toml`, so `lab train best.toml` trains it directly.
+created. ``best.toml`` is that base config with the best trial's parameters and its seed
+(``train.seed``) applied, written by the engine's own `to_toml`, so `lab train best.toml`
+trains it directly and repeats that trial exactly.
 """
 
 from __future__ import annotations
@@ -111,8 +112,8 @@ def _importances(
 
 
 def best_config(name: str, storage: str) -> tuple[ExperimentConfig, FrozenTrial, str]:
-    """The study's base config with its best trial's parameters applied, that trial, and the
-    objective's name."""
+    """The config the study's best trial trained with (the base config, its parameters and its
+    seed), that trial, and the objective's name."""
     study = load_study(name, storage)
     if not any(t.state == TrialState.COMPLETE for t in study.get_trials(deepcopy=False)):
         raise ValueError(f"study {name!r} has no completed trial yet: nothing to write")
@@ -120,8 +121,11 @@ def best_config(name: str, storage: str) -> tuple[ExperimentConfig, FrozenTrial,
     base = study.user_attrs.get(ATTR_BASE_CONFIG)
     if base is None:
         raise ValueError(f"study {name!r} was not created by lab tune (no base config stored)")
+    if "seed" not in best.user_attrs:
+        raise ValueError(f"trial {best.number} of study {name!r} has no seed (not run by lab tune)")
     space = SearchSpace.from_table(study.user_attrs[ATTR_SPACE])
-    cfg = ExperimentConfig.from_dict(base).with_overrides(space.decode(best.params))
+    overrides = {**space.decode(best.params), "train.seed": best.user_attrs["seed"]}
+    cfg = ExperimentConfig.from_dict(base).with_overrides(overrides)
     return cfg, best, str(study.user_attrs.get(ATTR_OBJECTIVE, "value"))
 
 
@@ -132,8 +136,8 @@ def write_best_config(name: str, storage: str, path: str | Path) -> Path:
     header = (
         f"# Best trial {best.number} of study {name!r}: "
         f"{objective} = {best.value:.6g}\n"
-        f"# (that trial trained with train.seed = {best.user_attrs.get('seed', '?')}; "
-        f"its run: {best.user_attrs.get('run_id', '?')})\n"
+        f"# (its parameters and its train.seed = {cfg.train.seed}, so `lab train` on this file "
+        f"repeats it; its run: {best.user_attrs.get('run_id', '?')})\n"
     )
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, header + cfg.to_toml())

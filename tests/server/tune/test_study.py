@@ -10,9 +10,11 @@ import optuna
 import pytest
 
 from lab.cli import main
+from lab.server import ExperimentConfig
 from lab.server.tune.progress import format_duration, snapshot
 from lab.server.tune.report import write_best_config
 from lab.server.tune.study import (
+    ATTR_BASE_CONFIG,
     ATTR_OBJECTIVE,
     ATTR_SPACE,
     load_study,
@@ -133,3 +135,14 @@ def test_report_of_a_study_without_completed_trials(tmp_path: Path, capsys) -> N
     assert not out.exists()
     with pytest.raises(ValueError, match="has no completed trial yet"):
         write_best_config("empty", url, out)
+
+
+def test_best_toml_needs_the_best_trials_seed(tmp_path: Path) -> None:
+    """best.toml carries the best trial's train.seed; a trial without one (added by hand, not
+    run by lab tune) cannot say which seed that is."""
+    url = f"sqlite:///{tmp_path}/o.db"
+    attrs = {ATTR_BASE_CONFIG: ExperimentConfig().to_dict(), ATTR_SPACE: {}}
+    study = open_study("manual", make_storage(url), direction="maximize", attrs=attrs)
+    study.add_trial(optuna.trial.create_trial(state=optuna.trial.TrialState.COMPLETE, value=1.0))
+    with pytest.raises(ValueError, match="trial 0 of study 'manual' has no seed"):
+        write_best_config("manual", url, tmp_path / "best.toml")

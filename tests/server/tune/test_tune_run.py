@@ -12,7 +12,7 @@ import optuna
 from optuna.trial import TrialState
 
 from lab.cli import main
-from lab.server import load_config
+from lab.server import Run, list_runs, load_config
 from lab.server.tune import TuneSettings, tune
 
 SEARCH = """
@@ -55,7 +55,7 @@ def test_three_trial_study_report_and_best_toml_for_lab_train(
     exp = write_experiment(SEARCH)
     s = quick(exp, tmp_path, "s3")
     where = ["--study", s.study, "--storage", s.storage]
-    tune_args = ["--trials", "3", "--objective", "mean_return", "--pruner", "none"]
+    tune_args = ["--trials", "3", "--seed", "5", "--objective", "mean_return", "--pruner", "none"]
     assert main(["tune", str(exp), *tune_args, "--runs-dir", s.runs_dir, *where]) == 0
 
     study = optuna.load_study(study_name="s3", storage=s.storage)
@@ -63,9 +63,11 @@ def test_three_trial_study_report_and_best_toml_for_lab_train(
     for t in study.trials:
         assert sorted(t.intermediate_values) == [100, 200]
         assert t.value == t.intermediate_values[200]  # the final evaluation scores the trial
-        assert t.user_attrs["seed"] == t.number  # base seed 0 + trial number
+        assert t.user_attrs["seed"] == 5 + t.number  # base seed + trial number
         run_dir = Path(t.user_attrs["run_dir"])
-        assert run_dir.parent == Path(s.runs_dir).resolve() and (run_dir / "evals.csv").is_file()
+        assert run_dir.parent == Path(s.runs_dir).resolve()
+        evals = Run(run_dir).evals()  # the objective is the evaluations' mean_return
+        assert dict(zip(evals["step"], evals["mean_return"], strict=True)) == t.intermediate_values
         assert set(t.params) == {"algo.learning_rate", "reward.weights.progress"}
     assert len({t.params["algo.learning_rate"] for t in study.trials}) == 3
 
@@ -85,8 +87,11 @@ def test_three_trial_study_report_and_best_toml_for_lab_train(
     assert cfg.algo.hparams["learning_rate"] == best.params["algo.learning_rate"]
     assert cfg.reward.weights["progress"] == best.params["reward.weights.progress"]
     assert cfg.algo.hparams["n_steps"] == 50 and cfg.world.preset == "empty"
-    again = ["--runs-dir", str(tmp_path / "again"), "--set", "train.total_steps=100"]
-    assert main(["train", str(best_toml), *again]) == 0
+    assert cfg.train.seed == best.user_attrs["seed"] != load_config(exp).train.seed
+    assert f"its train.seed = {cfg.train.seed}, so `lab train`" in best_toml.read_text()
+    assert main(["train", str(best_toml), "--runs-dir", str(tmp_path / "again")]) == 0
+    (rerun,) = list_runs(tmp_path / "again")  # the best trial, repeated exactly
+    assert rerun.evals().equals(Run(best.user_attrs["run_dir"]).evals())
 
 
 def test_median_pruner_prunes_bad_reward_shaping(write_experiment, tmp_path: Path) -> None:
