@@ -1,5 +1,6 @@
 """Real (tiny) studies: trials train the engine's runs, report intermediate evaluations, get
-pruned when they are bad or diverge, and the report writes a best.toml that `lab train` runs."""
+pruned when they are bad or diverge, and the report writes a best.toml that `lab train` runs.
+Each sampler and pruner `lab tune` offers drives a real study here."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from optuna.trial import TrialState
 
 from lab.cli import main
 from lab.server import Run, list_runs, load_config
-from lab.server.tune import TuneSettings, tune
+from lab.server.tune import TuneSettings, load_experiment, tune
 
 SEARCH = """
 "algo.learning_rate" = { type = "float", low = 1e-4, high = 1e-2, log = true }
@@ -110,17 +111,65 @@ def test_median_pruner_prunes_bad_reward_shaping(write_experiment, tmp_path: Pat
         assert t.intermediate_values[100] < good.intermediate_values[100]
 
 
-def test_diverged_trial_is_pruned_and_recorded(write_experiment, tmp_path: Path) -> None:
+def test_diverged_trial_is_pruned_and_recorded_and_the_study_goes_on(
+    write_experiment, tmp_path: Path
+) -> None:
     # Rewards of 1e30 overflow SAC's critic loss within its first updates.
     search = '"reward.weights.progress" = { type = "categorical", choices = [30.0, 1e30] }'
-    s = quick(write_experiment(search, algo="sac"), tmp_path, "div", trials=1)
-    enqueue(s, {"reward.weights.progress": 1e30})
+    s = quick(write_experiment(search, algo="sac"), tmp_path, "div", trials=2)
+    enqueue(s, {"reward.weights.progress": 1e30}, {"reward.weights.progress": 30.0})
     final = tune(s)
-    assert (final.complete, final.pruned, final.failed) == (0, 1, 0)
-    (trial,) = trials(s)
-    assert trial.state == TrialState.PRUNED
-    assert trial.user_attrs["diverged"] is True and trial.user_attrs["diverged_step"] >= 50
-    assert Path(trial.user_attrs["run_dir"]).is_dir()
+    assert (final.complete, final.pruned, final.failed) == (1, 1, 0)
+    diverged, after = trials(s)
+    assert diverged.state == TrialState.PRUNED and "pruned_at_step" not in diverged.user_attrs
+    attrs = diverged.user_attrs
+    assert attrs["diverged"] is True and attrs["diverged_step"] >= 50  # SAC's learning_starts
+    run = Run(attrs["run_dir"])
+    assert run.id == attrs["run_id"] and run.status()["status"] == "diverged"
+    step, metric = attrs["diverged_step"], attrs["diverged_metric"]
+    assert f"step {step}: {metric} = " in run.status()["error"]  # the loss that went NaN/inf
+    assert after.state == TrialState.COMPLETE and sorted(after.intermediate_values) == [100, 200]
+    assert after.user_attrs["seed"] == 1 and "diverged" not in after.user_attrs
+
+
+def test_random_sampler_draws_the_trials(write_experiment, tmp_path: Path) -> None:
+    exp = write_experiment(SEARCH, total_steps=100)
+    s = quick(exp, tmp_path, "random", trials=2, sampler="random", seed=7, startup_trials=1)
+    assert tune(s).complete == 2
+    space = load_experiment(exp).space
+
+    def draw(trial: optuna.Trial) -> float:
+        space.sample(trial)
+        return 0.0
+
+    # what Optuna's RandomSampler seeded with the base seed draws (TPE would model trial 1)
+    reference = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=7))
+    reference.optimize(draw, n_trials=2)
+    assert [t.params for t in trials(s)] == [t.params for t in reference.trials]
+
+
+def test_cmaes_sampler_models_after_its_startup_trials(write_experiment, tmp_path: Path) -> None:
+    exp = write_experiment(SEARCH, total_steps=100)
+    s = quick(exp, tmp_path, "cmaes", trials=2, sampler="cmaes", startup_trials=1)
+    assert tune(s).complete == 2
+    startup, modelled = trials(s)
+    assert "cma:generation" not in startup.system_attrs  # random, like the start of TPE
+    assert modelled.system_attrs["cma:generation"] == 0  # asked of the CMA-ES optimiser
+
+
+def test_halving_pruner_prunes_bad_reward_shaping(write_experiment, tmp_path: Path) -> None:
+    # The median test's space. Successive halving sets its rungs from the first completed
+    # trial, so the second one records the first rung and the third, bad, one is cut there.
+    search = '"reward.weights.time" = { type = "categorical", choices = [0.0, -50.0] }'
+    exp = write_experiment(search, total_steps=100)
+    s = quick(exp, tmp_path, "halving", trials=3, pruner="halving")
+    enqueue(s, *({"reward.weights.time": w} for w in (0.0, 0.0, -50.0)))
+    final = tune(s)
+    assert (final.complete, final.pruned, final.failed) == (2, 1, 0)
+    *good, bad = trials(s)
+    assert [t.state for t in good] == [TrialState.COMPLETE] * 2
+    assert bad.state == TrialState.PRUNED and bad.user_attrs["pruned_at_step"] == 50
+    assert list(bad.intermediate_values) == [50]
 
 
 def test_timeout_stops_starting_new_trials(write_experiment, tmp_path: Path) -> None:
