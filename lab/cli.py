@@ -55,7 +55,7 @@ def _add_tune(sub: argparse._SubParsersAction) -> None:
     p.add_argument("experiment", nargs="?", help="experiment TOML (its [search] table, if any)")
     p.add_argument("--trials", type=int, default=20, help="trials this command runs (default 20)")
     p.add_argument("--study", help="study name (default: the experiment's name or file stem)")
-    p.add_argument("--storage", default="sqlite:///runs/optuna.db", help="Optuna storage URL")
+    p.add_argument("--storage", help="Optuna storage URL (default: a SQLite file in runs/)")
     p.add_argument("--sampler", default="tpe", choices=["tpe", "random", "cmaes"])
     p.add_argument("--pruner", default="median", choices=["median", "halving", "none"])
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
@@ -77,6 +77,8 @@ def _add_tune(sub: argparse._SubParsersAction) -> None:
 def _run_tune(args: argparse.Namespace) -> int:
     from lab.server import tune as t
 
+    if args.storage is None:  # the default lives in lab.server.tune, too slow to import for --help
+        args.storage = t.DEFAULT_STORAGE
     if args.report:
         study = args.study or (
             args.experiment and t.load_experiment(args.experiment).default_study_name
