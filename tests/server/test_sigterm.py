@@ -1,18 +1,30 @@
 """SIGTERM in the middle of `lab train` is a user stop, like Ctrl-C: status.json says
 "interrupted", the metric files end on whole rows, the exit code is non-zero, and
-`lab train --resume` finishes the run with no duplicated and no missing metric rows."""
+`lab train --resume` finishes the run with no duplicated and no missing metric rows.
+
+SIGTERM flushes the rows buffered since the last checkpoint, so the resume has rows to drop;
+the experiment (tests/server/test_resume.py) makes every evaluation after the first one land
+past the only checkpoint before the end.
+"""
 
 from __future__ import annotations
 
 import json
 import signal
-import time
 
 import pytest
 
 from lab.cli import main
-from lab.server import Run, train_config
-from tests.server.test_resume import _lab
+from lab.server import Run
+from tests.server.test_resume import (
+    FIRST_CKPT,
+    _lab,
+    assert_resumed_like_reference,
+    far_goal_config,
+    rows_past_checkpoint,
+    stopped_and_resumed,
+    wait_for,
+)
 
 
 @pytest.mark.slow
@@ -20,15 +32,13 @@ def test_sigterm_marks_the_run_interrupted_and_resume_completes_it(
     tmp_path, tiny_config, monkeypatch, capsys
 ):
     monkeypatch.chdir(tmp_path)
-    cfg = tiny_config.with_overrides({"train.total_steps": 1000})
+    cfg = far_goal_config(tiny_config, total_steps=1600)
     (tmp_path / "exp.toml").write_text(cfg.to_toml())
     proc = _lab("train", "exp.toml", "--name", "t", "--runs-dir", "runs", cwd=tmp_path)
     path = tmp_path / "runs" / "t-s0"
-    deadline = time.monotonic() + 120
-    while not (path / "checkpoints" / "step_200.pt").exists():
-        assert proc.poll() is None, proc.stdout.read().decode()[-2000:]
-        assert time.monotonic() < deadline, "no checkpoint within 120 s"
-        time.sleep(0.02)
+    # Two evaluations past the checkpoint at 200: at least 100 vector steps, so every env has
+    # finished an episode (60 steps at most) and train rows (every 100 steps) are due too.
+    wait_for(proc, lambda: rows_past_checkpoint(path).get("evals", 0) >= 2, "two evaluations")
     proc.send_signal(signal.SIGTERM)
     out = proc.communicate(timeout=60)[0].decode()
     assert proc.returncode == 128 + signal.SIGTERM, out[-2000:]
@@ -38,17 +48,11 @@ def test_sigterm_marks_the_run_interrupted_and_resume_completes_it(
     for table in ("episodes", "evals", "train"):
         text = (path / f"{table}.csv").read_text()
         assert text.endswith("\n"), f"{table}.csv ends in a partial row"
+    past = rows_past_checkpoint(path)
+    assert all(past.values()) and set(past) == {"episodes", "evals", "train"}, past
     run = Run(path)
-    stopped_at = run.checkpoints()[-1][0]
-    assert 200 <= stopped_at < 1000
+    assert run.checkpoints()[-1][0] == FIRST_CKPT
 
     assert main(["train", "--resume", "t-s0", "--runs-dir", "runs"]) == 0
-    assert "t-s0: finished at step 1000" in capsys.readouterr().out
-    assert run.status()["status"] == "finished"
-    ref = train_config(cfg, runs_dir=tmp_path / "ref", name="t").run
-    assert run.evals()["step"].tolist() == ref.evals()["step"].tolist()
-    assert run.train_log()["step"].tolist() == ref.train_log()["step"].tolist()
-    assert [s for s, _ in run.checkpoints()] == [s for s, _ in ref.checkpoints()]
-    ep = run.episodes()
-    assert ep["step"].is_monotonic_increasing and not ep.duplicated(["step", "env"]).any()
-    assert ep["step"].max() <= 1000 and (ep["step"] > stopped_at).any()
+    assert "t-s0: finished at step 1600" in capsys.readouterr().out
+    assert_resumed_like_reference(run, stopped_and_resumed(cfg, tmp_path / "ref", "t"), cfg)
