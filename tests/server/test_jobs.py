@@ -74,3 +74,52 @@ def test_ctrl_c_is_left_to_the_manager_and_sigterm_stops_a_worker_cleanly(tmp_pa
         jm.wait("w", timeout=60)
         assert job.status == "stopped" and job.run.status()["status"] == "stopped"
         assert job.result["step"] == job.run.checkpoints()[-1][0] > 0
+
+
+def _assert_latest_metrics(job) -> None:
+    """The final progress carries the run's latest metrics, as its files have them."""
+    p = job.progress
+    ep, ev = job.run.episodes(), job.run.evals()
+    assert (p.status, p.step) == ("finished", job.run.config.train.total_steps)
+    assert p.episodes == len(ep) > 0
+    assert p.mean_return == pytest.approx(ep["return"].tail(20).mean())
+    assert p.success_rate == pytest.approx((ep["outcome"].tail(100) == "goal").mean())
+    last = ev.iloc[-1]
+    assert p.last_eval == job.result["last_eval"]
+    assert p.last_eval["step"] == last["step"] == p.step
+    for key in ("success_rate", "collision_rate", "mean_return", "spl"):
+        assert p.last_eval[key] == pytest.approx(last[key]), key
+
+
+@pytest.mark.slow
+def test_seed_groups_existing_runs_and_resuming_a_stopped_run(tmp_path, tiny_config):
+    from lab.server import create_run
+
+    cfg = tiny_config.with_overrides({"train.total_steps": 400, "train.eval_every": 200})
+    with JobManager(tmp_path) as jm:
+        group = jm.start_group(cfg, seeds=2, name="g")
+        # An existing run folder, paused before its first step, then stopped: it checkpoints
+        # at its second step.
+        held = jm.start_run(create_run(cfg, name="held", runs_dir=tmp_path).path)
+        jm.pause("held")
+        assert [j.id for j in group] == ["g-s0", "g-s1"]
+        assert [j.run.seed for j in group] == [0, 1] and {j.run.group for j in group} == {"g"}
+
+        _until(lambda: held.progress.status == "paused", jm, what="held to pause")
+        with pytest.raises(ValueError, match="already being trained by a live worker"):
+            jm.resume_run(held.run)
+        jm.stop("held", wait=True, timeout=60)
+        assert held.status == "stopped" and 0 < held.result["step"] < 400
+        stopped_at = held.result["step"]
+        assert held.run.checkpoints()[-1][0] == stopped_at
+
+        resumed = jm.resume_run(held.run.path)
+        for job in (*group, resumed):
+            jm.wait(job.id, timeout=120)
+            assert job.status == "finished", (job.id, job.error)
+            assert job.result["step"] == 400
+            _assert_latest_metrics(job)
+        assert resumed.run.evals()["step"].tolist() == [200, 400]
+        assert [s for s, _ in resumed.run.checkpoints()] == [stopped_at, 200, 400]
+        # The two seeds are different runs, not one run twice.
+        assert not group[0].run.episodes().equals(group[1].run.episodes())
