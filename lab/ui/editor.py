@@ -15,13 +15,16 @@ one there (a click outside is refused, and the next click tries again). The size
 the selected obstacle; a value that would make the world invalid (a negative radius, a moving
 obstacle grown through a wall) is reported naming the field and changes nothing, and so does
 one that leaves the driving robot no room at a fixed start or goal (an obstacle grown over the
-start): the world checks every edit (lab/ui/world_doc.py).
+start): the world checks every edit (lab/ui/world_doc.py). "Preset" names the preset the world
+is (the one the lab opened on, or the last one chosen) until it is edited or replaced by a file;
+then it reads "custom", and choosing a preset brings that preset back.
 
 Selection and the gizmo are shared by all tabs, like the world itself (see lab/ui/app.py).
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 from collections.abc import Callable
 from pathlib import Path
@@ -41,6 +44,20 @@ log = logging.getLogger(__name__)
 
 SIZE_FIELDS = ("radius", "width", "height", "thickness")
 ADD_KINDS = {"Add circle": "circle", "Add box": "box", "Add wall": "segment"}
+#: What the Preset dropdown shows while the world is none of the presets (a file, an edit).
+CUSTOM = "custom"
+
+
+@functools.cache
+def _preset_data(name: str) -> dict[str, Any]:
+    """Preset ``name`` as a world dict (read once; compared against, never changed)."""
+    return World.preset(name).to_dict()
+
+
+def preset_of(data: dict[str, Any]) -> str:
+    """The preset that world ``data`` is, unedited, or `CUSTOM` (a file world, an edited one)."""
+    name = data.get("name")
+    return name if name in World.presets() and data == _preset_data(name) else CUSTOM
 
 
 class Editor:
@@ -75,13 +92,14 @@ class Editor:
         server.scene.on_click()(guarded(server, "Add obstacle")(self._on_scene_click))
         doc.subscribe(self._on_world_changed)
         self._sync_random_checkbox(self._doc.data)
+        self._sync_preset(self._doc.data)
 
     # --- the panel -------------------------------------------------------------------------
 
     def _build_gui(self) -> None:
         gui, server = self._server.gui, self._server
         with gui.add_folder("World"):
-            self.preset = gui.add_dropdown("Preset", World.presets(), initial_value="cluttered")
+            self.preset = gui.add_dropdown("Preset", World.presets())
             self.random_start_goal = gui.add_checkbox("Random start/goal", False)
             self.file = gui.add_text("File", str(self._worlds_dir / "my_world.json"))
             with gui.add_folder("File actions", expand_by_default=False):
@@ -114,7 +132,7 @@ class Editor:
             handle.on_update(guarded(server, f"Size: {name}")(self._size_handler(name)))
 
     def _on_preset(self, _: Any) -> None:
-        if self._syncing:
+        if self._syncing or self.preset.value == CUSTOM:
             return
         self.select(None)
         self._doc.load(World.preset(self.preset.value))
@@ -193,6 +211,23 @@ class Editor:
         self._syncing = True
         try:
             self.random_start_goal.value = random
+        finally:
+            self._syncing = False
+
+    def _sync_preset(self, data: dict[str, Any]) -> None:
+        """Show in "Preset" which preset world ``data`` is, or `CUSTOM` when it is none (a
+        file, an edit): then choosing a preset again brings that preset back. `CUSTOM` is an
+        option only while it is what the dropdown shows."""
+        name = preset_of(data)
+        options = World.presets() if name != CUSTOM else (*World.presets(), CUSTOM)
+        self._syncing = True
+        try:
+            if name != CUSTOM and self.preset.value != name:
+                self.preset.value = name  # an option of both lists: drop CUSTOM after it
+            if tuple(self.preset.options) != tuple(options):
+                self.preset.options = options
+            if self.preset.value != name:
+                self.preset.value = name
         finally:
             self._syncing = False
 
@@ -331,6 +366,7 @@ class Editor:
 
     def _on_world_changed(self, world: World, data: dict[str, Any]) -> None:
         self._sync_random_checkbox(data)
+        self._sync_preset(data)
         if self.selected is not None and self._doc.item(self.selected) is None:
             self.select(None)
         elif not self._dragging:

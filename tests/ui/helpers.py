@@ -1,5 +1,5 @@
-"""Helpers for the UI and browser tests: scripted policies, a tiny run's config, a server, and
-gizmo drags sent the way a browser sends them.
+"""Helpers for the UI and browser tests: scripted policies, a tiny run's config, a server, the
+scene nodes the app drew, waiting, and gizmo drags sent the way a browser sends them.
 
 Drags go through viser's own gizmo message handlers, with the messages a browser sends (drag
 start, pose updates, drag end), so the gizmo handle ends up where a browser would see it.
@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import asyncio
 import random
+import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import viser
@@ -51,6 +54,20 @@ TINY = {
     },
     "env": {"max_episode_steps": 50},
 }
+
+
+def wait_for(predicate: Callable[[], object], timeout: float = 60.0, what: str = "") -> None:
+    """Poll ``predicate`` every 0.1 s until it holds; fail naming ``what`` after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        assert time.monotonic() < deadline, f"timed out after {timeout:.0f} s waiting for {what}"
+        time.sleep(0.1)
+
+
+def node(app: LabApp, name: str) -> Any:
+    """The scene node ``name`` the app has drawn (a viser handle: its props are what a page
+    is sent); KeyError when there is none."""
+    return app.server.scene._handle_from_node_name[name]
 
 
 def make_server() -> viser.ViserServer:

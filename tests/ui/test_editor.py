@@ -7,7 +7,12 @@ from pathlib import Path
 
 import pytest
 
+from lab.sim import World
 from lab.ui.app import LabApp
+from lab.ui.editor import CUSTOM
+from lab.ui.shapes import obstacle_pose
+from tests.ui.helpers import make_server, node
+from tests.ui.wire import WireClient
 
 
 def obstacle(app: LabApp, i: int) -> dict:
@@ -90,3 +95,67 @@ def test_presets_random_start_goal_and_files(
     app.editor.file.value = str(tmp_path / "w.txt")
     app.editor.save_button.value = True
     assert "File: must end in .json" in notes[-1][1]
+
+
+def test_the_preset_dropdown_names_the_world_on_screen(tmp_path: Path) -> None:
+    """The preset the lab opened on; "custom" for a world from a file or an edited one, and
+    choosing a preset again brings it back."""
+    server = make_server()
+    app = LabApp(server, World.preset("empty"), runs_dir=tmp_path, shipped_policy=tmp_path / "x")
+    try:
+        preset = app.editor.preset
+        assert preset.value == "empty" and tuple(preset.options) == tuple(World.presets())
+        app.editor.add_at("circle", 0.5, 0.5)
+        assert preset.value == CUSTOM and CUSTOM in preset.options
+        preset.value = "empty"
+        assert app.doc.data == World.preset("empty").to_dict() and CUSTOM not in preset.options
+        app.editor.undo_button.value = True  # back to the edited world
+        assert preset.value == CUSTOM
+    finally:
+        app.close()
+        server.stop()
+    edited = {**World.preset("escape").to_dict(), "name": "my escape"}
+    server = make_server()
+    app = LabApp(server, World.from_dict(edited), runs_dir=tmp_path, shipped_policy=tmp_path / "x")
+    try:
+        assert app.editor.preset.value == CUSTOM
+    finally:
+        app.close()
+        server.stop()
+
+
+def test_choosing_random_then_cluttered_from_the_preset_dropdown(app: LabApp) -> None:
+    app.editor.preset.value = "random"
+    world = app.player.env.world
+    assert world.name == "random" and world.procedural  # a fresh layout every episode
+    assert app.doc.data == World.preset("random").to_dict()
+    app.editor.preset.value = "cluttered"
+    world = app.player.env.world
+    assert world.name == "cluttered" and not world.procedural
+    n = len(world.obstacles)
+    assert [node(app, f"/world/obstacles/{i}") for i in range(n)]  # drawn, and no more
+    with pytest.raises(KeyError):
+        node(app, f"/world/obstacles/{n}")
+
+
+def add_through_page(app: LabApp, page: WireClient, button: str, x: float, y: float) -> dict:
+    """Press ``button`` ("Add box"...) and click the floor at (x, y), as a page does; returns
+    the obstacle that appeared."""
+    n = len(app.doc.data["obstacles"])
+    page.set("Add at click", button)
+    page.wait_for(lambda: app.editor.armed is not None, 10, f"{button} to arm")
+    page.click_floor(x, y)
+    page.wait_for(lambda: len(app.doc.data["obstacles"]) == n + 1, 10, f"{button} to add")
+    assert app.editor.armed is None  # one click, one obstacle
+    assert app.editor.selected == f"obstacle:{n}"
+    assert tuple(node(app, f"/world/obstacles/{n}").position[:2]) == pytest.approx((x, y))
+    return app.player.env.world.obstacles[n].to_dict()  # in the playing env
+
+
+def test_add_a_box_and_a_wall_where_the_page_clicks_the_floor(app: LabApp) -> None:
+    with WireClient(f"http://127.0.0.1:{app.server.get_port()}") as page:
+        page.pump(1.0)
+        box = add_through_page(app, page, "Add box", -1.3, -1.5)
+        assert box["kind"] == "box" and (box["x"], box["y"]) == pytest.approx((-1.3, -1.5))
+        wall = add_through_page(app, page, "Add wall", 1.2, -1.6)
+        assert wall["kind"] == "segment" and obstacle_pose(wall)[:2] == pytest.approx((1.2, -1.6))
