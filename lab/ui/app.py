@@ -53,8 +53,18 @@ OUTCOME_TEXT = {"goal": "GOAL reached", "collision": "COLLISION", "timeout": "TI
 
 
 def load_world(spec: str) -> World:
-    """A preset name or a path to a world JSON file."""
-    return World.preset(spec) if spec in World.presets() else World.from_json(Path(spec))
+    """A preset name or a path to a world JSON file. Anything else raises one line a user can
+    act on: a name that is neither (with the presets listed), or what is wrong in the file."""
+    if spec in World.presets():
+        return World.preset(spec)
+    path = Path(spec)
+    if not path.is_file():
+        presets = ", ".join(World.presets())
+        raise FileNotFoundError(f"world {spec!r}: not a preset ({presets}) nor a world JSON file")
+    try:
+        return World.from_json(path)
+    except ValueError as err:
+        raise ValueError(f"world file {spec}: {err}") from err
 
 
 class LabApp:
