@@ -8,6 +8,11 @@ click stays quick however hard the worker trains. A bad value comes back from th
 validation as a ``ConfigError`` naming the dotted key and its range, and is shown as a
 notification; a crashed worker's error is shown the same way, once.
 
+Pause and Stop act on the selected run's live worker. Resume un-pauses it; for a run with no
+live worker — stopped, interrupted (its process was killed), failed, or trained in an earlier
+session and chosen in the runs list — it continues the run from its latest checkpoint in a new
+worker (``JobManager.resume_run``).
+
 The runs dropdown lists every run under the runs folder plus ``SHIPPED``, the policy the lab
 opens with; choosing one calls ``on_select(run_id | None)`` (the curves and the checkpoint
 slider follow it).
@@ -23,7 +28,7 @@ from typing import Any
 import viser
 
 from lab.algos import ALGORITHMS
-from lab.server import ExperimentConfig, Job, JobManager, list_runs
+from lab.server import ExperimentConfig, Job, JobManager, Run, list_runs
 from lab.sim import REWARD_PRESETS, REWARD_TERMS
 from lab.ui.notify import guarded, notify
 from lab.ui.world_doc import WorldDoc
@@ -34,6 +39,8 @@ SHIPPED = "shipped policy"
 ALGOS = ("ddpg", "td3", "sac", "ppo")
 CHECKPOINTS_PER_RUN = 10
 LIVE = ("starting", "running", "paused", "stopping")
+#: Run statuses that Resume continues from the latest checkpoint in a new worker.
+RESUMABLE = ("stopped", "interrupted", "failed")
 
 
 def _hparam_key(algo: str, *names: str) -> str | None:
@@ -160,18 +167,40 @@ class TrainingPanel:
         self.refresh_runs()
         self.runs.value = job.id  # fires _on_run_chosen
 
-    def _on_control(self, _: Any) -> None:
-        job = self.selected_job()
-        if job is None:
-            raise ValueError("Run: select a run that is training in this lab session")
+    def _on_control(self, event: Any) -> None:
         action = self.control.value
-        if action == "Pause":
-            self._jobs.pause(job.id)
-        elif action == "Resume":
-            self._jobs.resume(job.id)
+        if action == "Resume":
+            self._resume(event)
         else:
-            self._jobs.stop(job.id)
+            job = self.selected_job()
+            if job is None or not job.alive:
+                raise ValueError(f"{action}: select a run that is training now")
+            if action == "Pause":
+                self._jobs.pause(job.id)
+            else:
+                self._jobs.stop(job.id)
         self.poll()
+
+    def _resume(self, event: Any) -> None:
+        """Un-pause the selected run's worker; a run with no live worker (stopped, interrupted,
+        crashed, or from an earlier session) continues from its latest checkpoint in a new one."""
+        job = self.selected_job()
+        if job is not None and job.alive:
+            if job.status == "stopping":
+                raise ValueError(f"Resume: run {job.id} is stopping; resume it once it stopped")
+            self._jobs.resume(job.id)
+            return
+        run_id = self.selected_run_id
+        if run_id is None:
+            raise ValueError("Resume: select a run (the shipped policy does not train)")
+        run = Run(self._runs_dir / run_id)
+        status = run.status().get("status")
+        if status not in RESUMABLE:
+            allowed = f"{', '.join(RESUMABLE[:-1])} or {RESUMABLE[-1]}"
+            raise ValueError(f"Resume: run {run_id} is {status}; only a {allowed} run continues")
+        self._reported.discard(run_id)  # a new worker: report it if it fails too
+        job = self._jobs.resume_run(run)
+        notify(self._server, "Training resumed", f"run {job.id}", client=event.client, seconds=3)
 
     def _on_run_chosen(self, _: Any) -> None:
         if not self._syncing:

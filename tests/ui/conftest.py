@@ -6,12 +6,16 @@ its GUI handlers by assigning to the handles, which is what a browser's message 
 
 from __future__ import annotations
 
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
+import lab.ui.checkpoints
+import lab.ui.editor
 import lab.ui.notify
+import lab.ui.training_panel
 from lab.server import ExperimentConfig, Run, train_config
 from lab.sim import World
 from lab.ui.app import LabApp
@@ -20,9 +24,11 @@ from tests.ui.helpers import TINY, make_server
 
 @pytest.fixture
 def notes(monkeypatch: pytest.MonkeyPatch) -> list[tuple[str, str]]:
-    """Every notification the guarded handlers raise, as (title, body)."""
+    """Every notification the lab shows, as (title, body): the guarded handlers' errors and
+    what the panels tell (a crashed worker, a resumed run...)."""
     seen: list[tuple[str, str]] = []
-    monkeypatch.setattr(lab.ui.notify, "notify", lambda s, t, b, **k: seen.append((t, b)))
+    for module in (lab.ui.notify, lab.ui.training_panel, lab.ui.checkpoints, lab.ui.editor):
+        monkeypatch.setattr(module, "notify", lambda s, t, b, **k: seen.append((t, b)))
     return seen
 
 
@@ -44,5 +50,33 @@ def app(tmp_path: Path) -> Iterator[LabApp]:
         shipped_policy=tmp_path / "missing.pt",
     )
     yield lab_app
+    lab_app.close()
+    server.stop()
+
+
+@pytest.fixture
+def run_app(tiny_run: Run) -> Iterator[LabApp]:
+    """The lab whose runs folder holds the tiny trained run."""
+    server = make_server()
+    lab_app = LabApp(
+        server,
+        World.preset("cluttered"),
+        runs_dir=tiny_run.path.parent,
+        shipped_policy=tiny_run.path / "missing.pt",
+    )
+    yield lab_app
+    lab_app.close()
+    server.stop()
+
+
+@pytest.fixture
+def growing(tiny_run: Run, tmp_path: Path) -> Iterator[tuple[LabApp, Run]]:
+    """The lab on a copy of the tiny run, which the test then "trains" further."""
+    run = Run(shutil.copytree(tiny_run.path, tmp_path / "runs" / "grow"))
+    server = make_server()
+    lab_app = LabApp(
+        server, World.preset("cluttered"), runs_dir=run.path.parent, shipped_policy=tmp_path / "x"
+    )
+    yield lab_app, run
     lab_app.close()
     server.stop()

@@ -1,0 +1,131 @@
+"""Run control from the Train folder, with real workers: pause / resume / stop, continuing a
+stopped or interrupted run, the progress line, and a crashed worker's notification."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from lab.server import Job, Run
+from lab.sim import World
+from lab.ui.app import LabApp
+from tests.ui.helpers import make_server, wait_for
+
+
+def start_td3(app: LabApp, total_steps: int) -> Job:
+    """Start a TD3 run on one env from the form; returns its job."""
+    t = app.training
+    t.algo.value = "td3"
+    t.total_steps.value = total_steps
+    t.num_envs.value = 1
+    t.start_button.value = True
+    (job,) = app.jobs.jobs()
+    return job
+
+
+def control(app: LabApp, action: str) -> None:
+    """Click Pause, Resume or Stop."""
+    app.training.control.value = action
+
+
+def progress_line(app: LabApp) -> str:
+    app.training.poll()
+    return app.training.status_md.content
+
+
+def test_pause_resume_stop_and_resume_a_stopped_run(app: LabApp) -> None:
+    job = start_td3(app, 100_000)  # far more than this test lets it train
+    line = re.compile(
+        rf"\*\*{job.id}\*\*: running · step ([\d,]+) / 100,000 · [\d,]+ steps/s · ETA \d+:\d\d"
+    )
+    wait_for(lambda: line.search(progress_line(app)), 90, "steps, steps/s and an ETA")
+    step = job.progress.step
+    assert app.training.progress.value == pytest.approx(100 * step / 100_000, abs=1.0)
+
+    control(app, "Pause")
+    assert job.status == "paused"
+    wait_for(lambda: app.jobs.progress(job.id).status == "paused", 30, "the worker to pause")
+    held = app.jobs.progress(job.id).step
+    assert ": paused · step" in progress_line(app)
+    control(app, "Resume")
+    wait_for(lambda: app.jobs.progress(job.id).step > held, 30, "training to go on")
+    assert job.status == "running" and ": running · step" in progress_line(app)
+
+    control(app, "Stop")
+    app.jobs.wait(job.id, timeout=60)
+    assert job.status == "stopped" and not job.alive
+    stopped_at = job.run.status()["step"]
+    control(app, "Resume")  # no live worker: a new one continues the run
+    again = app.jobs.get(job.id)
+    assert again is not job and again.alive
+    wait_for(lambda: app.jobs.progress(job.id).step > stopped_at, 90, "the resumed run")
+    assert again.status == "running"
+    control(app, "Stop")
+    app.jobs.wait(job.id, timeout=60)
+    assert again.status == "stopped"
+
+
+@pytest.fixture
+def interrupted(tiny_run: Run, tmp_path: Path) -> Iterator[tuple[LabApp, Run]]:
+    """A lab opened on a runs folder where an earlier session's run was cut off at step 400
+    of 600 (its process killed: status.json still says "running", with a pid long gone)."""
+    run = Run(shutil.copytree(tiny_run.path, tmp_path / "runs" / "cut"))
+    (run.checkpoint_dir / "step_600.pt").unlink()
+    gone = subprocess.Popen(["true"])
+    gone.wait()
+    status = json.loads((run.path / "status.json").read_text())
+    status.update(status="running", step=400, checkpoint_step=400, pid=gone.pid)
+    (run.path / "status.json").write_text(json.dumps(status))
+    server = make_server()
+    app = LabApp(server, World.preset("cluttered"), runs_dir=run.path.parent)
+    yield app, run
+    app.close()
+    server.stop()
+
+
+def test_resume_continues_an_interrupted_run_from_an_earlier_session(
+    interrupted: tuple[LabApp, Run], notes: list[tuple[str, str]]
+) -> None:
+    app, run = interrupted
+    assert run.status()["status"] == "interrupted"
+    app.training.runs.value = run.id
+    assert "not training in this session" in app.training.status_md.content
+    control(app, "Pause")
+    assert notes[-1] == ("Run control", "Pause: select a run that is training now")
+    assert not app.jobs.jobs()
+
+    control(app, "Resume")
+    (job,) = app.jobs.jobs()
+    assert job.id == run.id and notes[-1] == ("Training resumed", f"run {run.id}")
+    app.jobs.wait(job.id, timeout=120)
+    assert job.status == "finished" and job.result["step"] == 600
+    assert run.status()["status"] == "finished"
+    assert [s for s, _ in run.checkpoints()][-1] == 600
+
+    control(app, "Resume")  # a finished run has nothing left to train
+    assert "run cut is finished" in notes[-1][1] and len(app.jobs.jobs()) == 1
+
+
+def test_a_crashed_worker_is_reported_once_with_its_reason(
+    app: LabApp, notes: list[tuple[str, str]]
+) -> None:
+    job = start_td3(app, 400)
+    os.kill(job.process.pid, signal.SIGKILL)
+    wait_for(lambda: app.jobs.get(job.id).status == "failed", 30, "the job to fail")
+    app.training.poll()
+    crashed = [n for n in notes if n[0] == f"Run {job.id} failed"]
+    assert crashed == [
+        (f"Run {job.id} failed", "worker process exited with code -9 without a result")
+    ]
+    app.poll()  # the panels go on; the notification is not repeated
+    assert len([n for n in notes if n[0] == f"Run {job.id} failed"]) == 1
+    assert f"**{job.id}**: failed" in app.training.status_md.content
+    app.player.step_once()  # and the rest of the lab with them
