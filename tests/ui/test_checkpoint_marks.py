@@ -4,29 +4,12 @@ from __future__ import annotations
 
 import itertools
 import shutil
-from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 
 from lab.server import Run
-from lab.sim import World
 from lab.ui.app import LabApp
 from lab.ui.checkpoints import mark_indices, step_label
-from tests.ui.helpers import make_server
-
-
-@pytest.fixture
-def growing(tiny_run: Run, tmp_path: Path) -> Iterator[tuple[LabApp, Run]]:
-    """The lab on a copy of the tiny run, which the test then "trains" further."""
-    run = Run(shutil.copytree(tiny_run.path, tmp_path / "runs" / "grow"))
-    server = make_server()
-    app = LabApp(
-        server, World.preset("cluttered"), runs_dir=run.path.parent, shipped_policy=tmp_path / "x"
-    )
-    yield app, run
-    app.close()
-    server.stop()
 
 
 def marks(app: LabApp) -> list[tuple[float, str]] | None:

@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-import time
 import tomllib
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from lab.server import Run, StochasticPolicy
 from lab.sim import World
@@ -16,38 +13,28 @@ from lab.ui.app import LabApp
 from tests.ui.helpers import make_server
 
 
-@pytest.fixture
-def run_app(tiny_run: Run) -> Iterator[LabApp]:
-    """The lab whose runs folder holds the tiny trained run."""
-    server = make_server()
-    app = LabApp(
-        server,
-        World.preset("cluttered"),
-        runs_dir=tiny_run.path.parent,
-        shipped_policy=tiny_run.path / "missing.pt",
-    )
-    yield app
-    app.close()
-    server.stop()
-
-
-def wait_for(predicate, timeout: float = 60.0, what: str = "") -> None:
-    deadline = time.monotonic() + timeout
-    while not predicate():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.1)
-
-
 def test_start_a_tiny_run_from_the_form(app: LabApp) -> None:
+    """Every field of the form reaches the started run's config.toml."""
     t = app.training
     t.algo.value = "td3"
     t.total_steps.value = 400
     t.num_envs.value = 1
+    t.reward.value = "thesis"
+    assert t.weights["progress"].value == 30.0 and t.weights["time"].value == 0.0  # its weights
+    t.weights["progress"].value = 12.5
+    t.weights["proximity"].value = -0.3
+    t.lr.value = 1e-3
+    t.batch.value = 64
+    t.seed.value = 7
     t.start_button.value = True
     jobs = app.jobs.jobs()
     assert len(jobs) == 1 and t.selected_run_id == jobs[0].id
-    cfg = jobs[0].run.config
-    assert cfg.algo.name == "td3" and cfg.train.total_steps == 400
+    cfg = Run(jobs[0].run.path).config  # read back from the run folder
+    assert cfg.algo.name == "td3" and cfg.train.total_steps == 400 and cfg.train.num_envs == 1
+    assert cfg.reward.preset == "thesis"
+    assert cfg.reward.weights == {"progress": 12.5, "proximity": -0.3}  # only what was changed
+    assert cfg.algo.hparams == {"learning_rate": 1e-3, "batch_size": 64}
+    assert cfg.train.seed == 7 and jobs[0].run.seed == 7
     assert cfg.make_world().to_dict() == app.doc.world.to_dict()  # the edited world is saved
     assert cfg.env.previous_action is True  # the box starts ticked, like the config's default
     t.control.value = "Stop"
@@ -120,18 +107,6 @@ def test_curves_show_the_runs_rows_and_a_comparison(run_app: LabApp, tiny_run: R
     assert np.allclose(app.curves.return_plot.data[3], smooth)
     steps, success, _ = app.curves.success_plot.data
     assert len(steps) == len(tiny_run.evals()) and ((success >= 0) & (success <= 1)).all()
-
-
-def test_evaluate_here_reports_rates_in_the_edited_world(run_app: LabApp, tiny_run: Run) -> None:
-    app = run_app
-    app.training.runs.value = tiny_run.id
-    app.policy.episodes.value = 4
-    app.policy.eval_button.value = True
-    wait_for(lambda: app.policy.last_result is not None, what="evaluation")
-    res = app.policy.last_result
-    assert res["episodes"] == 4
-    assert res["success_rate"] + res["collision_rate"] + res["timeout_rate"] == pytest.approx(1)
-    assert "goal" in app.policy.eval_md.content
 
 
 def test_missing_shipped_policy_leaves_the_robot_standing(app: LabApp, tmp_path: Path) -> None:

@@ -2,33 +2,67 @@
 
 from __future__ import annotations
 
+import contextlib
+import itertools
+import threading
 import time
+from collections.abc import Iterator
 
 import pytest
 
 from lab.sim import World
+from lab.ui.app import LabApp
 from lab.ui.playback import Frame, Player
 from tests.ui.helpers import Seeker, Straight
 
 
-def run_for(player: Player, seconds: float) -> None:
-    player.start()
-    player.play()
-    time.sleep(seconds)
-    player.pause()
+def test_view_updates_at_20_hz_or_more_while_playing_each_frame_in_one_batch(
+    app: LabApp, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Timed on the app's own drawing path (the scene updates of every frame, handed to
+    viser), and each frame's robot and trail updates go out in one ``server.atomic()`` block
+    of their own."""
+    current = threading.local()  # the atomic block open on this thread
+    numbers = itertools.count(1)
+    atomic = app.server.atomic
 
+    @contextlib.contextmanager
+    def numbered() -> Iterator[None]:
+        outer = getattr(current, "block", None)
+        current.block = outer or next(numbers)  # viser merges nested blocks into the outer one
+        try:
+            with atomic():
+                yield
+        finally:
+            current.block = outer
 
-def test_view_updates_at_20_hz_or_more_while_playing() -> None:
-    frames: list[float] = []
-    player = Player(World.preset("cluttered"), render=lambda f: frames.append(time.monotonic()))
-    player.set_policy(Seeker(), "seeker")
-    try:
-        run_for(player, 1.5)
-    finally:
-        player.close()
-    rate = (len(frames) - 1) / (frames[-1] - frames[0])
+    calls: list[tuple[str, float, int | None]] = []  # (what, when, in which block)
+
+    def spy(name: str) -> None:
+        draw = getattr(app.view, name)
+
+        def drawn(*args: object, **kwargs: object) -> None:
+            calls.append((name, time.monotonic(), getattr(current, "block", None)))
+            draw(*args, **kwargs)
+
+        monkeypatch.setattr(app.view, name, drawn)
+
+    monkeypatch.setattr(app.server, "atomic", numbered)
+    spy("draw_robot")
+    spy("trail_add")
+    app.player.set_policy(Seeker(), "seeker")
+    app.start()
+    time.sleep(1.5)
+    app.player.pause()
+    time.sleep(0.2)  # let the frame being drawn finish
+    robot = [(t, block) for name, t, block in calls if name == "draw_robot"]
+    trail = [block for name, _, block in calls if name == "trail_add"]
+    rate = (len(robot) - 1) / (robot[-1][0] - robot[0][0])
     assert rate >= 20.0, f"{rate:.1f} Hz"
-    assert len(frames) >= 30
+    assert len(robot) >= 30
+    assert all(block is not None for _, block in robot), "a frame drawn outside server.atomic()"
+    assert [block for _, block in robot] == trail, "a frame's robot and trail in two batches"
+    assert len({block for _, block in robot}) == len(robot), "two frames in one batch"
 
 
 def test_a_policy_that_drives_into_a_wall_is_counted_as_a_collision() -> None:

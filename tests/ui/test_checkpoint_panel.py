@@ -1,0 +1,89 @@
+"""The Policy folder, driven without a browser: "Latest", "Follow latest" and "Evaluate here"."""
+
+from __future__ import annotations
+
+import math
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from lab.server import Run
+from lab.sim import World
+from lab.ui.app import SHIPPED_POLICY, LabApp
+from tests.ui.helpers import make_server, wait_for
+
+
+def driving(app: LabApp) -> str:
+    """The checkpoint file that drives now."""
+    return app.player.policy_name.rpartition(":")[2]
+
+
+def test_latest_jumps_back_to_the_newest_checkpoint(run_app: LabApp, tiny_run: Run) -> None:
+    app = run_app
+    app.training.runs.value = tiny_run.id
+    steps = tiny_run.checkpoints()
+    app.policy.slider.value = 0
+    assert driving(app) == steps[0][1].name
+    app.policy.jump.value = "Latest"
+    assert driving(app) == steps[-1][1].name
+    assert app.policy.slider.value == len(steps) - 1
+    assert "(latest)" in app.policy.driving_md.content
+
+
+def test_with_follow_latest_off_a_new_checkpoint_does_not_take_over(
+    growing: tuple[LabApp, Run],
+) -> None:
+    app, run = growing
+    app.training.runs.value = run.id
+    newest = run.latest_checkpoint()
+    app.policy.follow.value = False
+    shutil.copy(newest, run.checkpoint_dir / "step_800.pt")  # training goes on
+    app.policy.poll()
+    assert driving(app) == newest.name  # still the one that drove
+    assert app.policy.slider.max == len(run.checkpoints()) - 1  # but the slider offers it
+    assert app.policy.slider.value == len(run.checkpoints()) - 2
+    app.policy.follow.value = True
+    shutil.copy(newest, run.checkpoint_dir / "step_1000.pt")
+    app.policy.poll()
+    assert driving(app) == "step_1000.pt"
+
+
+@pytest.fixture
+def shipped_app(tmp_path: Path) -> Iterator[LabApp]:
+    """The lab on the empty world with the shipped policy driving."""
+    server = make_server()
+    lab_app = LabApp(server, World.preset("empty"), runs_dir=tmp_path / "runs")
+    yield lab_app
+    lab_app.close()
+    server.stop()
+
+
+def evaluate_here(app: LabApp, episodes: int) -> dict:
+    app.policy.last_result = None
+    app.policy.episodes.value = episodes
+    app.policy.eval_button.value = True
+    wait_for(lambda: app.policy.last_result is not None, 60, "the evaluation")
+    return app.policy.last_result
+
+
+def test_evaluate_here_runs_in_the_world_as_edited(shipped_app: LabApp) -> None:
+    """The shipped policy reaches an open goal; walled off through the editor, it cannot,
+    and the rates "Evaluate here" reports say so."""
+    app = shipped_app
+    assert app.player.policy_name == f"shipped:{SHIPPED_POLICY.name}"
+    app.editor.random_start_goal.value = False  # the fixed pair: (-1, 0) to (1, 1)
+    open_goal = evaluate_here(app, 4)
+    assert open_goal["episodes"] == 4 and open_goal["success_rate"] >= 0.75, open_goal
+    assert "goal 100%" in app.policy.eval_md.content or "goal 75%" in app.policy.eval_md.content
+
+    gx, gy = app.doc.data["goal"]["x"], app.doc.data["goal"]["y"]
+    for x, y, yaw in [(0, -1, 0), (0, 1, 0), (-1, 0, math.pi / 2), (1, 0, math.pi / 2)]:
+        x, y = gx + 0.45 * x, gy + 0.45 * y
+        app.editor.add_at("segment", x, 0.0)  # an 0.8 m wall, along x, in the open...
+        app.editor.drag_to(x, y, yaw)  # ...then put round the goal
+    walled = evaluate_here(app, 4)
+    assert walled["success_rate"] == 0.0, walled
+    assert walled["collision_rate"] + walled["timeout_rate"] == pytest.approx(1.0)
+    assert "goal 0%" in app.policy.eval_md.content

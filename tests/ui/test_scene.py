@@ -1,0 +1,113 @@
+"""The 3D scene the app draws, read from the viser scene nodes a page is sent: walls, floor,
+obstacles, robot, start and goal, LiDAR rays, the trail and the outcome label."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lab.ui.app import LabApp
+from lab.ui.scene import TRAIL_NEW, TRAIL_OLD, WALL_THICKNESS, ray_colors
+from lab.ui.shapes import yaw_quaternion
+from tests.ui.helpers import Seeker, node
+
+
+def xy_extent(mesh) -> np.ndarray:
+    """Width and depth (m) of a mesh node's vertices on the floor plane."""
+    v = np.asarray(mesh.vertices)[:, :2]
+    return v.max(axis=0) - v.min(axis=0)
+
+
+def test_the_arena_floor_and_every_obstacle_are_drawn(app: LabApp) -> None:
+    data = app.doc.data
+    width, height = data["arena"]["width"], data["arena"]["height"]
+    floor = node(app, "/world/floor")
+    assert (floor.width, floor.height) == pytest.approx(
+        (width + 2 * WALL_THICKNESS, height + 2 * WALL_THICKNESS)
+    )
+    walls = [node(app, f"/world/walls/{k}") for k in range(4)]
+    xs = sorted(abs(w.position[0]) for w in walls)
+    ys = sorted(abs(w.position[1]) for w in walls)
+    assert xs[-1] == pytest.approx((width + WALL_THICKNESS) / 2)  # east and west, just outside
+    assert ys[-1] == pytest.approx((height + WALL_THICKNESS) / 2)  # north and south
+    obstacles = data["obstacles"]
+    assert len(obstacles) >= 2
+    for i, ob in enumerate(obstacles):
+        mesh = node(app, f"/world/obstacles/{i}")
+        assert tuple(mesh.position[:2]) == pytest.approx((ob["x"], ob["y"]))
+        if ob["kind"] == "circle":
+            assert xy_extent(mesh) == pytest.approx([2 * ob["radius"]] * 2, rel=0.01)
+        if ob["kind"] == "box":
+            assert xy_extent(mesh) == pytest.approx([ob["width"], ob["height"]])
+            assert np.allclose(mesh.wxyz, yaw_quaternion(ob.get("yaw", 0.0)))
+    with pytest.raises(KeyError):
+        node(app, f"/world/obstacles/{len(obstacles)}")
+
+
+def test_the_robot_its_heading_start_goal_and_rays_coloured_by_range(app: LabApp) -> None:
+    app.player.step_once()
+    x, y, yaw = app.player.env.pose
+    robot = node(app, "/robot")
+    assert tuple(robot.position[:2]) == pytest.approx((x, y), abs=1e-5)
+    assert np.allclose(robot.wxyz, yaw_quaternion(yaw), atol=1e-5)
+    radius = app.player.robot_radius
+    assert xy_extent(node(app, "/robot/body")) == pytest.approx([2 * radius] * 2, rel=0.01)
+    assert node(app, "/robot/heading").position[0] > 0  # a mark at the front of the body
+
+    gx, gy = app.player.env.goal
+    goal = node(app, "/world/goal")
+    assert goal.visible and tuple(goal.position[:2]) == pytest.approx((gx, gy), abs=1e-5)
+    assert node(app, "/world/start").visible  # cluttered samples it: where this episode began
+
+    rays = node(app, "/robot/rays")
+    beams = len(app.player.env.unwrapped.beam_angles)
+    assert rays.points.shape == (beams, 2, 3)  # one segment per beam, all of them
+    lengths = np.linalg.norm(rays.points[:, 1, :2] - rays.points[:, 0, :2], axis=1)
+    assert lengths.max() - lengths.min() > 0.5  # near walls and obstacles, and far ones
+    assert np.array_equal(rays.colors, ray_colors(lengths, 0.12, 3.5))
+    near, far = rays.colors[lengths.argmin(), 0], rays.colors[lengths.argmax(), 0]
+    assert near[0] > far[0] and near[1] < far[1]  # red when near, green when far
+
+    scan = rays.points.copy()
+    app.player.set_policy(Seeker(), "seeker")
+    for _ in range(10):
+        app.player.step_once()
+    assert not np.allclose(node(app, "/robot/rays").points, scan)  # each frame's own scan
+
+
+def test_the_rays_toggle_hides_and_shows_the_beams(app: LabApp) -> None:
+    app.player.step_once()
+    app.playback.rays.value = False
+    assert not node(app, "/robot/rays").visible
+    app.player.step_once()  # a new frame keeps them hidden
+    assert not node(app, "/robot/rays").visible
+    app.playback.rays.value = True
+    assert node(app, "/robot/rays").visible
+
+
+def test_the_trail_follows_the_episode_fading_and_restarts_with_the_next(app: LabApp) -> None:
+    app.player.set_policy(Seeker(), "seeker")
+    app.player.reset_episode()
+    for _ in range(30):
+        app.player.step_once()
+    trail = node(app, "/world/trail")
+    assert trail.visible and len(trail.points) >= 5
+    x, y, _ = app.player.env.pose
+    assert tuple(trail.points[-1, 1, :2]) == pytest.approx((x, y), abs=1e-5)  # up to the robot
+    assert np.allclose(trail.points[1:, 0], trail.points[:-1, 1])  # one connected path
+    assert np.array_equal(trail.colors[-1, 1], TRAIL_NEW.astype(np.uint8))  # newest: strong
+    assert np.array_equal(trail.colors[0, 0], TRAIL_OLD.astype(np.uint8))  # oldest: faded
+    app.player.reset_episode()
+    assert not node(app, "/world/trail").visible  # a new episode starts a new trail
+
+
+def test_an_episode_that_ends_shows_its_outcome_until_the_next_begins(app: LabApp) -> None:
+    app.player.set_policy(None, "none", {"max_episode_steps": 5})  # stands still: a timeout
+    for _ in range(5):
+        app.player.step_once()
+    label = node(app, "/world/outcome")
+    assert label.text == "TIMEOUT"
+    assert tuple(label.position[:2]) == pytest.approx(app.player.env.pose[:2], abs=1e-5)
+    app.player.reset_episode()
+    with pytest.raises(KeyError):
+        node(app, "/world/outcome")
