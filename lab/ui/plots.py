@@ -1,16 +1,23 @@
 """Live curves (uPlot): episodic return and evaluation success rate against steps.
 
-`Curves` follows one run (plus, optionally, one other run to compare with). Each `poll` reads only
-the rows appended since the last one (lab.server's ``MetricTail``; a resumed run that rewrote its
-files starts over) and resends the plot data only when something arrived, so the app can poll a
-few times per second cheaply. The return plot shows every episode's return as dots and an
-exponential moving average as a line; the comparison run's smoothed curve is resampled onto the
-same steps, because uPlot's aligned mode needs one shared x axis.
+`Curves` follows one run, the selected one, and overlays any number of others: each run under
+the runs folder has a checkbox in "Compare with", and every ticked run adds its smoothed return
+and its success rate to the plots, over its own whole range of steps (a longer or a shorter run
+is shown as far as it goes). Each `poll` reads only the rows appended since the last one
+(lab.server's ``MetricTail``; a resumed run that rewrote its files starts over) and resends the
+plot data only when something arrived, so the app can poll a few times per second cheaply. The
+return plot shows every episode's return as dots and an exponential moving average as a line.
+
+uPlot's aligned mode has one x axis for all series, so the runs' steps are merged into one
+sorted axis (`overlay`): each curve has its values at its own steps and NaN at the others',
+which uPlot leaves out of its dots and bridges in its lines.
 """
 
 from __future__ import annotations
 
 import logging
+import threading
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,7 +30,17 @@ from lab.server import MetricTail, Run
 log = logging.getLogger(__name__)
 
 SMOOTHING = 0.1  # EMA weight of the newest episode
-NONE = "none"
+RETURN_COLOR = (30, 90, 230)
+SUCCESS_COLOR = (40, 170, 80)
+#: Line colours of the compared runs, in the order they are ticked (then round again).
+COMPARE_COLORS = (
+    (230, 120, 30),
+    (150, 60, 200),
+    (20, 160, 170),
+    (200, 50, 90),
+    (120, 110, 40),
+    (90, 90, 90),
+)
 
 
 def ema(values: np.ndarray, alpha: float = SMOOTHING) -> np.ndarray:
@@ -35,6 +52,26 @@ def ema(values: np.ndarray, alpha: float = SMOOTHING) -> np.ndarray:
         weight = (1 - alpha) * weight + alpha
         out[i] = acc / weight
     return out
+
+
+def overlay(blocks: Sequence[tuple[np.ndarray, Sequence[np.ndarray]]]) -> tuple[np.ndarray, ...]:
+    """uPlot data for curves sampled at different steps: ``blocks`` is (steps, [values...]) per
+    run; the result is every block's steps, sorted (stable: repeated steps all stay), then one
+    column per value array with its values at its own block's steps and NaN elsewhere."""
+    x = np.concatenate([steps for steps, _ in blocks])
+    order = np.argsort(x, kind="stable")
+    columns, start = [], 0
+    for steps, values in blocks:
+        for y in values:
+            column = np.full(len(x), np.nan)
+            column[start : start + len(steps)] = y
+            columns.append(column[order])
+        start += len(steps)
+    return (x[order], *columns)
+
+
+def _rgb(color: tuple[int, int, int], alpha: float = 1.0) -> str:
+    return f"rgba({color[0]},{color[1]},{color[2]},{alpha})"
 
 
 @dataclass
@@ -52,121 +89,167 @@ class _Series:
             self.x, self.y = np.zeros(0), np.zeros(0)
         if rows.empty or column not in rows:
             return self.tail.rewound
-        rows = rows.sort_values("step")
+        rows = rows.sort_values("step", kind="stable")  # episodes ending together: file order
         self.x = np.concatenate([self.x, rows["step"].to_numpy(dtype=np.float64)])
         self.y = np.concatenate([self.y, rows[column].to_numpy(dtype=np.float64)])
         return True
 
 
+@dataclass
+class _Curves:
+    """One run's two series: episode returns and evaluation success rates."""
+
+    returns: _Series
+    success: _Series
+
+    @classmethod
+    def of(cls, run: Run) -> _Curves:
+        return cls(_Series(run.tail("episodes")), _Series(run.tail("evals")))
+
+    def update(self) -> tuple[bool, bool]:
+        """Read new rows: (returns changed, success rates changed)."""
+        return self.returns.update("return"), self.success.update("success_rate")
+
+
 class Curves:
-    """The "Curves" folder: return and success-rate plots for the selected run."""
+    """The "Curves" folder: return and success-rate plots of the selected run and of the runs
+    ticked in "Compare with". Safe to call from the poller and from GUI handlers at once."""
 
     def __init__(self, server: viser.ViserServer) -> None:
+        self._server = server
+        self._lock = threading.RLock()
+        self.compare: dict[str, viser.GuiCheckboxHandle] = {}  # run id -> its checkbox
+        self._runs: dict[str, Run] = {}
+        self._shown: _Curves | None = None
+        self._compared: dict[str, _Curves] = {}  # ticked run id -> its curves, in tick order
         gui = server.gui
         with gui.add_folder("Curves"):
-            self.compare = gui.add_dropdown("Compare with", (NONE,), initial_value=NONE)
+            self.compare_folder = gui.add_folder("Compare with", expand_by_default=False)
             self.return_plot = gui.add_uplot(
-                data=(np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0)),
-                series=(
-                    up.Series(label="step"),
-                    up.Series(
-                        label="return",
-                        stroke="rgba(30,90,230,0.35)",
-                        width=0,
-                        points={"show": True, "size": 3},
-                    ),
-                    up.Series(label="smoothed", stroke="rgb(30,90,230)", width=2),
-                    up.Series(label="compare", stroke="rgb(230,120,30)", width=2),
-                ),
+                data=(np.zeros(0),) * 3,
+                series=self._return_series(),
                 title="Episodic return",
                 scales={"x": up.Scale(time=False)},
                 aspect=1.6,
             )
             self.success_plot = gui.add_uplot(
-                data=(np.zeros(0), np.zeros(0), np.zeros(0)),
-                series=(
-                    up.Series(label="step"),
-                    up.Series(
-                        label="success",
-                        stroke="rgb(40,170,80)",
-                        width=2,
-                        points={"show": True, "size": 5},
-                    ),
-                    up.Series(label="compare", stroke="rgb(230,120,30)", width=2),
-                ),
+                data=(np.zeros(0),) * 2,
+                series=self._success_series(),
                 title="Evaluation success rate",
                 scales={"x": up.Scale(time=False), "y": up.Scale(range=(0.0, 1.0))},
                 aspect=1.6,
             )
-        self._runs: dict[str, Run] = {}
-        self._run: Run | None = None
-        self._episodes: _Series | None = None
-        self._evals: _Series | None = None
-        self._cmp_id = NONE
-        self._cmp_episodes: _Series | None = None
-        self._cmp_evals: _Series | None = None
-        self.compare.on_update(lambda _: self._set_compare(self.compare.value))
 
     @property
     def points(self) -> int:
-        """How many episode returns the page was last sent (tests watch this grow).
+        """How many episode returns of the selected run the page was last sent (tests watch
+        this grow).
 
         Read from the plot's data, not from the series being read: ``poll`` runs on the app's
         thread and extends the series before it sends them, so the series can be ahead."""
-        return len(self.return_plot.data[0])
+        return int(np.count_nonzero(~np.isnan(self.return_plot.data[1])))
+
+    @property
+    def compared(self) -> list[str]:
+        """The ids of the runs overlaid now, in the order they were ticked."""
+        return list(self._compared)
 
     def set_runs(self, runs: dict[str, Run]) -> None:
-        """The runs that can be compared against (by id)."""
-        self._runs = runs
-        options = (NONE, *runs)
-        if tuple(self.compare.options) != options:
-            self.compare.options = options
+        """The runs that can be compared (by id): one checkbox each, in the runs' order."""
+        with self._lock:
+            self._runs = runs
+            gone = [r for r in self.compare if r not in runs]
+            for run_id in gone:
+                self.compare.pop(run_id).remove()
+            with self.compare_folder:
+                for run_id in runs:
+                    if run_id not in self.compare:
+                        self.compare[run_id] = self._checkbox(run_id)
+            if any(self._compared.pop(run_id, None) for run_id in gone):
+                self._redraw()
+
+    def _checkbox(self, run_id: str) -> viser.GuiCheckboxHandle:
+        box = self._server.gui.add_checkbox(run_id, False)
+        box.on_update(lambda _: self.set_compared(run_id, bool(box.value)))
+        return box
 
     def show(self, run: Run | None) -> None:
-        """Follow ``run`` from its first row (None: empty plots)."""
-        self._run = run
-        self._episodes = _Series(run.tail("episodes")) if run is not None else None
-        self._evals = _Series(run.tail("evals")) if run is not None else None
-        self.poll(force=True)
+        """Follow ``run`` from its first row (None: only the compared runs)."""
+        with self._lock:
+            self._shown = _Curves.of(run) if run is not None else None
+            self.poll(force=True)
 
-    def _set_compare(self, run_id: str) -> None:
-        self._cmp_id = run_id
-        run = self._runs.get(run_id)
-        self._cmp_episodes = _Series(run.tail("episodes")) if run is not None else None
-        self._cmp_evals = _Series(run.tail("evals")) if run is not None else None
-        self.poll(force=True)
+    def set_compared(self, run_id: str, on: bool) -> None:
+        """Overlay run ``run_id`` (from its first row) or take it off the plots."""
+        with self._lock:
+            run = self._runs.get(run_id)
+            if on and run is not None and run_id not in self._compared:
+                self._compared[run_id] = _Curves.of(run)
+            elif not on:
+                self._compared.pop(run_id, None)
+            self._redraw()
+
+    def _redraw(self) -> None:
+        """Send both plots' series (one per compared run) and their data from the first row."""
+        with self._server.atomic():  # series and data change together in the page
+            self.return_plot.series = self._return_series()
+            self.success_plot.series = self._success_series()
+            self.poll(force=True)
 
     def poll(self, force: bool = False) -> None:
         """Read new metric rows and redraw the plots that changed."""
-        changed_ret = _update(self._episodes, "return") | _update(self._cmp_episodes, "return")
-        changed_ok = _update(self._evals, "success_rate") | _update(self._cmp_evals, "success_rate")
-        if changed_ret or force:
-            self.return_plot.data = self._return_data()
-        if changed_ok or force:
-            self.success_plot.data = self._success_data()
+        with self._lock:
+            changed_ret, changed_ok = force, force
+            for curves in (self._shown, *self._compared.values()):
+                if curves is not None:
+                    ret, ok = curves.update()
+                    changed_ret, changed_ok = changed_ret | ret, changed_ok | ok
+            if changed_ret:
+                self.return_plot.data = self._return_data()
+            if changed_ok:
+                self.success_plot.data = self._success_data()
+
+    # --- series and data, one column per series ----------------------------------------
+
+    def _compare_series(self) -> list[up.Series]:
+        return [
+            up.Series(label=run_id, stroke=_rgb(COMPARE_COLORS[i % len(COMPARE_COLORS)]), width=2)
+            for i, run_id in enumerate(self._compared)
+        ]
+
+    def _return_series(self) -> tuple[up.Series, ...]:
+        return (
+            up.Series(label="step"),
+            up.Series(
+                label="return",
+                stroke=_rgb(RETURN_COLOR, 0.35),
+                width=0,
+                points={"show": True, "size": 3},
+            ),
+            up.Series(label="smoothed", stroke=_rgb(RETURN_COLOR), width=2),
+            *self._compare_series(),
+        )
+
+    def _success_series(self) -> tuple[up.Series, ...]:
+        return (
+            up.Series(label="step"),
+            up.Series(
+                label="success",
+                stroke=_rgb(SUCCESS_COLOR),
+                width=2,
+                points={"show": True, "size": 5},
+            ),
+            *self._compare_series(),
+        )
 
     def _return_data(self) -> tuple[np.ndarray, ...]:
-        s = self._episodes
-        if s is None or len(s.x) == 0:
-            return (np.zeros(0),) * 4
-        return (s.x, s.y, ema(s.y), _resampled(self._cmp_episodes, s.x, smooth=True))
+        s = self._shown.returns if self._shown is not None else None
+        main = (s.x, [s.y, ema(s.y)]) if s is not None else (np.zeros(0), [np.zeros(0)] * 2)
+        others = [(c.returns.x, [ema(c.returns.y)]) for c in self._compared.values()]
+        return overlay([main, *others])
 
     def _success_data(self) -> tuple[np.ndarray, ...]:
-        s = self._evals
-        if s is None or len(s.x) == 0:
-            return (np.zeros(0),) * 3
-        return (s.x, s.y, _resampled(self._cmp_evals, s.x, smooth=False))
-
-
-def _update(series: _Series | None, column: str) -> bool:
-    return series.update(column) if series is not None else False
-
-
-def _resampled(series: _Series | None, x: np.ndarray, smooth: bool) -> np.ndarray:
-    """The comparison run's curve at steps ``x`` (its last value beyond its end; NaN if none)."""
-    if series is None or len(series.x) == 0:
-        return np.full(len(x), np.nan)
-    y = ema(series.y) if smooth else series.y
-    out = np.interp(x, series.x, y)
-    out[x < series.x[0]] = np.nan
-    return out
+        s = self._shown.success if self._shown is not None else None
+        main = (s.x, [s.y]) if s is not None else (np.zeros(0), [np.zeros(0)])
+        others = [(c.success.x, [c.success.y]) for c in self._compared.values()]
+        return overlay([main, *others])

@@ -95,20 +95,6 @@ def test_checkpoint_slider_changes_the_playing_policy(run_app: LabApp, tiny_run:
     assert isinstance(app.player.policy, StochasticPolicy)
 
 
-def test_curves_show_the_runs_rows_and_a_comparison(run_app: LabApp, tiny_run: Run) -> None:
-    app = run_app
-    app.training.runs.value = tiny_run.id
-    episodes = tiny_run.episodes()
-    assert app.curves.points == len(episodes) > 0
-    _, raw, smooth, compare = app.curves.return_plot.data
-    assert np.array_equal(raw, episodes.sort_values("step")["return"].to_numpy())
-    assert smooth[0] == raw[0] and np.isnan(compare).all()
-    app.curves.compare.value = tiny_run.id
-    assert np.allclose(app.curves.return_plot.data[3], smooth)
-    steps, success, _ = app.curves.success_plot.data
-    assert len(steps) == len(tiny_run.evals()) and ((success >= 0) & (success <= 1)).all()
-
-
 def test_missing_shipped_policy_leaves_the_robot_standing(app: LabApp, tmp_path: Path) -> None:
     assert app.player.policy is None
     assert "No shipped policy" in app.policy.driving_md.content

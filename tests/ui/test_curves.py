@@ -1,0 +1,100 @@
+"""The Curves folder: the selected run's return and success-rate plots, and any number of other
+runs overlaid, each over its whole range of steps."""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from lab.server import Run
+from lab.sim import World
+from lab.ui.app import LabApp
+from lab.ui.plots import ema, overlay
+from tests.ui.helpers import make_server
+
+
+def stretched(source: Run, path: Path, factor: float) -> Run:
+    """A copy of ``source`` whose rows sit at ``factor`` times the steps: a longer (or a
+    shorter) run with the same curves."""
+    run = Run(shutil.copytree(source.path, path))
+    for table in ("episodes", "evals"):
+        csv = run.path / f"{table}.csv"
+        rows = pd.read_csv(csv)
+        rows["step"] = (rows["step"] * factor).astype(int)
+        rows.to_csv(csv, index=False)
+    return run
+
+
+@pytest.fixture
+def three(tiny_run: Run, tmp_path: Path) -> Iterator[tuple[LabApp, Run, Run, Run]]:
+    """The lab on a runs folder with the tiny run, one ten times as long, one half as long."""
+    runs = tmp_path / "runs"
+    base = Run(shutil.copytree(tiny_run.path, runs / "base"))
+    long, short = stretched(base, runs / "long", 10), stretched(base, runs / "short", 0.5)
+    server = make_server()
+    app = LabApp(server, World.preset("cluttered"), runs_dir=runs, shipped_policy=runs / "x.pt")
+    yield app, base, long, short
+    app.close()
+    server.stop()
+
+
+def column(app: LabApp, plot: str, label: str) -> tuple[np.ndarray, np.ndarray]:
+    """(steps, values) of the series labelled ``label``, where it has values."""
+    handle = getattr(app.curves, plot)
+    labels = [s["label"] for s in handle.series]
+    x, y = handle.data[0], handle.data[labels.index(label)]
+    keep = ~np.isnan(y)
+    return x[keep], y[keep]
+
+
+def test_the_selected_runs_returns_and_success_rates(three) -> None:
+    app, base, _, _ = three
+    app.training.runs.value = base.id
+    episodes = base.episodes().sort_values("step", kind="stable")
+    assert app.curves.points == len(episodes) > 0
+    steps, raw = column(app, "return_plot", "return")
+    assert np.array_equal(steps, episodes["step"]) and np.array_equal(raw, episodes["return"])
+    assert np.allclose(column(app, "return_plot", "smoothed")[1], ema(raw))
+    steps, success = column(app, "success_plot", "success")
+    assert len(steps) == len(base.evals()) and ((success >= 0) & (success <= 1)).all()
+
+
+def test_several_runs_overlay_each_over_its_whole_range(three) -> None:
+    app, base, long, short = three
+    app.training.runs.value = base.id
+    assert set(app.curves.compare) == {base.id, long.id, short.id}  # one checkbox per run
+    app.curves.compare[long.id].value = True
+    app.curves.compare[short.id].value = True
+    assert app.curves.compared == [long.id, short.id]
+    labels = [s["label"] for s in app.curves.return_plot.series]
+    assert labels == ["step", "return", "smoothed", long.id, short.id]
+    for run in (long, short):
+        episodes = run.episodes().sort_values("step", kind="stable")
+        steps, smooth = column(app, "return_plot", run.id)
+        assert np.array_equal(steps, episodes["step"])  # all of it, not cut to base's range
+        assert np.allclose(smooth, ema(episodes["return"].to_numpy()))
+        steps, success = column(app, "success_plot", run.id)
+        evals = run.evals()
+        assert np.array_equal(steps, evals["step"]) and np.array_equal(
+            success, evals["success_rate"]
+        )
+    assert column(app, "return_plot", long.id)[0].max() > 5 * base.episodes()["step"].max()
+    assert app.curves.points == len(base.episodes())  # the selected run's dots are its own
+
+    app.curves.compare[long.id].value = False
+    labels = [s["label"] for s in app.curves.success_plot.series]
+    assert labels == ["step", "success", short.id]
+    assert len(app.curves.success_plot.data) == len(labels)
+
+
+def test_overlay_puts_each_curve_at_its_own_steps() -> None:
+    x, a, b = overlay([(np.array([0.0, 2.0, 2.0]), [np.array([1.0, 2.0, 3.0])]),
+                       (np.array([1.0, 2.0]), [np.array([10.0, 20.0])])])  # fmt: skip
+    assert np.array_equal(x, [0, 1, 2, 2, 2])  # repeated steps all stay
+    assert np.array_equal(a, [1, np.nan, 2, 3, np.nan], equal_nan=True)
+    assert np.array_equal(b, [np.nan, 10, np.nan, np.nan, 20], equal_nan=True)
