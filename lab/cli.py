@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import signal
 import sys
 from collections.abc import Callable, Sequence
@@ -143,9 +144,19 @@ def _run_train(args: argparse.Namespace) -> int:
                             resume=args.resume, runs_dir=args.runs_dir, jobs=args.jobs,
                             overrides=args.set)  # fmt: skip
     for r in results:
-        best = "-" if r["best_success_rate"] is None else f"{r['best_success_rate']:.3f}"
-        print(f"{r['run']}: {r['status']} at step {r['step']}, best success {best} ({r['path']})")
+        print(f"{r['run']}: {r['status']} at step {r['step']}, {_best(r)} ({r['path']})")
     return 0 if all(r["status"] == "finished" for r in results) else 1
+
+
+def _best(result: dict) -> str:
+    """The best evaluation of a `lab train` result: its success rate, or for a Gymnasium env
+    (no success rate, NaN) its mean return."""
+    success = result["best_success_rate"]
+    if success is None:
+        return "best success -"
+    if math.isnan(success):
+        return f"best return {result['best_mean_return']:.4g}"
+    return f"best success {success:.3f}"
 
 
 def _add_eval(sub: argparse._SubParsersAction) -> None:

@@ -101,21 +101,22 @@ def load_policy(path: str | Path, deterministic: bool = True):
 
 
 def build_agent(cfg: ExperimentConfig):
-    """A fresh agent for ``cfg``'s algorithm, spaces (from a NavEnv of its settings) and seed."""
+    """A fresh agent for ``cfg``'s algorithm, spaces (from an env of its settings: the
+    navigation env or its Gymnasium env) and seed."""
     from lab.algos import make_agent
-    from lab.sim import NavEnv
 
-    env = NavEnv(world=cfg.make_world(), **cfg.env_kwargs())
-    agent = make_agent(
-        cfg.algo.name,
-        env.observation_space,
-        env.action_space,
-        num_envs=cfg.train.num_envs,
-        seed=cfg.train.seed,
-        **cfg.algo.hparams,
-    )
-    env.close()
-    return agent
+    env = cfg.make_eval_env()
+    try:
+        return make_agent(
+            cfg.algo.name,
+            env.observation_space,
+            env.action_space,
+            num_envs=cfg.train.num_envs,
+            seed=cfg.train.seed,
+            **cfg.algo.hparams,
+        )
+    finally:
+        env.close()
 
 
 def _rebuild_agent(state: dict[str, Any]):

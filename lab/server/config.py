@@ -4,6 +4,10 @@ One `ExperimentConfig` says everything a run needs — world, robot, LiDAR, epis
 reward, algorithm hyper-parameters and the training schedule — so a run folder's `config.toml`
 reproduces the run. Every table rejects unknown keys, and every error is one line that names the
 dotted key and what is allowed (`ConfigError`, a `ValueError`, so the CLI prints it cleanly).
+
+With `env.id` the experiment runs a Gymnasium env instead of the navigation env
+(lab.server.gym_env): then only the env, algorithm and schedule apply, and navigation settings
+given explicitly are errors.
 """
 
 from __future__ import annotations
@@ -31,6 +35,14 @@ from lab.server.config_sections import (
     WorldConfig,
     check_integer,
     check_number,
+)
+from lab.server.gym_env import (
+    NAV_ONLY_KEYS,
+    NAV_ONLY_TABLES,
+    check_env_id,
+    make_env,
+    make_vec_env,
+    nav_only_settings,
 )
 from lab.server.toml_io import dumps_toml
 
@@ -70,8 +82,11 @@ class ExperimentConfig(Section):
             cfg = cls.model_validate(data)
         except ValidationError as err:
             raise ConfigError(_describe(err, data)) from None
-        cfg._resolve_paths(Path(base_dir) if base_dir is not None else Path.cwd())
-        cfg._check_against_sim()
+        if cfg.is_gym:
+            cfg._check_gym_env()
+        else:
+            cfg._resolve_paths(Path(base_dir) if base_dir is not None else Path.cwd())
+            cfg._check_against_sim()
         cfg._check_against_algos()
         return cfg
 
@@ -91,8 +106,13 @@ class ExperimentConfig(Section):
             raise ConfigError(f"{path}: {err}") from None
 
     def with_overrides(self, overrides: dict[str, Any]) -> ExperimentConfig:
-        """A copy with dotted keys replaced, e.g. {"algo.lr": 1e-3, "reward.weights.goal": 50}."""
-        data = self.to_dict()
+        """A copy with dotted keys replaced, e.g. {"algo.lr": 1e-3, "reward.weights.goal": 50}.
+
+        Only the settings this config was given are carried over (the rest take their defaults
+        again, so the values are the same): defaults must not count as given, or switching a
+        config to a Gymnasium env (``{"env.id": "Pendulum-v1"}``) would refuse its [world].
+        """
+        data = self._plain(exclude_unset=True)
         for key, value in overrides.items():
             parts = key.split(".")
             node = data
@@ -107,10 +127,27 @@ class ExperimentConfig(Section):
     # -- serialisation ------------------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain dict in the TOML layout (algo hyper-parameters flat next to `name`)."""
-        data = self.model_dump(exclude_none=True)
-        algo = data["algo"]
-        data["algo"] = {"name": algo["name"], **algo["hparams"]}
+        """Plain dict in the TOML layout (algo hyper-parameters flat next to `name`), every
+        setting written out; a Gymnasium config leaves out the navigation settings, and its
+        env's time limit unless one was given, so the dict validates again."""
+        data = self._plain(exclude_unset=False)
+        if not self.is_gym:
+            return data
+        for name in NAV_ONLY_TABLES:
+            data.pop(name, None)
+        for table, keys in NAV_ONLY_KEYS.items():
+            for key in keys:
+                data[table].pop(key, None)
+        if "max_episode_steps" not in self.env.model_fields_set:
+            data["env"].pop("max_episode_steps")
+        return data
+
+    def _plain(self, exclude_unset: bool) -> dict[str, Any]:
+        """model_dump in the TOML layout (None values left out: TOML has no null)."""
+        data = self.model_dump(exclude_none=True, exclude_unset=exclude_unset)
+        if "algo" in data:
+            algo = data["algo"]
+            data["algo"] = {"name": algo["name"], **algo["hparams"]}
         return data
 
     def to_toml(self) -> str:
@@ -122,13 +159,51 @@ class ExperimentConfig(Section):
         data = self.to_dict()
         if self.world.path is not None:
             data["world"] = {"inline": self.make_world().to_dict()}
-        data["train"]["eval_worlds"] = [
-            _load_world(w).to_dict() if isinstance(w, str) and not _is_preset(w) else w
-            for w in self.train.eval_worlds
-        ]
+        if self.train.eval_worlds:
+            data["train"]["eval_worlds"] = [
+                _load_world(w).to_dict() if isinstance(w, str) and not _is_preset(w) else w
+                for w in self.train.eval_worlds
+            ]
         return ExperimentConfig.from_dict(data)
 
     # -- what the engine builds from it -------------------------------------------------------
+
+    @property
+    def is_gym(self) -> bool:
+        """True when the experiment runs a Gymnasium env (`env.id`), not the navigation env."""
+        return self.env.id is not None
+
+    def make_train_envs(self, num_envs: int, seed: int):
+        """The vector env training steps: a NavVecEnv in the training world, or
+        ``gymnasium.make_vec(env.id)`` (both NEXT_STEP autoreset)."""
+        if self.is_gym:
+            return make_vec_env(self.env.id, num_envs, seed, self._gym_time_limit())
+        from lab.sim import NavVecEnv
+
+        return NavVecEnv(
+            num_envs=num_envs,
+            worlds=self.make_world(),
+            seed=seed,
+            shortest_path=False,  # only evaluation (SPL) needs the planner; skip it per reset
+            **self.env_kwargs(),
+        )
+
+    def make_eval_env(self, world=None):
+        """One env as evaluation and playback drive it: a NavEnv in ``world`` (default: the
+        training world) with the planner on, or ``gymnasium.make(env.id)``, which has no
+        world."""
+        if self.is_gym:
+            if world is not None:
+                raise ValueError(f"env.id = {self.env.id!r} is a Gymnasium env: it has no world")
+            return make_env(self.env.id, self._gym_time_limit())
+        from lab.sim import NavEnv
+
+        return NavEnv(world=world if world is not None else self.make_world(), **self.env_kwargs())
+
+    def _gym_time_limit(self) -> int | None:
+        """env.max_episode_steps when the experiment gave it, else None (the env's own)."""
+        given = "max_episode_steps" in self.env.model_fields_set
+        return self.env.max_episode_steps if given else None
 
     def make_world(self):
         """The training World (lab.sim)."""
@@ -172,6 +247,8 @@ class ExperimentConfig(Section):
     def _resolve_paths(self, base: Path) -> None:
         if self.world.path is not None:
             self.world.path = str((base / self.world.path).resolve())
+        if not self.train.eval_worlds:
+            return  # assigning [] would mark eval_worlds as given (see with_overrides)
         self.train.eval_worlds = [
             str((base / w).resolve()) if isinstance(w, str) and not _is_preset(w) else w
             for w in self.train.eval_worlds
@@ -197,6 +274,16 @@ class ExperimentConfig(Section):
                 _load_world(w)
             except (WorldError, OSError) as err:
                 raise ConfigError(f"train.eval_worlds[{i}]: {err}") from None
+
+    def _check_gym_env(self) -> None:
+        """Check the env id, then refuse navigation settings given explicitly."""
+        check_env_id(self.env.id)
+        nav = nav_only_settings(self)
+        if nav:
+            raise ConfigError(
+                f"{nav[0]}: applies to the navigation env only, not to "
+                f"env.id = {self.env.id!r} (remove it)"
+            )
 
     def _check_against_algos(self) -> None:
         from lab.algos import ALGORITHMS

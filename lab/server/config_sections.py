@@ -98,9 +98,14 @@ class LidarConfig(Section):
 
 
 class EnvConfig(Section):
-    """Episode settings: time limit in steps, control period (s), goal radius (m), and whether
-    the observation ends with the previous action (false: n + 3 entries instead of n + 5)."""
+    """Which env, and its episode settings. `id` names a registered Gymnasium env with
+    continuous actions (e.g. "Pendulum-v1") to train on instead of the navigation env (None);
+    with an id, `max_episode_steps` overrides the env's own time limit only when given, and
+    the rest is refused. For the navigation env: time limit in steps, control period (s), goal
+    radius (m), and whether the observation ends with the previous action (false: n + 3
+    entries instead of n + 5)."""
 
+    id: str | None = None
     max_episode_steps: Int = Field(default=500, ge=1, le=100_000)
     dt: Number = Field(default=0.1, gt=0.0, le=1.0)
     goal_radius: Number = Field(default=0.3, gt=0.0, le=5.0)

@@ -7,6 +7,7 @@ one-line messages for anything the user can fix.
 from __future__ import annotations
 
 import logging
+import math
 import time
 import tomllib
 from pathlib import Path
@@ -17,7 +18,7 @@ from tqdm import tqdm
 
 from lab.server.checkpoint import checkpoint_config, load_policy
 from lab.server.config import ExperimentConfig, load_config
-from lab.server.evaluate import evaluate, resolve_worlds
+from lab.server.evaluate import evaluate
 from lab.server.jobs import TERMINAL, JobManager
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged
 from lab.server.runs import Run, create_runs, find_runs, list_runs
@@ -44,7 +45,9 @@ def _postfix(p: Progress) -> dict[str, str]:
     post = {"sps": f"{p.steps_per_s:.0f}"}
     if p.mean_return is not None:
         post["ret"] = f"{p.mean_return:.1f}"
-    if p.last_eval is not None:
+    if p.last_eval is not None and math.isnan(p.last_eval["success_rate"]):  # Gymnasium env
+        post["eval_ret"] = f"{p.last_eval['mean_return']:.1f}"
+    elif p.last_eval is not None:
         post["success"] = f"{p.last_eval['success_rate']:.2f}"
     elif p.success_rate is not None:
         post["train_success"] = f"{p.success_rate:.2f}"
@@ -105,6 +108,7 @@ def _summary(run: Run) -> dict[str, Any]:
         "status": st.get("status"),
         "step": st.get("step"),
         "best_success_rate": None if best is None else best["success_rate"],
+        "best_mean_return": None if best is None else best["mean_return"],
         "error": st.get("error"),
     }
 
@@ -151,7 +155,9 @@ def eval_cli(
     seed: int,
     num_envs: int = 32,
 ) -> dict[str, Any]:
-    """`lab eval`: the JSON metrics of a checkpoint (or a run folder's best/latest checkpoint)."""
+    """`lab eval`: the JSON metrics of a checkpoint (or a run folder's best/latest checkpoint),
+    evaluated on the env it was trained on; a metric that does not apply (NaN: the navigation
+    metrics of a Gymnasium env) is None, JSON's null."""
     path = Path(policy_path)
     if path.is_dir():
         run = Run(path)
@@ -161,20 +167,25 @@ def eval_cli(
         path = found
     cfg: ExperimentConfig = checkpoint_config(path)
     policy = load_policy(path)
-    world_list = resolve_worlds(worlds) if worlds else None
-    res = evaluate(policy, world_list, episodes=episodes, seed=seed, config=cfg, num_envs=num_envs)
-    return res.to_dict()
+    res = evaluate(policy, worlds or None, episodes=episodes, seed=seed, config=cfg,
+                   num_envs=num_envs)  # fmt: skip
+    return {k: None if _is_nan(v) else v for k, v in res.to_dict().items()}
+
+
+def _is_nan(value: Any) -> bool:
+    return isinstance(value, float) and math.isnan(value)
 
 
 def runs_table(runs_dir: str = "runs") -> pd.DataFrame:
-    """`lab runs`: one row per run with status, progress and best evaluation success rate."""
+    """`lab runs`: one row per run with status, progress and best evaluation success rate
+    (NaN for a Gymnasium env's runs, whose "world" column is the env id)."""
     rows = []
     for run in list_runs(runs_dir):
         st = run.status()
         best = run.best_eval()
         try:
             cfg = run.config
-            algo, world = cfg.algo.name, cfg.world.preset or "custom"
+            algo, world = cfg.algo.name, cfg.env.id or cfg.world.preset or "custom"
         except ValueError as err:  # e.g. made by a version whose hyper-parameters differ
             log.warning("%s: unreadable config: %s", run.id, err)
             algo = world = "?"

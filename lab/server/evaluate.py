@@ -15,6 +15,10 @@ on entering that disc (without the correction any detour shorter than the radius
 Spinning: an episode counts as a spin when the robot turns more than 2π·SPIN_TURNS in total
 (sum of |Δyaw|) while not getting SPIN_PROGRESS_M closer to the goal than its best distance so
 far — the in-place spinning and circling every TurtleBot3 DRL repo reports.
+
+A Gymnasium env (`env.id`) is evaluated the same way — a pool of `make_eval_env()` envs,
+episode i reset with `episode_seed(seed, i)` — but only its return and whether it was truncated
+(timeout_rate) mean anything there: success, collision and SPL are NaN (`summarise_gym`).
 """
 
 from __future__ import annotations
@@ -65,7 +69,7 @@ class EvalResult:
     spl: float
     mean_return: float
     mean_time_to_goal_s: float | None
-    spins: int
+    spins: int | None  # None for a Gymnasium env
     records: list[EpisodeRecord] = field(default_factory=list, repr=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -133,19 +137,69 @@ class _SpinTracker:
 
 
 class _Slot:
-    """One env of the pool and the episode it is running."""
+    """One env of the pool and the episode it is running: a Gymnasium env, for which an
+    episode is its return, its length and whether it was truncated ("timeout") or terminated."""
 
     def __init__(self, env) -> None:
         self.env = env
         self.index = -1
         self.obs: np.ndarray | None = None
 
-    def start(self, index: int, seed: int, world_idx: int, world) -> None:
-        self.index, self.seed, self.world_idx = index, seed, world_idx
-        self.obs, info = self.env.reset(seed=seed, options={"world": world})
+    def start(self, index: int, seed: int) -> None:
+        self.index, self.seed = index, seed
+        self.obs, _ = self._reset(index, seed)
         self.ret, self.length = 0.0, 0
+
+    def _reset(self, index: int, seed: int) -> tuple[np.ndarray, dict[str, Any]]:
+        return self.env.reset(seed=seed)
+
+    def observe(self, info: dict[str, Any]) -> None:
+        """Follow the episode after a step (nothing to follow here)."""
+
+    def record(self, info: dict[str, Any], truncated: bool) -> EpisodeRecord:
+        return EpisodeRecord(
+            index=self.index,
+            seed=self.seed,
+            world=0,
+            outcome="timeout" if truncated else "terminated",
+            ret=self.ret,
+            length=self.length,
+            path_length=math.nan,
+            shortest_path=math.nan,
+            spun=False,
+        )
+
+
+class _NavSlot(_Slot):
+    """A NavEnv slot: episode i runs in worlds[i % len(worlds)], and spinning is tracked."""
+
+    def __init__(self, env, worlds: list) -> None:
+        super().__init__(env)
+        self.worlds = worlds
+
+    def _reset(self, index: int, seed: int) -> tuple[np.ndarray, dict[str, Any]]:
+        self.world_idx = index % len(self.worlds)
+        obs, info = self.env.reset(seed=seed, options={"world": self.worlds[self.world_idx]})
         dist = float(info.get("distance_to_goal", math.inf))
         self.spin = _SpinTracker(float(self.env.unwrapped.pose[2]), dist)
+        return obs, info
+
+    def observe(self, info: dict[str, Any]) -> None:
+        self.spin.update(float(info["pose"][2]), float(info["distance_to_goal"]))
+
+    def record(self, info: dict[str, Any], truncated: bool) -> EpisodeRecord:
+        outcome = info.get("outcome") or ("timeout" if truncated else "collision")
+        return EpisodeRecord(
+            index=self.index,
+            seed=self.seed,
+            world=self.world_idx,
+            outcome=str(outcome),
+            ret=self.ret,
+            length=self.length,
+            path_length=float(info.get("path_length", math.nan)),
+            shortest_path=float(info.get("shortest_path", math.nan)),
+            spun=self.spin.spun,
+        )
 
 
 def evaluate(
@@ -160,21 +214,41 @@ def evaluate(
     """Run `episodes` seeded episodes of `policy` and aggregate the navigation metrics.
 
     `config` supplies the robot/LiDAR/episode/reward settings (they must match what the policy
-    was trained with); `worlds` defaults to the config's evaluation worlds.
+    was trained with); `worlds` defaults to the config's evaluation worlds. For a Gymnasium env
+    (`env.id`) there are no worlds and only mean_return and timeout_rate are measured; the
+    navigation metrics are NaN (mean_time_to_goal_s None, spins None, as without successes).
     """
-    from lab.sim import NavEnv
-
     _check_counts(episodes, seed, num_envs)
     cfg = config if config is not None else ExperimentConfig()
-    world_list = resolve_worlds(worlds) if worlds is not None else cfg.make_eval_worlds()
-    kwargs = cfg.env_kwargs()
-    slots = [_Slot(NavEnv(world=world_list[0], **kwargs)) for _ in range(min(num_envs, episodes))]
+    size = min(num_envs, episodes)
+    if cfg.is_gym:
+        if worlds is not None:
+            raise ValueError(
+                f"--world: the policy runs Gymnasium env {cfg.env.id!r}, which has no worlds; "
+                "leave --world out"
+            )
+        slots = [_Slot(cfg.make_eval_env()) for _ in range(size)]
+    else:
+        world_list = resolve_worlds(worlds) if worlds is not None else cfg.make_eval_worlds()
+        slots = [_NavSlot(cfg.make_eval_env(world_list[0]), world_list) for _ in range(size)]
+    try:
+        records = _drive(policy, slots, episodes, seed)
+    finally:
+        for slot in slots:
+            slot.env.close()
+    if cfg.is_gym:
+        return summarise_gym(records)
+    return summarise(records, cfg.env.dt, cfg.env.goal_radius)
+
+
+def _drive(policy: ActsOnBatch, slots: list[_Slot], episodes: int, seed: int) -> list:
+    """Episodes 0..episodes-1 on the pool in lockstep (one batched forward pass per step),
+    episode i reset with episode_seed(seed, i); the records in episode order."""
     records: list[EpisodeRecord] = []
     next_index = 0
     active: list[_Slot] = []
     for slot in slots:
-        w = next_index % len(world_list)
-        slot.start(next_index, episode_seed(seed, next_index), w, world_list[w])
+        slot.start(next_index, episode_seed(seed, next_index))
         active.append(slot)
         next_index += 1
     while active:
@@ -184,20 +258,17 @@ def evaluate(
             slot.obs, reward, terminated, truncated, info = slot.env.step(action)
             slot.ret += float(reward)
             slot.length += 1
-            slot.spin.update(float(info["pose"][2]), float(info["distance_to_goal"]))
+            slot.observe(info)
             if not (terminated or truncated):
                 still.append(slot)
                 continue
-            records.append(_record(slot, info, truncated))
+            records.append(slot.record(info, truncated))
             if next_index < episodes:
-                w = next_index % len(world_list)
-                slot.start(next_index, episode_seed(seed, next_index), w, world_list[w])
+                slot.start(next_index, episode_seed(seed, next_index))
                 next_index += 1
                 still.append(slot)
         active = still
-    for slot in slots:
-        slot.env.close()
-    return summarise(sorted(records, key=lambda r: r.index), cfg.env.dt, cfg.env.goal_radius)
+    return sorted(records, key=lambda r: r.index)
 
 
 def _check_counts(episodes: int, seed: int, num_envs: int) -> None:
@@ -208,21 +279,6 @@ def _check_counts(episodes: int, seed: int, num_envs: int) -> None:
         raise ValueError(f"--num-envs: must be >= 1, got {num_envs}")
     if not 0 <= seed <= MAX_SEED:
         raise ValueError(f"--seed: must be in 0..{MAX_SEED}, got {seed}")
-
-
-def _record(slot: _Slot, info: dict[str, Any], truncated: bool) -> EpisodeRecord:
-    outcome = info.get("outcome") or ("timeout" if truncated else "collision")
-    return EpisodeRecord(
-        index=slot.index,
-        seed=slot.seed,
-        world=slot.world_idx,
-        outcome=str(outcome),
-        ret=slot.ret,
-        length=slot.length,
-        path_length=float(info.get("path_length", math.nan)),
-        shortest_path=float(info.get("shortest_path", math.nan)),
-        spun=slot.spin.spun,
-    )
 
 
 def summarise(records: list[EpisodeRecord], dt: float, goal_radius: float) -> EvalResult:
@@ -244,5 +300,22 @@ def summarise(records: list[EpisodeRecord], dt: float, goal_radius: float) -> Ev
         mean_return=float(np.mean([r.ret for r in records])),
         mean_time_to_goal_s=float(np.mean(times)) if times else None,
         spins=sum(r.spun for r in records),
+        records=records,
+    )
+
+
+def summarise_gym(records: list[EpisodeRecord]) -> EvalResult:
+    """Aggregate a Gymnasium env's episodes: mean return and the truncated fraction; the
+    navigation metrics are NaN (None for time to goal and spins), so that best.pt ranks by
+    return (metrics_io.eval_rank) and nobody reads a 0 % success rate into them."""
+    return EvalResult(
+        episodes=len(records),
+        success_rate=math.nan,
+        collision_rate=math.nan,
+        timeout_rate=sum(r.outcome == "timeout" for r in records) / len(records),
+        spl=math.nan,
+        mean_return=float(np.mean([r.ret for r in records])),
+        mean_time_to_goal_s=None,
+        spins=None,
         records=records,
     )

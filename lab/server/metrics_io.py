@@ -9,6 +9,7 @@ A resume drops rows past the checkpoint with an atomic rewrite (`truncate_after`
 from __future__ import annotations
 
 import io
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -34,8 +35,14 @@ TRAIN_BASE_COLUMNS = ["step", "time_s", "steps_per_s"]
 
 def eval_rank(row: dict[str, Any]) -> tuple[float, float]:
     """How evaluations compare for best.pt and `Run.best_eval`: success rate first, then mean
-    return (higher is better); the earliest of equally ranked evaluations stays the best."""
-    return float(row["success_rate"]), float(row["mean_return"])
+    return (higher is better); the earliest of equally ranked evaluations stays the best.
+
+    A Gymnasium env's evaluations have no success rate (NaN, or None/empty once read back):
+    it ranks as -inf, equal in all of them, so they rank by return — NaN would compare false
+    with everything and freeze best.pt at the first evaluation."""
+    success = row["success_rate"]
+    success = -math.inf if success is None or math.isnan(success) else float(success)
+    return success, float(row["mean_return"])
 
 
 class CsvLog:

@@ -1,5 +1,6 @@
 """Learning curves: episodic return and evaluation success rate against steps, one line per
-group (mean across its seeds) with a 95% confidence band (normal approximation across seeds)."""
+group (mean across its seeds) with a 95% confidence band (normal approximation across seeds).
+Runs on a Gymnasium env have no success rate: they appear in the return panel only."""
 
 from __future__ import annotations
 
@@ -32,7 +33,9 @@ def _return_curve(run: Run) -> pd.Series | None:
 
 
 def _success_curve(run: Run) -> pd.Series | None:
-    ev = run.evals()
+    """Eval success rate by step; None without evaluations that have one (a Gymnasium env's
+    are NaN: its line is left out and the panel may stay empty)."""
+    ev = run.evals().dropna(subset=["success_rate"])
     if ev.empty:
         return None
     return pd.Series(ev["success_rate"].to_numpy(), index=ev["step"].to_numpy())
@@ -84,6 +87,8 @@ def plot_runs(specs: list[str | Path], out: str | Path, runs_dir: str | Path = "
         ax.grid(alpha=0.3)
         if ax.lines:
             ax.legend(fontsize="small")
+        else:  # e.g. the success panel of Gymnasium env runs
+            ax.text(0.5, 0.5, "nothing to show", ha="center", va="center", transform=ax.transAxes)
     axes[1].set_ylim(-0.02, 1.02)
     out = _png_path(out)
     fig.savefig(out, dpi=120)

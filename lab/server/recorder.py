@@ -21,15 +21,24 @@ FLUSH_EVERY_S = 2.0
 
 
 class Recorder:
-    """Per-env running returns/lengths, finished-episode rows, interval means of agent metrics."""
+    """Per-env running returns/lengths, finished-episode rows, interval means of agent metrics.
 
-    def __init__(self, run_path, num_envs: int, log_every: int, step: int, next_log: int) -> None:
+    An episode's outcome is its info["outcome"] where the env reports one (the navigation env
+    does), else "timeout" when truncated and, when terminated, "collision" for the navigation
+    env (``nav``) or "terminated" for a Gymnasium env, which has no success rate either.
+    """
+
+    def __init__(
+        self, run_path, num_envs: int, log_every: int, step: int, next_log: int, nav: bool = True
+    ) -> None:
         self.episodes_log = CsvLog(run_path / "episodes.csv", EPISODE_COLUMNS)
         self.train_log = CsvLog(run_path / "train.csv", TRAIN_BASE_COLUMNS)
         self.ret = np.zeros(num_envs, np.float64)
         self.length = np.zeros(num_envs, np.int64)
         self.pending_reset = np.zeros(num_envs, bool)
         self.log_every = log_every
+        self.nav = nav
+        self._terminal = "collision" if nav else "terminated"
         self.next_log = next_log
         self.sums: dict[str, float] = {}
         self.counts: dict[str, int] = {}
@@ -44,7 +53,8 @@ class Recorder:
     def seed_history(self, returns: list[float], outcomes: list[str], episodes: int) -> None:
         """On resume: continue the recent-episode windows from the kept episodes.csv rows."""
         self.recent_returns.extend(returns)
-        self.recent_success.extend(o == "goal" for o in outcomes)
+        if self.nav:
+            self.recent_success.extend(o == "goal" for o in outcomes)
         self.episodes = episodes
 
     def record(self, step: int, rewards, terminated, truncated, infos: dict[str, Any]) -> None:
@@ -64,7 +74,7 @@ class Recorder:
         for i in np.flatnonzero(done):
             outcome = outcomes[i] if outcomes is not None else None
             if not outcome:
-                outcome = "timeout" if truncated[i] else "collision"
+                outcome = "timeout" if truncated[i] else self._terminal
             self.episodes_log.append(
                 {
                     "step": step,
@@ -75,7 +85,8 @@ class Recorder:
                 }
             )
             self.recent_returns.append(float(self.ret[i]))
-            self.recent_success.append(outcome == "goal")
+            if self.nav:
+                self.recent_success.append(outcome == "goal")
             self.episodes += 1
         self.ret[done] = 0.0
         self.length[done] = 0

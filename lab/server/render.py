@@ -53,14 +53,18 @@ def render_episodes(
     import matplotlib
 
     matplotlib.use("Agg")
-    from lab.sim import NavEnv
 
     if episodes < 1 or every < 1 or not speed > 0:
         raise ValueError("episodes and every must be >= 1, speed > 0")
     cfg = checkpoint_config(checkpoint)
+    if cfg.is_gym:
+        raise ValueError(
+            f"{checkpoint}: trained on Gymnasium env {cfg.env.id!r}; lab render draws the "
+            "navigation env only"
+        )
     policy = load_policy(checkpoint)
     worlds = resolve_worlds(world) if world is not None else cfg.make_eval_worlds()
-    env = NavEnv(world=worlds[0], **cfg.env_kwargs())
+    env = cfg.make_eval_env(worlds[0])
     canvas = _Canvas(size_px, cfg.env.goal_radius)
     frames: list[np.ndarray] = []
     last_frames: list[int] = []

@@ -53,7 +53,8 @@ class _Trainer:
         self.last_eval_step = -1
         self.last_ckpt_step = -1
         self.stop_reason: str | None = None
-        self.eval_worlds = self.cfg.make_eval_worlds()
+        # Loaded once, not per evaluation; a Gymnasium env has none (evaluate takes None).
+        self.eval_worlds = None if self.cfg.is_gym else self.cfg.make_eval_worlds()
         self._last_progress = 0.0
         self._sps = 0.0
         self._sps_mark: tuple[float, int] | None = None
@@ -62,7 +63,6 @@ class _Trainer:
 
     def setup(self, resume: bool) -> None:
         from lab.algos import make_agent
-        from lab.sim import NavVecEnv
 
         owner = self.run.status()
         if owner.get("status") in LIVE_STATUSES and owner.get("pid") != os.getpid():
@@ -73,13 +73,7 @@ class _Trainer:
         step = int(ckpt["step"]) if ckpt else 0
         self._restore_files(step, ckpt)
         tc = self.tc
-        self.envs = NavVecEnv(
-            num_envs=tc.num_envs,
-            worlds=self.cfg.make_world(),
-            seed=tc.seed,
-            shortest_path=False,  # only evaluation (SPL) needs the planner; skip it per reset
-            **self.cfg.env_kwargs(),
-        )
+        self.envs = self.cfg.make_train_envs(tc.num_envs, tc.seed)
         self.agent = make_agent(
             self.cfg.algo.name,
             self.envs.single_observation_space,
@@ -92,7 +86,12 @@ class _Trainer:
         self.next_eval = sched.get("next_eval", tc.eval_every)
         self.next_ckpt = sched.get("next_ckpt", tc.checkpoint_every)
         self.recorder = Recorder(
-            self.run.path, tc.num_envs, tc.log_every, step, sched.get("next_log", tc.log_every)
+            self.run.path,
+            tc.num_envs,
+            tc.log_every,
+            step,
+            sched.get("next_log", tc.log_every),
+            nav=not self.cfg.is_gym,
         )
         self.evals_log = CsvLog(self.run.path / "evals.csv", EVAL_COLUMNS)
         if ckpt:
