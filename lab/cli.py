@@ -64,7 +64,8 @@ def _add_tune(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, help="base seed (default: the experiment's train.seed)")
     p.add_argument(
         "--objective",
-        help="metric: success_rate (default), spl, mean_return, collision_rate, timeout_rate",
+        help="metric: success_rate (default; mean_return for a Gymnasium env), spl, "
+        "mean_return, collision_rate, timeout_rate",
     )
     p.add_argument("--startup-trials", type=int, default=5, help="random trials before TPE/pruning")
     p.add_argument("--runs-dir", default="runs", help="where trial run folders go")

@@ -6,6 +6,8 @@ choices, PPO's clip range, epochs and GAE λ around their paper values — narro
 plausible for a small navigation policy. Every algorithm's space also searches the reward
 shaping (goal bonus, collision penalty, progress factor c, time penalty): the thesis found
 the reward the hardest thing to get right, so the default is to let the search answer it.
+A Gymnasium env (`env.id`) has no reward weights to search: its default space is the
+algorithm's alone.
 """
 
 from __future__ import annotations
@@ -62,17 +64,18 @@ REWARD_SPACE: dict[str, dict[str, Any]] = {
 }
 
 
-def default_search_table(algo: str) -> dict[str, dict[str, Any]]:
-    """The default `[search]` table for ``algo`` (its hyper-parameters, then reward weights)."""
+def default_search_table(algo: str, reward: bool = True) -> dict[str, dict[str, Any]]:
+    """The default `[search]` table for ``algo``: its hyper-parameters, then the reward
+    weights unless ``reward`` is False (a Gymnasium env has its own, fixed reward)."""
     if algo not in _ALGO_SPACES:
         known = ", ".join(sorted(_ALGO_SPACES))
         raise ValueError(
             f"no default search space for algo {algo!r} (defaults exist for {known}); "
             "declare a [search] table"
         )
-    return {**_ALGO_SPACES[algo], **REWARD_SPACE}
+    return {**_ALGO_SPACES[algo], **(REWARD_SPACE if reward else {})}
 
 
 def default_search_space(config: ExperimentConfig) -> SearchSpace:
-    """The default space for the config's algorithm."""
-    return SearchSpace.from_table(default_search_table(config.algo.name))
+    """The default space for the config's algorithm (and env: reward weights for navigation)."""
+    return SearchSpace.from_table(default_search_table(config.algo.name, reward=not config.is_gym))

@@ -35,6 +35,26 @@ OBJECTIVES: dict[str, str] = {
     "timeout_rate": "minimize",
 }
 DEFAULT_OBJECTIVE = "success_rate"
+# What a Gymnasium env's evaluations measure (its navigation metrics are NaN); the first is
+# its default objective.
+GYM_OBJECTIVES = ("mean_return", "timeout_rate")
+
+
+def default_objective(config: ExperimentConfig) -> str:
+    """success_rate for the navigation env, mean_return for a Gymnasium env."""
+    return GYM_OBJECTIVES[0] if config.is_gym else DEFAULT_OBJECTIVE
+
+
+def check_objective(metric: str, config: ExperimentConfig) -> str:
+    """The direction of ``metric`` (see `direction_of`); ValueError for a metric the config's
+    env does not measure (a Gymnasium env has no success rate, collisions or SPL)."""
+    direction = direction_of(metric)
+    if config.is_gym and metric not in GYM_OBJECTIVES:
+        raise ValueError(
+            f"--objective: {metric} is not measured on Gymnasium env {config.env.id!r} "
+            f"(use {' or '.join(GYM_OBJECTIVES)})"
+        )
+    return direction
 
 
 def direction_of(metric: str) -> str:

@@ -30,7 +30,12 @@ import optuna
 
 from lab.server.signals import Terminated, sigterm_interrupts
 from lab.server.tune.experiment import TuneExperiment, load_experiment
-from lab.server.tune.objective import DEFAULT_OBJECTIVE, TrialObjective, direction_of
+from lab.server.tune.objective import (
+    TrialObjective,
+    check_objective,
+    default_objective,
+    direction_of,
+)
 from lab.server.tune.progress import StudyProgress, snapshot
 from lab.server.tune.study import (
     ATTR_BASE_CONFIG,
@@ -61,7 +66,7 @@ class TuneSettings:
     jobs: int = 1
     timeout: float | None = None
     seed: int | None = None  # default: the experiment's train.seed
-    objective: str | None = None  # default: the study's, else success_rate
+    objective: str | None = None  # default: the study's, else success_rate (mean_return: gym)
     startup_trials: int = 5  # random trials before TPE/CMA-ES model, and before pruning
     runs_dir: str = "runs"
 
@@ -164,8 +169,8 @@ def _resolve(settings: TuneSettings, exp: TuneExperiment) -> TuneSettings:
     seed = exp.config.train.seed if settings.seed is None else settings.seed
     objective = settings.objective
     if objective is None:
-        objective = _stored_objective(settings.storage, study) or DEFAULT_OBJECTIVE
-    direction_of(objective)
+        objective = _stored_objective(settings.storage, study) or default_objective(exp.config)
+    check_objective(objective, exp.config)
     return replace(settings, study=study, seed=seed, objective=objective)
 
 

@@ -101,5 +101,8 @@ def test_missing_search_table_uses_the_default_space(tmp_path: Path) -> None:
     ids=lambda p: p.name,
 )
 def test_shipped_tuning_experiments_load(path: Path) -> None:
+    """Each declares its space; the navigation ones search the reward shaping too (a
+    Gymnasium env's reward is its own: searching it is refused)."""
     exp = load_experiment(path)
-    assert exp.declared and any(k.startswith("reward.weights.") for k in exp.space.keys)
+    searches_reward = any(k.startswith("reward.weights.") for k in exp.space.keys)
+    assert exp.declared and searches_reward != exp.config.is_gym
