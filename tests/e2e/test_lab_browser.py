@@ -88,16 +88,24 @@ def test_clicks_are_reflected_in_the_page_well_under_a_second_while_training(
 
 
 def test_moving_the_checkpoint_slider_changes_the_playing_policy(lab: LabApp, tab) -> None:
+    """With "Follow latest" on, a later checkpoint than the first one drives (so going back to
+    the first must change the policy); then Home on the page's slider makes the first drive."""
     page, _ = tab
     run = lab.jobs.jobs()[0].run
     wait_until(lambda: len(run.checkpoints()) >= 2, 90, "two checkpoints")
-    wait_until(lambda: lab.player.policy_name.startswith(run.id), 10, "follow latest")
-    first = run.checkpoints()[0][1].name
+    first = f"{run.id}:{run.checkpoints()[0][1].name}"
+
+    def a_later_one() -> bool:
+        name = lab.player.policy_name
+        return name.startswith(f"{run.id}:step_") and name != first
+
+    wait_until(a_later_one, 10, "follow latest to drive a later checkpoint")
     lab.policy.follow.value = False
+    assert lab.player.policy_name != first
     slider = page.get_by_role("slider").first
     slider.focus()
     page.keyboard.press("Home")
-    wait_until(lambda: lab.player.policy_name.endswith(first), 10, f"the policy of {first}")
+    wait_until(lambda: lab.player.policy_name == first, 10, f"the policy of {first}")
 
 
 def test_stopping_the_lab_leaves_no_worker_behind(lab: LabApp) -> None:
