@@ -10,12 +10,16 @@ return plot shows every episode's return as dots and an exponential moving avera
 
 uPlot's aligned mode has one x axis for all series, so the runs' steps are merged into one
 sorted axis (`overlay`): each curve has its values at its own steps and NaN at the others',
-which uPlot leaves out of its dots and bridges in its lines.
+which uPlot leaves out of its dots and bridges in its lines. Its autoscale, though, skips only
+null (which the Float64Array viser sends cannot hold), not NaN: a column with gaps leaves the
+y axis without a range and the chart draws nothing. So a return plot with gaps gets a fixed y
+range round its values (`y_range`); the success plot's is 0..1 anyway.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -68,6 +72,23 @@ def overlay(blocks: Sequence[tuple[np.ndarray, Sequence[np.ndarray]]]) -> tuple[
             columns.append(column[order])
         start += len(steps)
     return (x[order], *columns)
+
+
+def y_range(columns: Sequence[np.ndarray]) -> tuple[float, float] | None:
+    """A fixed y range for ``columns`` when some have gaps (NaN): their finite values with a
+    margin, out to whole steps of half a decade of their span (so that it changes, and the page
+    rebuilds the chart, only now and then); None when there are no gaps (uPlot autoscales) or
+    no values."""
+    values = np.concatenate([np.asarray(c, dtype=np.float64) for c in columns])
+    finite = values[np.isfinite(values)]
+    if len(finite) == len(values) or len(finite) == 0:
+        return None
+    lo, hi = float(finite.min()), float(finite.max())
+    if hi == lo:
+        return lo - 1.0, hi + 1.0
+    step = 10.0 ** math.floor(math.log10(hi - lo)) / 2
+    pad = 0.05 * (hi - lo)
+    return math.floor((lo - pad) / step) * step, math.ceil((hi + pad) / step) * step
 
 
 def _rgb(color: tuple[int, int, int], alpha: float = 1.0) -> str:
@@ -205,9 +226,20 @@ class Curves:
                     ret, ok = curves.update()
                     changed_ret, changed_ok = changed_ret | ret, changed_ok | ok
             if changed_ret:
-                self.return_plot.data = self._return_data()
+                self._send_returns(self._return_data())
             if changed_ok:
                 self.success_plot.data = self._success_data()
+
+    def _send_returns(self, data: tuple[np.ndarray, ...]) -> None:
+        """Send the return plot's data, and its y range when that changed (`y_range`)."""
+        scales = {"x": up.Scale(time=False)}
+        rng = y_range(data[1:])
+        if rng is not None:
+            scales["y"] = up.Scale(range=rng)
+        with self._server.atomic():
+            if self.return_plot.scales != scales:
+                self.return_plot.scales = scales
+            self.return_plot.data = data
 
     # --- series and data, one column per series ----------------------------------------
 

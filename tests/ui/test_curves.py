@@ -14,7 +14,7 @@ import pytest
 from lab.server import Run
 from lab.sim import World
 from lab.ui.app import LabApp
-from lab.ui.plots import ema, overlay
+from lab.ui.plots import ema, overlay, y_range
 from tests.ui.helpers import make_server
 
 
@@ -57,6 +57,7 @@ def test_the_selected_runs_returns_and_success_rates(three) -> None:
     app.training.runs.value = base.id
     episodes = base.episodes().sort_values("step", kind="stable")
     assert app.curves.points == len(episodes) > 0
+    assert "y" not in app.curves.return_plot.scales  # no gaps: uPlot autoscales
     steps, raw = column(app, "return_plot", "return")
     assert np.array_equal(steps, episodes["step"]) and np.array_equal(raw, episodes["return"])
     assert np.allclose(column(app, "return_plot", "smoothed")[1], ema(raw))
@@ -85,11 +86,24 @@ def test_several_runs_overlay_each_over_its_whole_range(three) -> None:
         )
     assert column(app, "return_plot", long.id)[0].max() > 5 * base.episodes()["step"].max()
     assert app.curves.points == len(base.episodes())  # the selected run's dots are its own
+    lo, hi = app.curves.return_plot.scales["y"]["range"]  # gaps: uPlot cannot autoscale
+    finite = np.concatenate(app.curves.return_plot.data[1:])
+    finite = finite[~np.isnan(finite)]
+    assert lo < finite.min() and finite.max() < hi
 
     app.curves.compare[long.id].value = False
     labels = [s["label"] for s in app.curves.success_plot.series]
     assert labels == ["step", "success", short.id]
     assert len(app.curves.success_plot.data) == len(labels)
+
+
+def test_the_y_range_of_curves_with_gaps_holds_them_in_round_numbers() -> None:
+    assert y_range([np.array([-115.0, np.nan, 46.0])]) == (-150.0, 100.0)
+    assert y_range([np.array([0.3, 0.31]), np.array([np.nan, 0.305])]) == pytest.approx(
+        (0.295, 0.315)
+    )
+    assert y_range([np.array([1.0, 2.0])]) is None  # no gaps
+    assert y_range([np.array([np.nan])]) is None  # nothing to show
 
 
 def test_overlay_puts_each_curve_at_its_own_steps() -> None:
