@@ -132,13 +132,21 @@ class CheckpointPanel:
             self._set_slider_range()
             self._load_shipped(self._shipped)
             return
+        if run.config.is_gym:  # its curves show; its policies act on another env's observations
+            self._set_slider_range()
+            still = "the robot stands still" if self.path is None else f"{self.path.name} drives"
+            self.driving_md.content = (
+                f"Run **{run.id}** trains `{run.config.env.id}`, a Gymnasium env: its curves "
+                f"show here, its policies cannot drive in the arena ({still})."
+            )
+            return
         self.poll(force=True)
         if not self._steps:
             self.load(None, "none yet")
 
     def poll(self, force: bool = False) -> None:
         """Pick up new checkpoints of the run; with "Follow latest" drive the newest."""
-        if self._run is None:
+        if self._run is None or self._run.config.is_gym:
             return
         steps = self._run.checkpoints()
         if steps == self._steps and not force:
@@ -208,6 +216,11 @@ class CheckpointPanel:
     def _on_jump(self, _: Any) -> None:
         if self._run is None:
             raise ValueError("Jump to: select a run first (the shipped policy has one checkpoint)")
+        if self._run.config.is_gym:
+            raise ValueError(
+                f"Jump to: run {self._run.id} trains {self._run.config.env.id}; "
+                "its policies cannot drive in the arena"
+            )
         if self.jump.value == "Latest":
             if not self._steps:
                 raise ValueError(f"Jump to: run {self._run.id} has no checkpoints yet")

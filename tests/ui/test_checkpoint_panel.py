@@ -87,3 +87,35 @@ def test_evaluate_here_runs_in_the_world_as_edited(shipped_app: LabApp) -> None:
     assert walled["success_rate"] == 0.0, walled
     assert walled["collision_rate"] + walled["timeout_rate"] == pytest.approx(1.0)
     assert "goal 0%" in app.policy.eval_md.content
+
+
+def test_a_gymnasium_run_shows_its_curves_but_never_drives(
+    tmp_path: Path, notes: list[tuple[str, str]]
+) -> None:
+    from lab.server import ExperimentConfig, train_config
+
+    gym = ExperimentConfig.from_dict(
+        {
+            "env": {"id": "Pendulum-v1"},
+            "algo": {"name": "sac", "hidden": [16, 16], "learning_starts": 100, "batch_size": 32},
+            "train": {"total_steps": 400, "eval_every": 200, "eval_episodes": 1},
+        }
+    )
+    run = train_config(gym, runs_dir=tmp_path / "runs", name="pendulum").run
+    assert run.checkpoints() and run.best_checkpoint() is not None
+    server = make_server()
+    app = LabApp(server, World.preset("empty"), runs_dir=tmp_path / "runs")
+    try:
+        shipped = driving(app)
+        app.training.refresh_runs()
+        app.training.runs.value = run.id
+        assert "Pendulum-v1" in app.policy.driving_md.content
+        assert app.policy.slider.disabled and driving(app) == shipped  # the shipped one drives
+        app.policy.jump.value = "Best"
+        assert driving(app) == shipped and any("Pendulum-v1" in body for _, body in notes)
+        app.policy.poll(force=True)
+        assert driving(app) == shipped
+        assert len(app.curves.return_plot.data[0]) > 0  # its episodes still plot
+    finally:
+        app.close()
+        server.stop()
