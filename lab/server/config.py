@@ -33,8 +33,6 @@ from lab.server.config_sections import (
     Section,
     TrainConfig,
     WorldConfig,
-    check_integer,
-    check_number,
 )
 from lab.server.gym_env import (
     NAV_ONLY_KEYS,
@@ -44,6 +42,7 @@ from lab.server.gym_env import (
     make_vec_env,
     nav_only_settings,
 )
+from lab.server.hparam_checks import check_hparam
 from lab.server.toml_io import dumps_toml
 
 
@@ -297,7 +296,7 @@ class ExperimentConfig(Section):
                     f"algo.{key}: unknown hyper-parameter for {self.algo.name} "
                     f"(allowed: {', '.join(sorted(agent.defaults))})"
                 )
-            self.algo.hparams[key] = _check_hparam(
+            self.algo.hparams[key] = check_hparam(
                 f"algo.{key}", value, agent.defaults[key], hints[key]
             )
 
@@ -326,61 +325,6 @@ def _choice(key: str, value: str, allowed, what: str = "value") -> None:
         raise ConfigError(
             f"{key}: unknown {what} {value!r} (allowed: {', '.join(sorted(allowed))})"
         )
-
-
-_UNIT_INTERVAL = {"gamma", "tau", "gae_lambda"}
-# Hyper-parameters whose default is None (off, or derived from the spaces) but that must be
-# > 0 when given; the other optional ones (SAC's target_entropy) take any finite number.
-_POSITIVE_WHEN_GIVEN = {"clip_range_vf"}
-
-
-def _check_hparam(key: str, value: Any, default: Any, hint: Any) -> Any:
-    """Check a hyper-parameter against its Config field: the type from the field's annotation,
-    the range from its default (> 0 where the default is > 0, >= 0 where it is 0; gamma, tau,
-    gae_lambda in (0, 1]). Lists (network sizes) are checked element by element; an optional
-    field (default None) needs a value of its other type, as TOML has no null."""
-    if typing.get_origin(hint) in (tuple, list):
-        if not isinstance(value, list | tuple):
-            raise ConfigError(f"{key}: must be a list like {list(default)!r}, got {value!r}")
-        if not value:
-            raise ConfigError(f"{key}: must not be empty (e.g. {list(default)!r})")
-        (element, *_) = typing.get_args(hint)
-        return [_check_hparam(f"{key}[{i}]", v, default[0], element) for i, v in enumerate(value)]
-    kinds = [a for a in typing.get_args(hint) if a is not type(None)] or [hint]
-    value = _check_type(key, value, kinds[0])
-    _check_range(key, value, default)
-    return value
-
-
-def _check_type(key: str, value: Any, kind: Any) -> Any:
-    """`value` as a `kind` (ints may stand in for floats, whole floats for ints), or ConfigError."""
-    if kind is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{key}: must be true or false, got {value!r}")
-        return value
-    check = {int: check_integer, float: check_number}.get(kind)
-    if check is not None:
-        try:
-            return check(value)
-        except ValueError as err:
-            raise ConfigError(f"{key}: {err}") from None
-    if not isinstance(value, kind):
-        raise ConfigError(f"{key}: must be {kind.__name__}, got {value!r}")
-    return value
-
-
-def _check_range(key: str, value: Any, default: Any) -> None:
-    """The sign and interval rules of `_check_hparam` for a number already of the right type."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return
-    name = key.rsplit(".", 1)[-1]
-    if name in _UNIT_INTERVAL and not 0.0 < value <= 1.0:
-        raise ConfigError(f"{key}: must be in (0, 1], got {value}")
-    positive = name in _POSITIVE_WHEN_GIVEN if default is None else default > 0
-    if positive and value <= 0:
-        raise ConfigError(f"{key}: must be > 0, got {value}")
-    if default == 0 and value < 0:
-        raise ConfigError(f"{key}: must be >= 0, got {value}")
 
 
 _SECTIONS: dict[str, type[BaseModel]] = {
