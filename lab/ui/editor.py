@@ -37,7 +37,7 @@ from lab.sim import World
 from lab.ui.bounds import clamp_obstacle, clamp_robot, half_sizes, inside
 from lab.ui.notify import guarded, notify
 from lab.ui.scene import SceneView
-from lab.ui.shapes import obstacle_pose, quaternion_yaw, yaw_quaternion
+from lab.ui.shapes import floor_point, obstacle_pose, quaternion_yaw, yaw_quaternion
 from lab.ui.world_doc import WorldDoc
 
 log = logging.getLogger(__name__)
@@ -396,12 +396,3 @@ class Editor:
         key = self._doc.add(kind, x, y)
         self.select(key)
         return key
-
-
-def floor_point(origin: np.ndarray, direction: np.ndarray) -> tuple[float, float] | None:
-    """Where a click ray meets the floor (z = 0), or None when it points away from it."""
-    if direction[2] >= -1e-9:
-        return None
-    t = -origin[2] / direction[2]
-    hit = origin + t * direction
-    return float(hit[0]), float(hit[1])

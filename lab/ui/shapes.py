@@ -168,3 +168,12 @@ def quaternion_yaw(wxyz: np.ndarray | tuple[float, ...]) -> float:
     """The yaw (rotation about +z) of a (w, x, y, z) quaternion; tilt is discarded."""
     w, x, y, z = (float(v) for v in wxyz)
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def floor_point(origin: np.ndarray, direction: np.ndarray) -> tuple[float, float] | None:
+    """Where a click ray meets the floor (z = 0), or None when it points away from it."""
+    if direction[2] >= -1e-9:
+        return None
+    t = -origin[2] / direction[2]
+    hit = origin + t * direction
+    return float(hit[0]), float(hit[1])

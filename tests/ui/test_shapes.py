@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from lab.ui.editor import floor_point
 from lab.ui.shapes import (
+    floor_point,
     local_mesh,
     moved,
     new_obstacle,
