@@ -3,15 +3,26 @@
 It recomputes everything with the numpy geometry of ``geometry.py`` and the closed-form
 unicycle of ``robot.py``, one env at a time, with none of the kernels' shortcuts (no beam
 windows, no batching). Tests check the compiled batch against it, and ``lab bench sim``
-times it next to the batch so the speed-up is visible in one run. Static worlds, noise-free
-LiDAR only. The geodesic distance of ``path_progress`` is the same grid and moves as
-``geodesic.py`` (its tables are shared), searched with a plain heapq Dijkstra.
+times it next to the batch so the speed-up is visible in one run. Noise-free LiDAR only.
+The geodesic distance of ``path_progress`` is the same grid and moves as ``geodesic.py``
+(its tables are shared), searched with a plain heapq Dijkstra.
+
+Moving obstacles follow the batch's rules, written out again here: each step they move
+first, one after another in world order (a later one sees the earlier ones where they
+have just gone), and then the robot drives, is checked for contact and casts its LiDAR
+against them where they now are. A mover is mirrored back off a wall its extents crossed;
+it is blocked by any overlap of its bounding circle with the exact static shapes or with
+the other movers' bounding circles — it then stays put and its velocity is reflected about
+the deepest contact's normal if it was heading into it — unless the move leaves it less
+deep than where it was (a mover placed in contact may leave it).
 """
 
 from __future__ import annotations
 
 import heapq
 import math
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -20,8 +31,56 @@ from lab.sim.geometry import Geometry, cast_rays_np, clearance_np, compile_world
 from lab.sim.lidar import LidarSpec
 from lab.sim.rewards import TERM_NAMES, RewardSpec
 from lab.sim.robot import RobotSpec, unicycle
-from lab.sim.shapes import Point, Pose
+from lab.sim.shapes import Box, Circle, Obstacle, Point, Pose, Segment, translated
 from lab.sim.world import World
+
+
+@dataclass
+class Mover:
+    """A moving obstacle's state: centre and velocity, and the bounding radius and half
+    extents about that centre that its contacts and wall bounces use."""
+
+    x: float
+    y: float
+    vx: float
+    vy: float
+    radius: float
+    ex: float
+    ey: float
+
+
+def mover_of(ob: Obstacle) -> Mover:
+    """A moving obstacle as a Mover: centre ``ob.centre``; half extents exact for circles,
+    boxes and segments (symmetric about their centre) and, for a polygon, the largest
+    vertex offset from its vertex mean along each axis — the batch's rule, wider than the
+    exact extent on the polygon's shorter side when the mean is off its bounding box's middle."""
+    assert ob.velocity is not None
+    (cx, cy), (vx, vy) = ob.centre, ob.velocity
+    if isinstance(ob, Segment) and ob.thickness > 0:
+        ob = ob.as_box()
+    if isinstance(ob, Circle):
+        return Mover(cx, cy, vx, vy, ob.radius, ob.radius, ob.radius)
+    if isinstance(ob, Box):
+        hx, hy, c, s = ob.width / 2, ob.height / 2, abs(math.cos(ob.yaw)), abs(math.sin(ob.yaw))
+        return Mover(cx, cy, vx, vy, math.hypot(hx, hy), c * hx + s * hy, s * hx + c * hy)
+    if isinstance(ob, Segment):
+        hx, hy = (ob.x2 - ob.x1) / 2, (ob.y2 - ob.y1) / 2
+        return Mover(cx, cy, vx, vy, math.hypot(hx, hy), abs(hx), abs(hy))
+    dx = np.array([p[0] for p in ob.points]) - cx
+    dy = np.array([p[1] for p in ob.points]) - cy
+    rb = float(np.hypot(dx, dy).max())
+    return Mover(cx, cy, vx, vy, rb, float(np.abs(dx).max()), float(np.abs(dy).max()))
+
+
+def off_walls(c: float, v: float, e: float, half: float) -> tuple[float, float]:
+    """(position, velocity) along one axis of a centre c moving at v whose half extent e
+    crossed the wall at ±half: mirrored back inside (never past the opposite wall) and the
+    velocity turned away from that wall; unchanged when it stays inside."""
+    if c + e > half:
+        return max(2.0 * (half - e) - c, -half + e), -abs(v)
+    if c - e < -half:
+        return min(2.0 * (-half + e) - c, half - e), abs(v)
+    return c, v
 
 
 class ReferenceNav:
@@ -38,27 +97,107 @@ class ReferenceNav:
         max_episode_steps: int | None = 500,
         previous_action: bool = True,
     ) -> None:
-        if world.moving or lidar.noise_std > 0:
-            raise ValueError("ReferenceNav: static worlds and noise-free LiDAR only")
+        if lidar.noise_std > 0:
+            raise ValueError("ReferenceNav: noise-free LiDAR only")
         self.world, self.robot, self.lidar = world, robot, lidar
         self.weights = reward.vector()
         self.geodesic = reward.weights.get("path_progress", 0.0) != 0.0
         self.previous_action = previous_action
         self.dt, self.goal_radius, self.max_steps = dt, goal_radius, max_episode_steps
-        self.geom = compile_world(world)
         self.angles = lidar.angles()
         self.diag = math.hypot(world.arena.width, world.arena.height)
+        self._place(world.obstacles)
 
-    def reset(self, start: Pose, goal: Point) -> np.ndarray:
+    def _place(self, obstacles: Sequence[Obstacle]) -> None:
+        """Put the world's obstacles where ``obstacles`` has them: ``geom`` holds every
+        shape (what the robot meets and the LiDAR sees), ``static`` the fixed ones (what
+        movers bounce off and the geodesic field goes round), ``movers`` the moving ones."""
+        placed = World(self.world.arena, list(obstacles))
+        self.start_obstacles = placed.obstacles
+        self.geom = compile_world(placed)
+        self.static = compile_world(placed, static_only=True)
+        self.movers = [mover_of(ob) for ob in placed.obstacles if ob.velocity is not None]
+
+    def reset(
+        self, start: Pose, goal: Point, obstacles: Sequence[Obstacle] | None = None
+    ) -> np.ndarray:
+        """Start an episode; ``obstacles`` (the world's, in its order) say where the moving
+        ones start and how fast they go — by default where the world puts them."""
+        self._place(self.world.obstacles if obstacles is None else obstacles)
         self.x, self.y, self.yaw = start.x, start.y, start.yaw
         self.goal = goal
         self.d_prev = math.hypot(goal.x - start.x, goal.y - start.y)
         if self.geodesic:
-            self.field = geodesic_field(self.geom, (goal.x, goal.y), self.robot.radius)
+            self.field = geodesic_field(self.static, (goal.x, goal.y), self.robot.radius)
             self.dpath_prev = field_lookup(self.field, self.x, self.y, (goal.x, goal.y))
         self.prev = (0.0, 0.0)
         self.steps, self.path_length = 0, 0.0
         return self._observe()[0]
+
+    def current_obstacles(self) -> list[Obstacle]:
+        """The obstacles where they are now, moving ones displaced and with their velocity."""
+        out, movers = [], iter(self.movers)
+        for ob in self.start_obstacles:
+            if ob.velocity is None:
+                out.append(ob)
+                continue
+            m = next(movers)
+            cx, cy = ob.centre
+            out.append(translated(ob, m.x - cx, m.y - cy, (m.vx, m.vy)))
+        return out
+
+    def _contact(self, m: int, x: float, y: float) -> tuple[float, float, float]:
+        """(depth, normal x, normal y) of the deepest overlap of mover m's bounding circle
+        at (x, y) with a static shape's surface or another mover's bounding circle; depth 0
+        if it touches none. The normal is the unit vector from the nearest point of that
+        shape's core (a disc's centre, a solid's nearest surface point) to (x, y); a centre
+        on a core gives no direction and counts as no contact, as in the batch."""
+        g = self.static
+        cores, reach = [g.circles[:, :2]], [g.circles[:, 2]]
+        if len(g.boxes):  # nearest point of each solid box: clamped in its own frame
+            b, c, s = g.boxes, g.boxes[:, 2], g.boxes[:, 3]
+            rx, ry = x - b[:, 0], y - b[:, 1]
+            qx = np.clip(c * rx + s * ry, -b[:, 4], b[:, 4])
+            qy = np.clip(-s * rx + c * ry, -b[:, 5], b[:, 5])
+            cores.append(np.stack([b[:, 0] + c * qx - s * qy, b[:, 1] + s * qx + c * qy], axis=1))
+            reach.append(np.zeros(len(b)))
+        if len(g.segs):  # nearest point of each wall and polygon edge
+            a, e = g.segs[:, :2], g.segs[:, 2:] - g.segs[:, :2]
+            t = ((x - a[:, 0]) * e[:, 0] + (y - a[:, 1]) * e[:, 1]) / np.maximum(
+                (e * e).sum(axis=1), 1e-300
+            )
+            cores.append(a + np.clip(t, 0.0, 1.0)[:, None] * e)
+            reach.append(np.zeros(len(e)))
+        others = [b for k, b in enumerate(self.movers) if k != m]
+        cores.append(np.array([(b.x, b.y) for b in others]).reshape(-1, 2))
+        reach.append(np.array([b.radius for b in others]))
+        gap = np.array([x, y]) - np.concatenate(cores)
+        dist = np.hypot(gap[:, 0], gap[:, 1])
+        depth = np.where(dist > 0, self.movers[m].radius + np.concatenate(reach) - dist, 0.0)
+        if not depth.size or depth.max() <= 0:
+            return 0.0, 0.0, 0.0
+        k = int(np.argmax(depth))  # the first of equally deep contacts, as in the batch
+        return float(depth[k]), float(gap[k, 0] / dist[k]), float(gap[k, 1] / dist[k])
+
+    def _move_obstacles(self) -> None:
+        """Advance the movers by one period, one after another, and carry their shapes."""
+        hw, hh = self.geom.half
+        for m, b in enumerate(self.movers):
+            ox, oy = b.x, b.y
+            x, vx = off_walls(ox + b.vx * self.dt, b.vx, b.ex, hw)
+            y, vy = off_walls(oy + b.vy * self.dt, b.vy, b.ey, hh)
+            depth, nx, ny = self._contact(m, x, y)
+            if depth > 0 and depth >= self._contact(m, ox, oy)[0]:  # blocked: bounce, stay
+                dot = vx * nx + vy * ny
+                if dot < 0:
+                    vx, vy = vx - 2.0 * dot * nx, vy - 2.0 * dot * ny
+                x, y = ox, oy
+            b.x, b.y, b.vx, b.vy = x, y, vx, vy
+            shift = np.array([x - ox, y - oy])
+            g = self.geom
+            g.circles[g.circ_body == m, :2] += shift
+            g.boxes[g.box_body == m, :2] += shift
+            g.segs[g.seg_body == m] += np.tile(shift, 2)
 
     def _clear(self, x: float, y: float) -> float:
         return float(clearance_np(self.geom, np.array([[x, y]]))[0])
@@ -84,6 +223,8 @@ class ReferenceNav:
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         v, w = self.robot.velocities(a)
         v, w = float(v), float(w)
+        if self.movers:
+            self._move_obstacles()
         r = self.robot.radius
         n_sub = max(1, math.ceil(abs(v) * self.dt / (0.5 * r)))
         x0, y0, yaw0 = self.x, self.y, self.yaw
