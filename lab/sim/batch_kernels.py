@@ -54,106 +54,7 @@ from lab.sim.kernels import (
     clearance_at,
     wrap,
 )
-
-
-@njit(**JIT_OPTIONS)
-def _contact(
-    px, py, rb, m, circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm
-):
-    """Deepest overlap of body m's bounding circle at (px, py) with any other shape:
-    (overlap depth > 0 if touching, unit normal pointing towards the body)."""
-    depth, nx, ny = 0.0, 0.0, 0.0
-    for j in range(nc):
-        if circ_body[j] < 0:
-            dx, dy = px - circles[j, 0], py - circles[j, 1]
-            d = math.hypot(dx, dy)
-            if rb + circles[j, 2] - d > depth and d > 0:
-                depth, nx, ny = rb + circles[j, 2] - d, dx / d, dy / d
-    for j in range(nb):
-        if box_body[j] < 0:
-            c, s = boxes[j, 2], boxes[j, 3]
-            rx, ry = px - boxes[j, 0], py - boxes[j, 1]
-            lx, ly = c * rx + s * ry, -s * rx + c * ry
-            qx = min(max(lx, -boxes[j, 4]), boxes[j, 4])
-            qy = min(max(ly, -boxes[j, 5]), boxes[j, 5])
-            dx, dy = lx - qx, ly - qy
-            d = math.hypot(dx, dy)
-            if rb - d > depth and d > 0:
-                depth, nx, ny = rb - d, (c * dx - s * dy) / d, (s * dx + c * dy) / d
-    for j in range(ns):
-        if seg_body[j] < 0:
-            ax, ay = segs[j, 0], segs[j, 1]
-            ex, ey = segs[j, 2] - ax, segs[j, 3] - ay
-            t = min(
-                max(((px - ax) * ex + (py - ay) * ey) / max(ex * ex + ey * ey, 1e-300), 0.0), 1.0
-            )
-            dx, dy = px - ax - t * ex, py - ay - t * ey
-            d = math.hypot(dx, dy)
-            if rb - d > depth and d > 0:
-                depth, nx, ny = rb - d, dx / d, dy / d
-    for k in range(nm):
-        if k != m:
-            dx, dy = px - bodies[k, 0], py - bodies[k, 1]
-            d = math.hypot(dx, dy)
-            if rb + bodies[k, 4] - d > depth and d > 0:
-                depth, nx, ny = rb + bodies[k, 4] - d, dx / d, dy / d
-    return depth, nx, ny
-
-
-@njit(**JIT_OPTIONS)
-def _move_bodies(
-    circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm, hw, hh, dt
-):
-    """Advance moving obstacles: reflect off walls (exact extents) and off other shapes
-    (bounding circle vs exact shape); a blocked body stays put and bounces. A body that
-    starts in contact may leave it (moves that reduce its overlap are allowed)."""
-    for m in range(nm):
-        ox, oy, vx, vy = bodies[m, 0], bodies[m, 1], bodies[m, 2], bodies[m, 3]
-        rb, ex, ey = bodies[m, 4], bodies[m, 5], bodies[m, 6]
-        x, y = ox + vx * dt, oy + vy * dt
-        if x + ex > hw:
-            x, vx = max(2.0 * (hw - ex) - x, -hw + ex), -abs(vx)
-        elif x - ex < -hw:
-            x, vx = min(2.0 * (-hw + ex) - x, hw - ex), abs(vx)
-        if y + ey > hh:
-            y, vy = max(2.0 * (hh - ey) - y, -hh + ey), -abs(vy)
-        elif y - ey < -hh:
-            y, vy = min(2.0 * (-hh + ey) - y, hh - ey), abs(vy)
-        depth, nx, ny = _contact(
-            x, y, rb, m, circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm
-        )
-        if depth > 0.0:
-            # A body placed in contact (the editor allows it) may move out of it: only a
-            # move that leaves it no less deep than where it was is blocked.
-            before = _contact(
-                ox, oy, rb, m, circles, circ_body, nc, boxes, box_body, nb, segs, seg_body,
-                ns, bodies, nm,
-            )[0]  # fmt: skip
-            if depth < before:
-                depth = 0.0
-        if depth > 0.0:
-            dot = vx * nx + vy * ny
-            if dot < 0.0:
-                vx, vy = vx - 2.0 * dot * nx, vy - 2.0 * dot * ny
-            x, y = ox, oy
-        bodies[m, 0], bodies[m, 1], bodies[m, 2], bodies[m, 3] = x, y, vx, vy
-        ddx, ddy = x - ox, y - oy
-        if ddx == 0.0 and ddy == 0.0:
-            continue
-        for j in range(nc):
-            if circ_body[j] == m:
-                circles[j, 0] += ddx
-                circles[j, 1] += ddy
-        for j in range(nb):
-            if box_body[j] == m:
-                boxes[j, 0] += ddx
-                boxes[j, 1] += ddy
-        for j in range(ns):
-            if seg_body[j] == m:
-                segs[j, 0] += ddx
-                segs[j, 1] += ddy
-                segs[j, 2] += ddx
-                segs[j, 3] += ddy
+from lab.sim.movers import move_bodies
 
 
 @njit(**JIT_OPTIONS)
@@ -319,7 +220,7 @@ def step_batch(
         hw, hh = arena[i, 0], arena[i, 1]
         nc, nb, ns, nm = counts[i, 0], counts[i, 1], counts[i, 2], counts[i, 3]
         if nm > 0:
-            _move_bodies(
+            move_bodies(
                 circles[i],
                 circ_body[i],
                 nc,

@@ -38,6 +38,10 @@ OUT_NONE, OUT_GOAL, OUT_COLLISION, OUT_TIMEOUT = 0, 1, 2, 3
 # reward terms, in rewards.TERM_NAMES order
 T_GOAL, T_COLLISION, T_PROGRESS, T_PATH, T_TIME, T_PROXIMITY, T_ANGULAR, T_FORWARD = range(8)
 
+# cache: compiled kernels are kept in lab/sim/__pycache__/*.nbi|nbc. Numba checks a cached
+# kernel against its own file only, so `step_batch` keeps the callees (this module's, movers.py)
+# it was compiled with until batch_kernels.py changes: after editing a callee, delete those
+# files (`rm lab/sim/__pycache__/*.nb?`) or the edit does not take effect.
 JIT_OPTIONS = {"cache": True, "error_model": "numpy", "nogil": True}
 
 

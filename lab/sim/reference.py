@@ -13,8 +13,9 @@ have just gone), and then the robot drives, is checked for contact and casts its
 against them where they now are. A mover is mirrored back off a wall its extents crossed;
 it is blocked by any overlap of its bounding circle with the exact static shapes or with
 the other movers' bounding circles — it then stays put and its velocity is reflected about
-the deepest contact's normal if it was heading into it — unless the move leaves it less
-deep than where it was (a mover placed in contact may leave it).
+the deepest contact's normal if it was heading into it, else reversed (it slid past the
+shape's nearest point) — unless the move leaves it less deep than where it was (a mover
+placed in contact may leave it).
 """
 
 from __future__ import annotations
@@ -189,8 +190,10 @@ class ReferenceNav:
             depth, nx, ny = self._contact(m, x, y)
             if depth > 0 and depth >= self._contact(m, ox, oy)[0]:  # blocked: bounce, stay
                 dot = vx * nx + vy * ny
-                if dot < 0:
+                if dot < 0:  # into the contact: mirror the velocity in its normal
                     vx, vy = vx - 2.0 * dot * nx, vy - 2.0 * dot * ny
+                else:  # past the shape's nearest point: back the way it came
+                    vx, vy = -vx, -vy
                 x, y = ox, oy
             b.x, b.y, b.vx, b.vy = x, y, vx, vy
             shift = np.array([x - ox, y - oy])

@@ -183,3 +183,25 @@ def test_a_mover_that_hits_the_robot_ends_the_episode_as_a_collision() -> None:
             break
     assert outcomes[-1] == "collision" and set(outcomes[:-1]) == {None}
     assert len(outcomes) == 12  # centres 0.2 m apart after 12 moves: the first overlap
+
+
+def test_a_mover_blocked_while_sliding_past_a_shape_turns_back_instead_of_freezing() -> None:
+    # Its next move ends 0.099 m from the segment's interior, overlapping by 1 mm, with the
+    # contact normal across its velocity: before, it was blocked there at every step.
+    world = {
+        "arena": {"width": 3.0, "height": 3.0},
+        "obstacles": [
+            {"kind": "segment", "x1": 0.0, "y1": 0.0, "x2": 1.0, "y2": 0.0},
+            {"kind": "circle", "x": -0.04, "y": 0.099, "radius": 0.1, "velocity": [0.5, 0.0]},
+        ],
+        "start": {"x": -1.2, "y": -1.2},
+        "goal": {"x": 1.2, "y": -1.2},
+    }
+    env = NavEnv(world)
+    env.reset(seed=0)
+    env.step(np.array([-1.0, 0.0], np.float32))
+    mover = env.unwrapped.current_obstacles()[1]
+    assert mover.x == pytest.approx(-0.04) and mover.velocity == (-0.5, 0.0)
+    for _ in range(4):
+        env.step(np.array([-1.0, 0.0], np.float32))
+    assert env.unwrapped.current_obstacles()[1].x == pytest.approx(-0.04 - 4 * 0.05)
