@@ -18,7 +18,7 @@ import numpy as np
 from lab.sim.batch_kernels import observe_batch, step_batch
 from lab.sim.episodes import choose_start_goal
 from lab.sim.geodesic import CROSSED, MOVE_LENGTH, MOVES, build_field, field_distance, free_mask
-from lab.sim.geometry import Geometry, compile_world
+from lab.sim.geometry import Geometry, body_centre, compile_world
 from lab.sim.kernels import (
     S_A0,
     S_A1,
@@ -333,7 +333,7 @@ class BatchSim:
                 out.append(ob)
                 continue
             body = self.bodies[i, m]
-            cx, cy = ob.centre
+            cx, cy = body_centre(ob)
             out.append(translated(ob, body[0] - cx, body[1] - cy, (body[2], body[3])))
             m += 1
         return out

@@ -17,7 +17,7 @@ import numpy as np
 
 from lab.sim.kernels import cast_beams, clearance_at
 from lab.sim.lidar import LidarSpec
-from lab.sim.shapes import Box, Circle, Polygon, Segment
+from lab.sim.shapes import Box, Circle, Polygon, Segment, extent
 from lab.sim.world import World
 
 BODY_COLS = 7  # x, y, vx, vy, bounding radius, half extent x, half extent y
@@ -92,8 +92,18 @@ def compile_world(world: World, static_only: bool = False) -> Geometry:
     )
 
 
+def body_centre(ob: Circle | Box | Polygon | Segment) -> tuple[float, float]:
+    """The point a moving obstacle's body tracks: its centre, for a polygon the middle of its
+    bounding box (not the vertex mean), so that its half extents about it are exact and a
+    wall bounce happens where the polygon touches the wall."""
+    if isinstance(ob, Polygon):
+        x0, y0, x1, y1 = extent(ob)
+        return (x0 + x1) / 2, (y0 + y1) / 2
+    return ob.centre
+
+
 def _body_row(ob: Circle | Box | Polygon | Segment) -> tuple[float, ...]:
-    cx, cy = ob.centre
+    cx, cy = body_centre(ob)
     if isinstance(ob, Circle):
         rb, ex, ey = ob.radius, ob.radius, ob.radius
     else:

@@ -32,7 +32,7 @@ from lab.sim.geometry import Geometry, cast_rays_np, clearance_np, compile_world
 from lab.sim.lidar import LidarSpec
 from lab.sim.rewards import TERM_NAMES, RewardSpec
 from lab.sim.robot import RobotSpec, unicycle
-from lab.sim.shapes import Box, Circle, Obstacle, Point, Pose, Segment, translated
+from lab.sim.shapes import Box, Circle, Obstacle, Point, Polygon, Pose, Segment, translated
 from lab.sim.world import World
 
 
@@ -50,13 +50,19 @@ class Mover:
     ey: float
 
 
+def mover_centre(ob: Obstacle) -> tuple[float, float]:
+    """Where a Mover sits: the obstacle's centre, for a polygon its bounding box's middle
+    (about which its half extents are exact; its vertex mean may be off it)."""
+    if isinstance(ob, Polygon):
+        xs, ys = [p[0] for p in ob.points], [p[1] for p in ob.points]
+        return (min(xs) + max(xs)) / 2, (min(ys) + max(ys)) / 2
+    return ob.centre
+
+
 def mover_of(ob: Obstacle) -> Mover:
-    """A moving obstacle as a Mover: centre ``ob.centre``; half extents exact for circles,
-    boxes and segments (symmetric about their centre) and, for a polygon, the largest
-    vertex offset from its vertex mean along each axis — the batch's rule, wider than the
-    exact extent on the polygon's shorter side when the mean is off its bounding box's middle."""
+    """A moving obstacle as a Mover at ``mover_centre(ob)``, with exact half extents."""
     assert ob.velocity is not None
-    (cx, cy), (vx, vy) = ob.centre, ob.velocity
+    (cx, cy), (vx, vy) = mover_centre(ob), ob.velocity
     if isinstance(ob, Segment) and ob.thickness > 0:
         ob = ob.as_box()
     if isinstance(ob, Circle):
@@ -143,7 +149,7 @@ class ReferenceNav:
                 out.append(ob)
                 continue
             m = next(movers)
-            cx, cy = ob.centre
+            cx, cy = mover_centre(ob)
             out.append(translated(ob, m.x - cx, m.y - cy, (m.vx, m.vy)))
         return out
 

@@ -205,3 +205,26 @@ def test_a_mover_blocked_while_sliding_past_a_shape_turns_back_instead_of_freezi
     for _ in range(4):
         env.step(np.array([-1.0, 0.0], np.float32))
     assert env.unwrapped.current_obstacles()[1].x == pytest.approx(-0.04 - 4 * 0.05)
+
+
+def test_a_moving_polygon_bounces_where_it_touches_the_wall() -> None:
+    # Its vertex mean (x = -1.2) is off its bounding box's middle (x = -1.1): half extents
+    # taken about the mean would put its left side 0.1 m past where it is.
+    triangle = {"kind": "polygon", "points": [[-1.4, 0.0], [-1.4, 0.3], [-0.8, 0.0]]}
+    world = {
+        "arena": {"width": 3.0, "height": 3.0},
+        "obstacles": [{**triangle, "velocity": [-0.1, 0.0]}],
+        "start": {"x": 0.8, "y": -1.0},
+        "goal": {"x": 0.8, "y": 1.0},
+    }
+    env = NavEnv(world)
+    env.reset(seed=0)
+    left = []
+    for _ in range(15):
+        env.step(np.array([-1.0, 0.0], np.float32))
+        moved = env.unwrapped.current_obstacles()[0]
+        left.append(min(p[0] for p in moved.points))
+    np.testing.assert_allclose(left[:10], -1.4 - 0.01 * np.arange(1, 11), atol=1e-12)
+    assert left[10:] == pytest.approx(
+        [-1.49, -1.48, -1.47, -1.46, -1.45]
+    )  # off the wall at x = -1.5
