@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import shutil
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pytest
@@ -39,44 +40,37 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Run:
     return train_config(ExperimentConfig.from_dict(TINY), runs_dir=runs, name="tiny").run
 
 
+@contextmanager
+def running_lab(runs_dir: Path, shipped_policy: Path) -> Iterator[LabApp]:
+    """The lab on the cluttered world, not yet playing, closed (and its server stopped) after."""
+    server = make_server()
+    lab_app = LabApp(
+        server, World.preset("cluttered"), runs_dir=runs_dir, shipped_policy=shipped_policy
+    )
+    try:
+        yield lab_app
+    finally:
+        lab_app.close()
+        server.stop()
+
+
 @pytest.fixture
 def app(tmp_path: Path) -> Iterator[LabApp]:
     """The lab on the cluttered world with no shipped policy, not yet playing."""
-    server = make_server()
-    lab_app = LabApp(
-        server,
-        World.preset("cluttered"),
-        runs_dir=tmp_path / "runs",
-        shipped_policy=tmp_path / "missing.pt",
-    )
-    yield lab_app
-    lab_app.close()
-    server.stop()
+    with running_lab(tmp_path / "runs", tmp_path / "missing.pt") as lab_app:
+        yield lab_app
 
 
 @pytest.fixture
 def run_app(tiny_run: Run) -> Iterator[LabApp]:
     """The lab whose runs folder holds the tiny trained run."""
-    server = make_server()
-    lab_app = LabApp(
-        server,
-        World.preset("cluttered"),
-        runs_dir=tiny_run.path.parent,
-        shipped_policy=tiny_run.path / "missing.pt",
-    )
-    yield lab_app
-    lab_app.close()
-    server.stop()
+    with running_lab(tiny_run.path.parent, tiny_run.path / "missing.pt") as lab_app:
+        yield lab_app
 
 
 @pytest.fixture
 def growing(tiny_run: Run, tmp_path: Path) -> Iterator[tuple[LabApp, Run]]:
     """The lab on a copy of the tiny run, which the test then "trains" further."""
     run = Run(shutil.copytree(tiny_run.path, tmp_path / "runs" / "grow"))
-    server = make_server()
-    lab_app = LabApp(
-        server, World.preset("cluttered"), runs_dir=run.path.parent, shipped_policy=tmp_path / "x"
-    )
-    yield lab_app, run
-    lab_app.close()
-    server.stop()
+    with running_lab(run.path.parent, tmp_path / "x") as lab_app:
+        yield lab_app, run
