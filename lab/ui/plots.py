@@ -49,13 +49,21 @@ COMPARE_COLORS = (
 
 def ema(values: np.ndarray, alpha: float = SMOOTHING) -> np.ndarray:
     """Bias-corrected exponential moving average (the first point is the first value)."""
+    return ema_from(values, (0.0, 0.0), alpha)[0]
+
+
+def ema_from(
+    values: np.ndarray, state: tuple[float, float], alpha: float = SMOOTHING
+) -> tuple[np.ndarray, tuple[float, float]]:
+    """`ema` of ``values`` continuing from ``state`` (the running sum and weight after the
+    values before them), and the state after them: new rows are smoothed without the old."""
     out = np.empty(len(values), dtype=np.float64)
-    acc, weight = 0.0, 0.0
+    acc, weight = state
     for i, v in enumerate(values):
         acc = (1 - alpha) * acc + alpha * v
         weight = (1 - alpha) * weight + alpha
         out[i] = acc / weight
-    return out
+    return out, (acc, weight)
 
 
 def overlay(blocks: Sequence[tuple[np.ndarray, Sequence[np.ndarray]]]) -> tuple[np.ndarray, ...]:
@@ -97,22 +105,29 @@ def _rgb(color: tuple[int, int, int], alpha: float = 1.0) -> str:
 
 @dataclass
 class _Series:
-    """The rows read so far of one run's metric file."""
+    """The rows read so far of one run's metric file, and their `ema` (``smooth``), extended
+    as rows arrive rather than recomputed over the whole run at every poll."""
 
     tail: MetricTail
     x: np.ndarray = field(default_factory=lambda: np.zeros(0))
     y: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    smooth: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    _ema: tuple[float, float] = (0.0, 0.0)
 
     def update(self, column: str) -> bool:
         """Read new rows; True when the series changed."""
         rows: pd.DataFrame = self.tail.read()
         if self.tail.rewound:
-            self.x, self.y = np.zeros(0), np.zeros(0)
+            self.x, self.y, self.smooth = np.zeros(0), np.zeros(0), np.zeros(0)
+            self._ema = (0.0, 0.0)
         if rows.empty or column not in rows:
             return self.tail.rewound
         rows = rows.sort_values("step", kind="stable")  # episodes ending together: file order
+        y = rows[column].to_numpy(dtype=np.float64)
+        smooth, self._ema = ema_from(y, self._ema)
         self.x = np.concatenate([self.x, rows["step"].to_numpy(dtype=np.float64)])
-        self.y = np.concatenate([self.y, rows[column].to_numpy(dtype=np.float64)])
+        self.y = np.concatenate([self.y, y])
+        self.smooth = np.concatenate([self.smooth, smooth])
         return True
 
 
@@ -276,8 +291,8 @@ class Curves:
 
     def _return_data(self) -> tuple[np.ndarray, ...]:
         s = self._shown.returns if self._shown is not None else None
-        main = (s.x, [s.y, ema(s.y)]) if s is not None else (np.zeros(0), [np.zeros(0)] * 2)
-        others = [(c.returns.x, [ema(c.returns.y)]) for c in self._compared.values()]
+        main = (s.x, [s.y, s.smooth]) if s is not None else (np.zeros(0), [np.zeros(0)] * 2)
+        others = [(c.returns.x, [c.returns.smooth]) for c in self._compared.values()]
         return overlay([main, *others])
 
     def _success_data(self) -> tuple[np.ndarray, ...]:
