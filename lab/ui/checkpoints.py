@@ -216,11 +216,6 @@ class CheckpointPanel:
     def _on_jump(self, _: Any) -> None:
         if self._run is None:
             raise ValueError("Jump to: select a run first (the shipped policy has one checkpoint)")
-        if self._run.config.is_gym:
-            raise ValueError(
-                f"Jump to: run {self._run.id} trains {self._run.config.env.id}; "
-                "its policies cannot drive in the arena"
-            )
         if self.jump.value == "Latest":
             if not self._steps:
                 raise ValueError(f"Jump to: run {self._run.id} has no checkpoints yet")
@@ -258,9 +253,14 @@ class CheckpointPanel:
             else:
                 self.driving_md.content = f"{source}: no checkpoint yet; the robot waits."
             return
+        config = checkpoint_config(path)
+        if config.is_gym:  # its policy reads another env's observations
+            raise ValueError(
+                f"{path.name} not loaded: it was trained on Gymnasium env {config.env.id}, "
+                "its policies cannot drive in the arena"
+            )
         deterministic = bool(self.deterministic.value)
         policy = load_policy(path, deterministic=deterministic)
-        config = checkpoint_config(path)
         env_kwargs = config.env_kwargs()
         name = f"{run.id if run else 'shipped'}:{path.name}"
         try:
