@@ -44,6 +44,9 @@ Int = Annotated[int, BeforeValidator(check_integer)]
 Number = Annotated[float, BeforeValidator(check_number)]
 
 
+MAX_SEED = 2**31 - 1  # the range of every seed: train.seed, train.eval_seed, lab eval --seed
+
+
 class ConfigError(ValueError):
     """A config value is invalid; the message names the dotted key and the allowed values."""
 
@@ -144,11 +147,11 @@ class TrainConfig(Section):
 
     total_steps: Int = Field(default=100_000, ge=1, le=10**10)
     num_envs: Int = Field(default=1, ge=1, le=1024)
-    seed: Int = Field(default=0, ge=0, le=2**31 - 1)
+    seed: Int = Field(default=0, ge=0, le=MAX_SEED)
     checkpoint_every: Int = Field(default=10_000, ge=1)
     eval_every: Int = Field(default=10_000, ge=1)
     eval_episodes: Int = Field(default=20, ge=0, le=100_000)
-    eval_seed: Int = Field(default=10_000, ge=0, le=2**31 - 1)
+    eval_seed: Int = Field(default=10_000, ge=0, le=MAX_SEED)
     eval_worlds: list[str | dict[str, Any]] = Field(default_factory=list)
     save_replay_buffer: StrictBool = False
     log_every: Int = Field(default=1_000, ge=1)

@@ -31,12 +31,12 @@ from typing import Any, Protocol
 import numpy as np
 
 from lab.server.config import ExperimentConfig
+from lab.server.config_sections import MAX_SEED
 from lab.server.metrics_io import EVAL_JSON_KEYS
 
 SPIN_TURNS = 2.0
 SPIN_PROGRESS_M = 0.1
 OUTCOMES = ("goal", "collision", "timeout")
-MAX_SEED = 2**31 - 1  # as train.eval_seed
 
 
 class ActsOnBatch(Protocol):

@@ -38,7 +38,6 @@ class Recorder:
         self.pending_reset = np.zeros(num_envs, bool)
         self.log_every = log_every
         self.nav = nav
-        self._terminal = "collision" if nav else "terminated"
         self.next_log = next_log
         self.sums: dict[str, float] = {}
         self.counts: dict[str, int] = {}
@@ -74,7 +73,7 @@ class Recorder:
         for i in np.flatnonzero(done):
             outcome = outcomes[i] if outcomes is not None else None
             if not outcome:
-                outcome = "timeout" if truncated[i] else self._terminal
+                outcome = "timeout" if truncated[i] else "collision" if self.nav else "terminated"
             self.episodes_log.append(
                 {
                     "step": step,
