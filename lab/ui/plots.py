@@ -10,10 +10,14 @@ return plot shows every episode's return as dots and an exponential moving avera
 
 uPlot's aligned mode has one x axis for all series, so the runs' steps are merged into one
 sorted axis (`overlay`): each curve has its values at its own steps and NaN at the others',
-which uPlot leaves out of its dots and bridges in its lines. Its autoscale, though, skips only
-null (which the Float64Array viser sends cannot hold), not NaN: a column with gaps leaves the
-y axis without a range and the chart draws nothing. So a return plot with gaps gets a fixed y
-range round its values (`y_range`); the success plot's is 0..1 anyway.
+which uPlot leaves out of its dots and bridges in its lines. The y axis is never left to
+uPlot's autoscale: viser's chart takes new data without rescaling (``resetScales={false}``,
+to keep the user's zoom), so an autoscaled axis keeps the range of the first data it was
+built with (a chart made before the first episode ends has none and draws nothing, one made
+on two returns clips every later one); and that autoscale skips only null, which the
+Float64Array viser sends cannot hold, not the NaN of a column with gaps. So the return plot
+always gets a fixed y range round its values (`y_range`), in round steps so that it changes,
+and the page rebuilds the chart, only now and then; the success plot's is 0..1.
 """
 
 from __future__ import annotations
@@ -83,13 +87,12 @@ def overlay(blocks: Sequence[tuple[np.ndarray, Sequence[np.ndarray]]]) -> tuple[
 
 
 def y_range(columns: Sequence[np.ndarray]) -> tuple[float, float] | None:
-    """A fixed y range for ``columns`` when some have gaps (NaN): their finite values with a
-    margin, out to whole steps of half a decade of their span (so that it changes, and the page
-    rebuilds the chart, only now and then); None when there are no gaps (uPlot autoscales) or
-    no values."""
+    """A fixed y range for ``columns``: their finite values with a margin, out to whole steps
+    of half a decade of their span (so that it changes only now and then); None when there
+    are no values."""
     values = np.concatenate([np.asarray(c, dtype=np.float64) for c in columns])
     finite = values[np.isfinite(values)]
-    if len(finite) == len(values) or len(finite) == 0:
+    if len(finite) == 0:
         return None
     lo, hi = float(finite.min()), float(finite.max())
     if hi == lo:

@@ -50,29 +50,42 @@ def test_start_in_the_page_trains_and_the_return_plot_receives_points(lab: LabAp
     x = lab.curves.return_plot.data[0]  # what the page was sent
     assert len(x) > 0 and (x > 0).all() and (x <= 20_000).all()
     assert page.locator(".uplot").count() == 2  # both charts are in the page
-    wait_until(lambda: charts(page) == [3, 2], 30, "both charts drawn")
-    assert y_ranges_are_finite(page)
-    lab.curves.compare[t.selected_run_id].value = True  # an overlay: columns with gaps
-    wait_until(lambda: charts(page) == [4, 3], 30, "the charts with the compared run")
+    wait_until(lambda: charts(page) == [2, 3], 30, "both charts drawn")
     settle(page)
-    assert y_ranges_are_finite(page)
+    assert y_ranges_hold_the_data(page)
+    lab.curves.compare[t.selected_run_id].value = True  # an overlay: columns with gaps
+    wait_until(lambda: charts(page) == [3, 4], 30, "the charts with the compared run")
+    settle(page)
+    assert y_ranges_hold_the_data(page)
 
 
 def charts(page: Page) -> list[int]:
-    """How many series each uPlot chart in the page has (the charts viser registers for
-    tests: the return plot, then the success plot)."""
-    return page.evaluate(
-        "Object.values(window.__viserTestpoints?.uplots ?? {}).map(t => t.chart.series.length)"
+    """How many series each uPlot chart in the page has, in increasing order (the charts
+    viser registers for tests; a rebuilt chart, one whose y range changed, registers anew)."""
+    return sorted(
+        page.evaluate(
+            "Object.values(window.__viserTestpoints?.uplots ?? {}).map(t => t.chart.series.length)"
+        )
     )
 
 
-def y_ranges_are_finite(page: Page) -> bool:
-    """Whether every chart's y axis has a finite range (with a NaN one it draws nothing)."""
-    ranges = page.evaluate(
-        "Object.values(window.__viserTestpoints?.uplots ?? {})"
-        ".map(t => [t.chart.scales.y.min, t.chart.scales.y.max])"
+def y_ranges_hold_the_data(page: Page) -> bool:
+    """Whether every chart's y axis has a finite range that holds all its finite values (the
+    page never rescales a chart when data arrives: an autoscaled one keeps the range of its
+    first data, none at all when it had none)."""
+    charts = page.evaluate(
+        "Object.values(window.__viserTestpoints?.uplots ?? {}).map(t => ["
+        "t.chart.scales.y.min, t.chart.scales.y.max,"
+        "t.chart.data.slice(1).flatMap(c => Array.from(c)).filter(Number.isFinite)])"
     )
-    return all(isinstance(v, int | float) and math.isfinite(v) for r in ranges for v in r)
+    return all(
+        isinstance(lo, int | float)
+        and isinstance(hi, int | float)
+        and math.isfinite(lo)
+        and math.isfinite(hi)
+        and all(lo <= v <= hi for v in values)
+        for lo, hi, values in charts
+    )
 
 
 def step_latencies(lab: LabApp, page: Page, n: int) -> list[float]:

@@ -57,7 +57,8 @@ def test_the_selected_runs_returns_and_success_rates(three) -> None:
     app.training.runs.value = base.id
     episodes = base.episodes().sort_values("step", kind="stable")
     assert app.curves.points == len(episodes) > 0
-    assert "y" not in app.curves.return_plot.scales  # no gaps: uPlot autoscales
+    lo, hi = app.curves.return_plot.scales["y"]["range"]  # pinned: the page never rescales
+    assert lo <= episodes["return"].min() and episodes["return"].max() <= hi
     steps, raw = column(app, "return_plot", "return")
     assert np.array_equal(steps, episodes["step"]) and np.array_equal(raw, episodes["return"])
     assert np.allclose(column(app, "return_plot", "smoothed")[1], ema(raw))
@@ -97,12 +98,12 @@ def test_several_runs_overlay_each_over_its_whole_range(three) -> None:
     assert len(app.curves.success_plot.data) == len(labels)
 
 
-def test_the_y_range_of_curves_with_gaps_holds_them_in_round_numbers() -> None:
+def test_the_y_range_holds_the_curves_in_round_numbers() -> None:
     assert y_range([np.array([-115.0, np.nan, 46.0])]) == (-150.0, 100.0)
     assert y_range([np.array([0.3, 0.31]), np.array([np.nan, 0.305])]) == pytest.approx(
         (0.295, 0.315)
     )
-    assert y_range([np.array([1.0, 2.0])]) is None  # no gaps
+    assert y_range([np.array([1.0, 2.0])]) == (0.5, 2.5)  # no gaps: pinned all the same
     assert y_range([np.array([np.nan])]) is None  # nothing to show
 
 
