@@ -27,6 +27,7 @@ from multiprocessing.sharedctypes import Synchronized
 from pathlib import Path
 
 import optuna
+from optuna.storages import RDBStorage
 
 from lab.server.signals import Terminated, sigterm_interrupts
 from lab.server.tune.experiment import TuneExperiment, load_experiment
@@ -79,9 +80,10 @@ def tune(settings: TuneSettings, on_progress: ProgressCallback | None = None) ->
     _check(settings)
     exp = load_experiment(settings.experiment)
     settings = _resolve(settings, exp)
+    storage = make_storage(settings.storage)
     study = open_study(
         settings.study,
-        make_storage(settings.storage),
+        storage,
         direction=direction_of(settings.objective),
         attrs={
             ATTR_OBJECTIVE: settings.objective,
@@ -125,7 +127,7 @@ def tune(settings: TuneSettings, on_progress: ProgressCallback | None = None) ->
         report()
         run_worker(settings, command, index=0, exp=exp, callbacks=[after_trial])
     else:
-        _run_workers(settings, command, report)
+        _run_workers(settings, command, report, storage)
     return report()
 
 
@@ -213,9 +215,13 @@ def run_worker(
 
 
 def _run_workers(
-    settings: TuneSettings, command: _Command, report: Callable[[], StudyProgress]
+    settings: TuneSettings,
+    command: _Command,
+    report: Callable[[], StudyProgress],
+    storage: RDBStorage,
 ) -> None:
-    """Start ``settings.jobs`` worker processes and report progress until they have exited."""
+    """Start ``settings.jobs`` worker processes and report progress (from ``storage``) until
+    they have exited."""
     ctx = mp.get_context("spawn")
     level = logging.getLogger().level
     workers = [
@@ -232,12 +238,17 @@ def _run_workers(
             if progress.done != done:
                 done = progress.done
                 log.info("%s", progress.summary())
-    except Terminated:
-        # A SIGTERM reached this process only (Ctrl-C reaches the whole process group):
-        # pass it on, so that each worker fails its trial and stops cleanly.
-        for w in workers:
-            if w.is_alive():
-                w.terminate()
+    except KeyboardInterrupt as stop:
+        # The stop may have cut a progress read short, leaving its transaction open: on
+        # SQLite its lock would keep every worker from failing its trial while this process
+        # waits for them. Roll it back first.
+        storage.remove_session()
+        if isinstance(stop, Terminated):
+            # A SIGTERM reached this process only (Ctrl-C reaches the whole process group):
+            # pass it on, so that each worker fails its trial and stops cleanly.
+            for w in workers:
+                if w.is_alive():
+                    w.terminate()
         raise
     finally:
         for w in workers:

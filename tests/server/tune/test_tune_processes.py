@@ -31,9 +31,19 @@ CI_POSTGRES = Path(__file__).resolve().parents[3] / ".ci" / "postgres"
 PG_INITDB = "/usr/lib/postgresql/*/bin/initdb"  # Debian's layout, where .ci/postgres looks
 
 
-def lab_tune(exp: Path, *args: str, log: Path) -> subprocess.Popen:
+# `lab tune` whose parent process reads the study's progress without pausing, so that a signal
+# nearly always lands inside a read (its open transaction once kept the workers from failing
+# their trials on SQLite)
+BUSY_PARENT = (
+    "import sys; import lab.server.tune.runner as r; r.POLL_S = 0.0; "
+    "from lab.cli import main; sys.exit(main())"
+)
+
+
+def lab_tune(exp: Path, *args: str, log: Path, busy_parent: bool = False) -> subprocess.Popen:
     """Start `lab tune` in its own process, its output going to ``log``."""
-    cmd = [sys.executable, "-m", "lab.cli", "tune", str(exp), *QUICK, *args]
+    entry = ["-c", BUSY_PARENT] if busy_parent else ["-m", "lab.cli"]
+    cmd = [sys.executable, *entry, "tune", str(exp), *QUICK, *args]
     with log.open("w") as out:  # the child keeps its own copy of the file descriptor
         return subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
 
@@ -201,7 +211,8 @@ def test_sigterm_fails_the_running_trials_and_exits(write_experiment, tmp_path, 
     runs = tmp_path / "runs"
     log = tmp_path / "tune.log"
     proc = lab_tune(exp, "--trials", "4", "--jobs", str(jobs), "--study", "s",
-                    "--storage", storage, "--runs-dir", str(runs), log=log)  # fmt: skip
+                    "--storage", storage, "--runs-dir", str(runs), log=log,
+                    busy_parent=True)  # fmt: skip
     store = make_storage(storage)
     deadline = time.time() + 120
     while len(list(runs.glob("*/train.csv"))) < jobs:  # every worker is inside training
@@ -209,7 +220,7 @@ def test_sigterm_fails_the_running_trials_and_exits(write_experiment, tmp_path, 
         assert time.time() < deadline, f"trials did not start in 120 s:\n{log.read_text()}"
         time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)
-    assert proc.wait(timeout=60) == 128 + signal.SIGTERM, log.read_text()
+    assert proc.wait(timeout=45) == 128 + signal.SIGTERM, log.read_text()
     trials = trials_of("s", store)
     assert len(trials) == jobs
     assert [t.state for t in trials] == [TrialState.FAIL] * jobs, log.read_text()
