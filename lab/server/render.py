@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from lab.server.checkpoint import checkpoint_config, load_policy
+from lab.server.config_sections import MAX_SEED
 from lab.server.evaluate import episode_seed, resolve_worlds
 
 _HOLD = 8  # an episode's last frame stays up this many frame durations
@@ -54,8 +55,7 @@ def render_episodes(
 
     matplotlib.use("Agg")
 
-    if episodes < 1 or every < 1 or not speed > 0:
-        raise ValueError("episodes and every must be >= 1, speed > 0")
+    _check(episodes=episodes, seed=seed, every=every, speed=speed)
     cfg = checkpoint_config(checkpoint)
     if cfg.is_gym:
         raise ValueError(
@@ -100,6 +100,18 @@ def render_episodes(
         durations[i] = frame_ms * _HOLD
     imageio.mimsave(out, frames, duration=durations, loop=0)
     return done
+
+
+def _check(*, episodes: int, seed: int, every: int, speed: float) -> None:
+    """Fail on the first argument out of its range, naming it as `lab render` spells it."""
+    if episodes < 1:
+        raise ValueError(f"--episodes: must be >= 1, got {episodes}")
+    if not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"--seed: must be in 0..{MAX_SEED}, got {seed}")
+    if every < 1:
+        raise ValueError(f"--every: must be >= 1, got {every}")
+    if not (speed > 0 and math.isfinite(speed)):
+        raise ValueError(f"--speed: must be a finite number > 0, got {speed}")
 
 
 class _Canvas:
