@@ -118,6 +118,7 @@ class CheckpointPanel:
         self.shipped_choice.on_update(guarded(server, "Shipped")(self._on_shipped))
         self.slider.on_update(guarded(server, "Checkpoint")(self._on_slider))
         self.jump.on_click(guarded(server, "Checkpoint")(self._on_jump))
+        self.follow.on_update(guarded(server, "Follow latest")(self._on_follow))
         self.deterministic.on_update(guarded(server, "Deterministic")(lambda _: self._reload()))
         self.eval_button.on_click(guarded(server, "Evaluate")(self._on_evaluate))
 
@@ -212,6 +213,12 @@ class CheckpointPanel:
             self.slider.value = index
         finally:
             self._syncing = False
+
+    def _on_follow(self, _: Any) -> None:
+        """Ticked: drive the newest checkpoint now, not only from the next one on."""
+        latest = len(self._steps) - 1
+        if self.follow.value and latest >= 0 and self.path != self._steps[latest][1]:
+            self._move_slider(latest)
 
     def _on_jump(self, _: Any) -> None:
         if self._run is None:

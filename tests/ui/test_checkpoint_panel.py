@@ -44,7 +44,9 @@ def test_with_follow_latest_off_a_new_checkpoint_does_not_take_over(
     assert driving(app) == newest.name  # still the one that drove
     assert app.policy.slider.max == len(run.checkpoints()) - 1  # but the slider offers it
     assert app.policy.slider.value == len(run.checkpoints()) - 2
-    app.policy.follow.value = True
+    app.policy.follow.value = True  # ticked again: the newest drives at once
+    assert driving(app) == "step_800.pt"
+    assert app.policy.slider.value == len(run.checkpoints()) - 1
     shutil.copy(newest, run.checkpoint_dir / "step_1000.pt")
     app.policy.poll()
     assert driving(app) == "step_1000.pt"
