@@ -14,6 +14,8 @@ import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
+from gymnasium.vector import AutoresetMode
+
 from experiments.baselines.cells import CELLS, GROUPS, Cell
 from experiments.baselines.summary import write_summary
 from experiments.baselines.train import train
@@ -26,9 +28,9 @@ def run_path(out: Path, env: str, algo: str, lib: str, seed: int) -> Path:
     return out / env / algo / f"{lib}_seed{seed}.csv"
 
 
-def train_if_missing(cell: Cell, lib: str, seed: int, path: Path) -> Path:
+def train_if_missing(cell: Cell, lib: str, seed: int, path: Path, autoreset: AutoresetMode) -> Path:
     """Train unless the run finished meanwhile (e.g. in a second sweep started alongside)."""
-    return path if path.exists() else train(cell, lib, seed, path)
+    return path if path.exists() else train(cell, lib, seed, path, autoreset)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -42,6 +44,13 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     p.add_argument("--out", type=Path, default=RESULTS)
+    p.add_argument(
+        "--autoreset",
+        choices=[m.value for m in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)],
+        default=AutoresetMode.NEXT_STEP.value,
+        help="lab's vector env autoreset mode (default Gymnasium's NextStep; SB3 resets "
+        "within the step either way); a side experiment, write it to its own --out",
+    )
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
 
@@ -62,7 +71,9 @@ def main(argv: list[str] | None = None) -> None:
     log.info("%d runs to do", len(todo))
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futures = {
-            pool.submit(train_if_missing, cell, lib, seed, path): path
+            pool.submit(
+                train_if_missing, cell, lib, seed, path, AutoresetMode(args.autoreset)
+            ): path
             for cell, lib, seed, path in todo
         }
         for future in as_completed(futures):

@@ -17,6 +17,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch
+from gymnasium.vector import AutoresetMode
 
 from experiments.baselines.cells import Cell
 
@@ -62,10 +63,20 @@ class CurveWriter:
         self.part.rename(self.path)
 
 
-def train_lab(cell: Cell, seed: int, out: Path) -> None:
+def train_lab(
+    cell: Cell, seed: int, out: Path, autoreset: AutoresetMode = AutoresetMode.NEXT_STEP
+) -> None:
+    """``autoreset``: Gymnasium's default NEXT_STEP spends one env step (counted in the
+    budget, not stored) on each reset; SAME_STEP resets within the step that ends an episode,
+    as SB3's VecEnv does, so that every counted step is a stored transition."""
     from lab.algos import make_agent
 
-    envs = gym.make_vec(cell.env, num_envs=cell.num_envs, vectorization_mode="sync")
+    envs = gym.make_vec(
+        cell.env,
+        num_envs=cell.num_envs,
+        vectorization_mode="sync",
+        vector_kwargs={"autoreset_mode": autoreset},
+    )
     agent = make_agent(
         cell.algo, envs.single_observation_space, envs.single_action_space,
         num_envs=cell.num_envs, seed=seed, **cell.hparams,
@@ -183,8 +194,14 @@ def train_sb3(cell: Cell, seed: int, out: Path) -> None:
     writer.finish()
 
 
-def train(cell: Cell, lib: str, seed: int, out: Path) -> Path:
-    """Run one training job in this process (torch at 1 thread)."""
+def train(
+    cell: Cell, lib: str, seed: int, out: Path, autoreset: AutoresetMode = AutoresetMode.NEXT_STEP
+) -> Path:
+    """Run one training job in this process (torch at 1 thread); ``autoreset`` is lab's
+    vector env mode (`train_lab`; SB3 always resets within the step)."""
     torch.set_num_threads(1)
-    (train_lab if lib == "lab" else train_sb3)(cell, seed, out)
+    if lib == "lab":
+        train_lab(cell, seed, out, autoreset)
+    else:
+        train_sb3(cell, seed, out)
     return out
