@@ -271,14 +271,20 @@ def _drive(policy: ActsOnBatch, slots: list[_Slot], episodes: int, seed: int) ->
     return sorted(records, key=lambda r: r.index)
 
 
-def _check_counts(episodes: int, seed: int, num_envs: int) -> None:
-    """One-line errors (named after `lab eval`'s flags) for counts that cannot work."""
+def check_episode_set(episodes: int, seed: int) -> None:
+    """One-line errors (named after the `lab eval` and `lab render` flags) for a seeded set of
+    episodes that cannot be run."""
     if episodes < 1:
         raise ValueError(f"--episodes: must be >= 1, got {episodes}")
-    if num_envs < 1:
-        raise ValueError(f"--num-envs: must be >= 1, got {num_envs}")
     if not 0 <= seed <= MAX_SEED:
         raise ValueError(f"--seed: must be in 0..{MAX_SEED}, got {seed}")
+
+
+def _check_counts(episodes: int, seed: int, num_envs: int) -> None:
+    """`check_episode_set`, and a pool of at least one env."""
+    check_episode_set(episodes, seed)
+    if num_envs < 1:
+        raise ValueError(f"--num-envs: must be >= 1, got {num_envs}")
 
 
 def summarise(records: list[EpisodeRecord], dt: float, goal_radius: float) -> EvalResult:

@@ -17,8 +17,7 @@ from typing import Any
 import numpy as np
 
 from lab.server.checkpoint import checkpoint_config, load_policy
-from lab.server.config_sections import MAX_SEED
-from lab.server.evaluate import episode_seed, resolve_worlds
+from lab.server.evaluate import check_episode_set, episode_seed, resolve_worlds
 
 _HOLD = 8  # an episode's last frame stays up this many frame durations
 
@@ -104,10 +103,7 @@ def render_episodes(
 
 def _check(*, episodes: int, seed: int, every: int, speed: float) -> None:
     """Fail on the first argument out of its range, naming it as `lab render` spells it."""
-    if episodes < 1:
-        raise ValueError(f"--episodes: must be >= 1, got {episodes}")
-    if not 0 <= seed <= MAX_SEED:
-        raise ValueError(f"--seed: must be in 0..{MAX_SEED}, got {seed}")
+    check_episode_set(episodes, seed)
     if every < 1:
         raise ValueError(f"--every: must be >= 1, got {every}")
     if not (speed > 0 and math.isfinite(speed)):
