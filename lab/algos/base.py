@@ -22,6 +22,7 @@ from gymnasium.vector import VectorEnv
 from torch import nn
 
 from lab.algos.loop import EnvLoop
+from lab.algos.normalize import RunningMeanStd
 from lab.algos.optim import FusedAdam
 from lab.algos.policy import Policy
 from lab.algos.precision import bf16_pairs, refresh_bf16_copies, without_bf16_copies
@@ -227,6 +228,28 @@ class Agent(ABC):
 
     def _load_extra_state(self, state: dict[str, Any]) -> None:  # noqa: B027 (optional hook)
         """Inverse of :meth:`_extra_state`."""
+
+    def load_weights(self, state: dict[str, Any]) -> list[str]:
+        """Warm start: take the learned parts of a :meth:`state_dict` — every network (actor,
+        critics, their targets, SAC's temperature) and every running normaliser — and leave
+        the rest fresh: optimisers, exploration noise, buffers, step counter, RNG and env loop.
+
+        The state must come from the same algorithm with the same network sizes (a mismatch
+        is a ``ValueError`` naming the part). Returns the names of the parts loaded.
+        """
+        if state["algo"] != self.name:
+            raise ValueError(f"checkpoint is for {state['algo']!r}, this agent is {self.name!r}")
+        loaded = []
+        for key, comp in self._components().items():
+            if not isinstance(comp, nn.Module | RunningMeanStd) or key not in state["components"]:
+                continue
+            try:
+                comp.load_state_dict(clone_state(state["components"][key]))
+            except (RuntimeError, KeyError, ValueError) as err:
+                first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+                raise ValueError(f"{key}: cannot take the checkpoint's weights ({first})") from None
+            loaded.append(key)
+        return loaded
 
     # --- export -------------------------------------------------------------------------------
     @abstractmethod

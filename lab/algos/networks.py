@@ -168,11 +168,17 @@ class GaussianActorCritic(nn.Module):
     setup of Schulman et al. 2017 (PPO, MuJoCo) and OpenAI Baselines' ``ppo2``.
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (64, 64)) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden: Sequence[int] = (64, 64),
+        log_std_init: float = 0.0,
+    ) -> None:
         super().__init__()
         self.pi = mlp(obs_dim, act_dim, hidden, activation=nn.Tanh)
         self.v = mlp(obs_dim, 1, hidden, activation=nn.Tanh)
-        self.log_std = nn.Parameter(torch.zeros(act_dim))
+        self.log_std = nn.Parameter(torch.full((act_dim,), float(log_std_init)))
         for net, last_gain in ((self.pi, 0.01), (self.v, 1.0)):
             linears = [m for m in net if isinstance(m, nn.Linear)]
             for i, layer in enumerate(linears):

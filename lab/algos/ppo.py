@@ -9,7 +9,7 @@ statistics are part of the checkpoint and of the exported policy.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import torch
@@ -33,7 +33,10 @@ class PPOConfig:
     ``clip_range_vf`` (None = off) clips the value update as ``ppo2`` does. ``anneal_lr`` decays
     the step size linearly from ``learning_rate`` to 0 over the ``total_steps`` of ``learn``
     (the paper's Atari setting, table 5; off by default as in its MuJoCo runs): late updates
-    then stay small when the policy's σ has shrunk and a fixed step size moves the ratio far."""
+    then stay small when the policy's σ has shrunk and a fixed step size moves the ratio far.
+    ``log_std_init`` is the starting log σ of the state-independent Gaussian (0: σ = 1 in the
+    normalised action range, the paper's; SB3 calls it the same): a smaller σ explores less
+    wildly where a clipped action range makes σ = 1 mostly saturate."""
 
     hidden: tuple[int, ...] = (64, 64)
     learning_rate: float = 3e-4
@@ -52,6 +55,7 @@ class PPOConfig:
     normalize_obs: bool = True
     normalize_reward: bool = True
     anneal_lr: bool = False
+    log_std_init: float = field(default=0.0, metadata={"bounds": (-5.0, 2.0)})
 
 
 def gaussian_log_prob(x: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
@@ -79,7 +83,8 @@ class PPO(Agent):
         super().__init__(observation_space, action_space, num_envs=num_envs, seed=seed, **hparams)
         cfg = self.cfg
         self.model = model or seeded_build(
-            seed, lambda: GaussianActorCritic(self.obs_dim, self.act_dim, cfg.hidden)
+            seed,
+            lambda: GaussianActorCritic(self.obs_dim, self.act_dim, cfg.hidden, cfg.log_std_init),
         )
         self.optim = make_adam(self.model, cfg.learning_rate, eps=cfg.adam_eps)
         self.rollout = RolloutBuffer(cfg.n_steps, num_envs, self.obs_dim, self.act_dim)

@@ -17,11 +17,15 @@ _UNIT_INTERVAL = {"gamma", "tau", "gae_lambda"}
 _POSITIVE_WHEN_GIVEN = {"clip_range_vf"}
 
 
-def check_hparam(key: str, value: Any, default: Any, hint: Any) -> Any:
+def check_hparam(
+    key: str, value: Any, default: Any, hint: Any, bounds: tuple[float, float] | None = None
+) -> Any:
     """Check a hyper-parameter against its Config field: the type from the field's annotation,
     the range from its default (> 0 where the default is > 0, >= 0 where it is 0; gamma, tau,
     gae_lambda in (0, 1]). Lists (network sizes) are checked element by element; an optional
-    field (default None) needs a value of its other type, as TOML has no null."""
+    field (default None) needs a value of its other type, as TOML has no null. A field that
+    declares ``bounds`` (its dataclass metadata, e.g. PPO's ``log_std_init``) is checked
+    against them instead of the sign rules."""
     if typing.get_origin(hint) in (tuple, list):
         if not isinstance(value, list | tuple):
             raise ConfigError(f"{key}: must be a list like {list(default)!r}, got {value!r}")
@@ -31,6 +35,11 @@ def check_hparam(key: str, value: Any, default: Any, hint: Any) -> Any:
         return [check_hparam(f"{key}[{i}]", v, default[0], element) for i, v in enumerate(value)]
     kinds = [a for a in typing.get_args(hint) if a is not type(None)] or [hint]
     value = _check_type(key, value, kinds[0])
+    if bounds is not None:
+        low, high = bounds
+        if not low <= value <= high:
+            raise ConfigError(f"{key}: must be in [{low}, {high}], got {value}")
+        return value
     _check_range(key, value, default)
     return value
 
