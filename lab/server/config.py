@@ -12,6 +12,7 @@ given explicitly are errors.
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 import typing
 from pathlib import Path
@@ -87,6 +88,7 @@ class ExperimentConfig(Section):
             cfg._resolve_paths(Path(base_dir) if base_dir is not None else Path.cwd())
             cfg._check_against_sim()
         cfg._check_against_algos()
+        cfg._check_schedule()
         return cfg
 
     @classmethod
@@ -284,12 +286,21 @@ class ExperimentConfig(Section):
                 f"env.id = {self.env.id!r} (remove it)"
             )
 
+    def _check_schedule(self) -> None:
+        tc = self.train
+        if tc.stop_at_success is not None and tc.eval_episodes == 0:
+            raise ConfigError(
+                "train.stop_at_success: needs evaluations to stop on (train.eval_episodes >= 1, "
+                "got 0)"
+            )
+
     def _check_against_algos(self) -> None:
         from lab.algos import ALGORITHMS
 
         _choice("algo.name", self.algo.name, ALGORITHMS)
         agent = ALGORITHMS[self.algo.name]
         hints = typing.get_type_hints(agent.Config)
+        fields = {f.name: f for f in dataclasses.fields(agent.Config)}
         for key, value in self.algo.hparams.items():
             if key not in agent.defaults:
                 raise ConfigError(
@@ -297,8 +308,9 @@ class ExperimentConfig(Section):
                     f"(allowed: {', '.join(sorted(agent.defaults))})"
                 )
             self.algo.hparams[key] = check_hparam(
-                f"algo.{key}", value, agent.defaults[key], hints[key]
-            )
+                f"algo.{key}", value, agent.defaults[key], hints[key],
+                fields[key].metadata.get("bounds"),
+            )  # fmt: skip
 
 
 def load_config(path: str | Path) -> ExperimentConfig:

@@ -143,7 +143,12 @@ class AlgoConfig(Section):
 
 
 class TrainConfig(Section):
-    """The training schedule: budget, parallel envs, seed, checkpoint/eval/log intervals."""
+    """The training schedule: budget, parallel envs, seed, checkpoint/eval/log intervals.
+
+    ``stop_at_success`` ends the run at the first evaluation whose success rate reaches it
+    (navigation only; None trains the whole budget). ``init_from`` starts from a policy's
+    weights — a checkpoint file, a run id or a shipped policy name (lab.server.warm_start).
+    """
 
     total_steps: Int = Field(default=100_000, ge=1, le=10**10)
     num_envs: Int = Field(default=1, ge=1, le=1024)
@@ -155,3 +160,5 @@ class TrainConfig(Section):
     eval_worlds: list[str | dict[str, Any]] = Field(default_factory=list)
     save_replay_buffer: StrictBool = False
     log_every: Int = Field(default=1_000, ge=1)
+    stop_at_success: Number | None = Field(default=None, gt=0.0, le=1.0)
+    init_from: str | None = Field(default=None, min_length=1)

@@ -38,9 +38,9 @@ class TrainHooks:
     """Optional callbacks and control flags for `train_run`.
 
     on_progress gets a Progress every `progress_interval_s` of wall time (and on status
-    changes); on_eval gets (step, eval row) after each evaluation and stops the run by
-    returning False; stop_event set → checkpoint and return; pause_event set → block until
-    cleared (or stopped).
+    changes); on_eval gets (step, eval row + the run's training seconds "elapsed_s") after each
+    evaluation and stops the run by returning False; stop_event set → checkpoint and return;
+    pause_event set → block until cleared (or stopped).
     """
 
     on_progress: Callable[[Progress], None] | None = None

@@ -28,6 +28,7 @@ from lab.server.metrics_io import (
     eval_rank,
     read_table,
 )
+from lab.server.warm_start import check_source
 
 TABLES = {"episodes": EPISODE_COLUMNS, "evals": EVAL_COLUMNS, "train": TRAIN_BASE_COLUMNS}
 LIVE_STATUSES = ("starting", "running", "paused", "stopping")
@@ -161,6 +162,33 @@ def _is_zombie(pid: int) -> bool:
         return False
 
 
+SHIPPED_POLICIES = Path(__file__).resolve().parents[2] / "experiments" / "policies"
+
+
+def resolve_checkpoint(ref: str | Path, runs_dir: str | Path = "runs", key: str = "policy") -> Path:
+    """The checkpoint file `ref` names: a .pt file, a run folder or a run id under `runs_dir`
+    (its best checkpoint, else its latest), or a shipped policy's name. `key` names the setting
+    in the error."""
+    path = Path(ref)
+    if path.is_file():
+        return path
+    for folder in (path, Path(runs_dir) / path):
+        if (folder / "checkpoints").is_dir():
+            run = Run(folder)
+            found = run.best_checkpoint() or run.latest_checkpoint()
+            if found is None:
+                raise FileNotFoundError(f"{key}: run {run.id} has no checkpoints yet")
+            return found
+    shipped = SHIPPED_POLICIES / f"{ref}.pt"
+    if shipped.is_file():
+        return shipped
+    names = ", ".join(sorted(p.stem for p in SHIPPED_POLICIES.glob("*.pt")))
+    raise FileNotFoundError(
+        f"{key}: {str(ref)!r} is not a checkpoint file, a run in {runs_dir}/ or a shipped "
+        f"policy ({names})"
+    )
+
+
 def create_run(
     config: ExperimentConfig,
     *,
@@ -168,8 +196,15 @@ def create_run(
     runs_dir: str | Path = "runs",
     group: str | None = None,
 ) -> Run:
-    """Make a fresh run folder for `config` (seed = config.train.seed) and write its metadata."""
+    """Make a fresh run folder for `config` (seed = config.train.seed) and write its metadata.
+
+    A `train.init_from` that names no checkpoint, or one the config cannot start from, is
+    refused before the folder exists."""
     runs_dir = Path(runs_dir)
+    if config.train.init_from is not None:
+        check_source(
+            config, resolve_checkpoint(config.train.init_from, runs_dir, "train.init_from")
+        )
     runs_dir.mkdir(parents=True, exist_ok=True)
     base = sanitize_name(name or config.name or time.strftime("run-%Y%m%d-%H%M%S"))
     path = _unique_dir(runs_dir, base)

@@ -7,6 +7,11 @@ rollout boundaries for PPO), and once more at the end. An evaluation that sets a
 writes a checkpoint at that step, so `best.pt` is always a copy of some `step_<N>.pt` and a
 resume can restore it exactly.
 
+Stop at success: with `train.stop_at_success`, the first evaluation whose success rate reaches
+it ends the run (status "finished", reason "stop_at_success") after checkpointing that step.
+Warm start: with `train.init_from`, a fresh run first takes that policy's weights
+(lab.server.warm_start); a resume takes its own checkpoint's instead.
+
 Resume: load the latest checkpoint, drop metric rows with step > its step (atomic rewrite),
 rebuild the envs (the agent reseeds their resets from (seed, step)) and continue learning.
 Episodes that were in progress at the checkpoint are restarted, not continued. The replay buffer
@@ -31,7 +36,8 @@ from lab.server.fsio import atomic_copy, remove_temp_files
 from lab.server.metrics_io import EVAL_COLUMNS, CsvLog, eval_rank, truncate_after
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
 from lab.server.recorder import Recorder
-from lab.server.runs import LIVE_STATUSES, Run, create_run
+from lab.server.runs import LIVE_STATUSES, Run, create_run, resolve_checkpoint
+from lab.server.warm_start import warm_start
 
 log = logging.getLogger(__name__)
 
@@ -94,6 +100,10 @@ class _Trainer:
             nav=not self.cfg.is_gym,
         )
         self.evals_log = CsvLog(self.run.path / "evals.csv", EVAL_COLUMNS)
+        if tc.init_from is not None and ckpt is None:
+            source = resolve_checkpoint(tc.init_from, self.run.path.parent, "train.init_from")
+            parts = warm_start(self.agent, self.cfg, source)
+            log.info("%s: starting from %s (%s)", self.run.id, source, ", ".join(parts))
         if ckpt:
             self.agent.load_state_dict(ckpt["agent"])
             torch.set_rng_state(ckpt["torch_rng"])
@@ -238,8 +248,15 @@ class _Trainer:
             self.checkpoint(step)
             ckpts = self.run.checkpoint_dir
             atomic_copy(ckpts / f"step_{step}.pt", ckpts / "best.pt")
-        if self.hooks.on_eval is not None and self.hooks.on_eval(step, dict(row)) is False:
+        seen = {**row, "elapsed_s": self.recorder.elapsed()}  # when: for time_to_success
+        if self.hooks.on_eval is not None and self.hooks.on_eval(step, seen) is False:
             self.stop_reason = "on_eval"
+            return False
+        target = self.tc.stop_at_success
+        if target is not None and row["success_rate"] >= target:
+            log.info("%s: success %.3f >= stop_at_success %g at step %d",
+                     self.run.id, row["success_rate"], target, step)  # fmt: skip
+            self.stop_reason = "stop_at_success"
             return False
         return True
 
@@ -299,7 +316,8 @@ class _Trainer:
             raise
         finally:
             self.envs.close()
-        status = "finished" if self.stop_reason is None else "stopped"
+        # Reaching stop_at_success is the run's goal met: it finished, it was not stopped.
+        status = "finished" if self.stop_reason in (None, "stop_at_success") else "stopped"
         self.run.write_status(status=status, step=step, error=None)
         self._emit(step, status)
         return TrainResult(

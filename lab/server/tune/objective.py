@@ -7,6 +7,14 @@ folder under runs/ (``<study>-t<number>``, linked from the trial's user attribut
 evaluation is reported to Optuna at its env step and the pruner may stop the run there. A run
 whose loss diverges (`TrainingDiverged`) is pruned, not failed, with ``diverged`` recorded.
 The trial's value is the objective metric of the final evaluation.
+
+``time_to_success`` instead minimises wall-clock: the run stops at its first evaluation whose
+success rate reaches ``train.stop_at_success`` (0.9 when the experiment sets none), and the
+trial's value is the training wall-clock in seconds until then (pauses excluded, the
+evaluations on the way included — they are part of what a run costs). A trial that never gets
+there is worth its whole training time divided by (best success / threshold), so it ranks
+behind every trial that reached the threshold sooner than it trained, and closer misses rank
+ahead of wide ones. Such trials report no intermediate values: the pruner has nothing to cut.
 """
 
 from __future__ import annotations
@@ -33,7 +41,11 @@ OBJECTIVES: dict[str, str] = {
     "mean_return": "maximize",
     "collision_rate": "minimize",
     "timeout_rate": "minimize",
+    # training wall-clock seconds to the first evaluation at or above train.stop_at_success
+    "time_to_success": "minimize",
 }
+TIME_TO_SUCCESS = "time_to_success"
+DEFAULT_SUCCESS_THRESHOLD = 0.9  # time_to_success's threshold when train.stop_at_success is unset
 DEFAULT_OBJECTIVE = "success_rate"
 # What a Gymnasium env's evaluations measure (its navigation metrics are NaN); the first is
 # its default objective.
@@ -85,13 +97,21 @@ class TrialObjective:
         trial.set_user_attr("seed", seed)
         trial.set_user_attr("session", self.session)
         trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
-        cfg = self.config.with_overrides({**params, "train.seed": seed})
+        timed = self.metric == TIME_TO_SUCCESS
+        overrides = {**params, "train.seed": seed}
+        if timed and self.config.train.stop_at_success is None:
+            overrides["train.stop_at_success"] = DEFAULT_SUCCESS_THRESHOLD
+        cfg = self.config.with_overrides(overrides)
         run = create_run(cfg, name=f"{self.study_name}-t{trial.number:04d}", runs_dir=self.runs_dir)
         trial.set_user_attr("run_id", run.id)
         trial.set_user_attr("run_dir", str(Path(run.path).resolve()))
         pruned_at: list[int] = []
+        clock = _SuccessClock(cfg.train.stop_at_success or DEFAULT_SUCCESS_THRESHOLD)
 
         def on_eval(step: int, metrics: dict[str, Any]) -> bool:
+            if timed:
+                clock.observe(metrics)
+                return True
             value = metrics.get(self.metric)
             if value is None or not math.isfinite(value):
                 return True
@@ -116,4 +136,29 @@ class TrialObjective:
             raise optuna.TrialPruned(f"pruned at step {pruned_at[0]}")
         if result.last_eval is None:
             raise RuntimeError(f"run {run.id} finished without an evaluation")
+        if timed:
+            trial.set_user_attr("reached_success", clock.reached_s is not None)
+            return clock.value(result.wall_s)
         return float(result.last_eval[self.metric])
+
+
+@dataclass
+class _SuccessClock:
+    """Follows a time_to_success trial's evaluations (each row carries the run's elapsed_s)."""
+
+    threshold: float
+    reached_s: float | None = None
+    best: float = 0.0
+
+    def observe(self, metrics: dict[str, Any]) -> None:
+        success = float(metrics["success_rate"])
+        self.best = max(self.best, success)
+        if self.reached_s is None and success >= self.threshold:
+            self.reached_s = float(metrics["elapsed_s"])
+
+    def value(self, trained_s: float) -> float:
+        """Seconds to the threshold; a run that never reached it: its training time scaled up
+        by how far it fell short (see the module docstring)."""
+        if self.reached_s is not None:
+            return self.reached_s
+        return trained_s * self.threshold / max(self.best, 1e-3)

@@ -194,3 +194,55 @@ def test_same_seed_same_trials(write_experiment, tmp_path: Path) -> None:
     assert results[0] == results[1]
     assert [seed for _, _, seed in results[0]] == [7, 8]
     assert results[0][0][0] != results[0][1][0]
+
+
+LANE_EXPERIMENT = """
+name = "lane"
+[world.inline]
+version = 1
+name = "lane"
+procedural = false
+arena = { width = 3.0, height = 3.0 }
+obstacles = []
+start = { x = -0.6, y = 0.0, yaw = 0.0 }
+goal = { x = 0.5, y = 0.0 }
+[env]
+max_episode_steps = 150
+[algo]
+name = "sac"
+hidden = [16, 16]
+learning_starts = 100
+batch_size = 32
+[train]
+total_steps = 2000
+num_envs = 4
+checkpoint_every = 200
+eval_every = 100
+eval_episodes = 1
+stop_at_success = 0.5
+[search]
+"train.eval_every" = { type = "categorical", choices = [100, 1000] }
+"""
+
+
+def test_time_to_success_ranks_the_faster_trial_first(tmp_path: Path) -> None:
+    # On this lane a tiny SAC reaches the goal for a few hundred steps only (see
+    # tests/server/test_warm_start.py): evaluating every 100 steps sees it and stops there;
+    # every 1000 steps misses it for good.
+    exp = tmp_path / "lane.toml"
+    exp.write_text(LANE_EXPERIMENT)
+    s = quick(exp, tmp_path, "tts", trials=2, objective="time_to_success")
+    optuna.create_study(study_name=s.study, storage=s.storage, direction="minimize")
+    enqueue_into = optuna.load_study(study_name=s.study, storage=s.storage)
+    for every in (1000, 100):
+        enqueue_into.enqueue_trial({"train.eval_every": every})
+    tune(s)
+    slow, fast = trials(s)
+    assert fast.user_attrs["reached_success"] and not slow.user_attrs["reached_success"]
+    rates = Run(fast.user_attrs["run_dir"]).evals()["success_rate"]
+    assert rates.iloc[-1] >= 0.5 and (rates.iloc[:-1] < 0.5).all()  # stopped at the threshold
+    assert Run(slow.user_attrs["run_dir"]).evals()["step"].iloc[-1] == 2000
+    assert 0 < fast.value < slow.value
+    study = optuna.load_study(study_name=s.study, storage=s.storage)
+    assert study.direction == optuna.study.StudyDirection.MINIMIZE
+    assert study.best_trial.number == fast.number

@@ -1,0 +1,106 @@
+"""`[train] stop_at_success` and `[train] init_from` on tiny real runs."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from lab.server import ConfigError, ExperimentConfig, create_run, load_checkpoint, train_config
+from lab.server.runs import resolve_checkpoint
+
+
+def _cfg(tiny_dict, **train) -> ExperimentConfig:
+    tiny_dict["train"].update(train)
+    return ExperimentConfig.from_dict(tiny_dict)
+
+
+# A straight 1.1 m lane to a fixed goal: a tiny SAC's deterministic policy reaches it at some
+# evaluations and not at others, so the first success comes after a few failed evaluations.
+LANE = {
+    "version": 1, "name": "lane", "procedural": False, "arena": {"width": 3.0, "height": 3.0},
+    "obstacles": [], "start": {"x": -0.6, "y": 0.0, "yaw": 0.0}, "goal": {"x": 0.5, "y": 0.0},
+}  # fmt: skip
+
+
+def test_stop_at_success_stops_at_the_first_evaluation_at_or_above_it(tmp_path, tiny_dict):
+    tiny_dict["world"] = {"inline": LANE}
+    tiny_dict["env"]["max_episode_steps"] = 150
+    schedule = {"eval_every": 100, "total_steps": 2000, "eval_episodes": 1}
+    full = train_config(_cfg(tiny_dict, **schedule), runs_dir=tmp_path)
+    rates = full.run.evals()["success_rate"].tolist()
+    first = rates.index(1.0)
+    assert first >= 1 and rates[:first] == [0.0] * first, rates
+    stopped = train_config(_cfg(tiny_dict, **schedule, stop_at_success=0.5),
+                           runs_dir=tmp_path / "stop")  # fmt: skip
+    evals = stopped.run.evals()
+    assert evals["success_rate"].tolist() == rates[: first + 1]
+    assert (stopped.status, stopped.reason) == ("finished", "stop_at_success")
+    assert stopped.step == evals["step"].iloc[-1] == 100 * (first + 1)
+    assert stopped.run.status()["status"] == "finished"
+    assert [s for s, _ in stopped.run.checkpoints()][-1] == stopped.step
+    assert load_checkpoint(stopped.run.best_checkpoint())["step"] == stopped.step
+
+
+def test_stop_at_success_needs_evaluations_and_a_rate_in_range(tiny_dict):
+    with pytest.raises(ConfigError, match=r"train.stop_at_success: needs evaluations"):
+        _cfg(tiny_dict, stop_at_success=0.9, eval_episodes=0)
+    with pytest.raises(ConfigError, match=r"train.stop_at_success"):
+        _cfg(tiny_dict, stop_at_success=1.5)
+    gym = {"env": {"id": "Pendulum-v1"}, "train": {"stop_at_success": 0.9}}
+    with pytest.raises(ConfigError, match=r"train.stop_at_success: applies to the navigation"):
+        ExperimentConfig.from_dict(gym)
+
+
+@pytest.mark.parametrize("algo", ["sac", "ppo"])
+def test_init_from_starts_from_exactly_the_source_weights(tmp_path, tiny_dict, algo):
+    if algo == "ppo":
+        tiny_dict["algo"] = {"name": "ppo", "hidden": [16, 16], "n_steps": 50, "batch_size": 50}
+    source = train_config(_cfg(tiny_dict), runs_dir=tmp_path).run
+    src = load_checkpoint(source.best_checkpoint())["agent"]["components"]
+    # One vector step: no gradient update yet (SAC warms up for 100 steps, PPO's rollout is 200),
+    # so the warm run's only checkpoint holds the weights it started from.
+    warm_cfg = _cfg(tiny_dict, init_from=source.id, total_steps=1, eval_episodes=0, seed=7)
+    warm = train_config(warm_cfg, runs_dir=tmp_path)
+    assert warm.step == 4
+    got = load_checkpoint(warm.run.latest_checkpoint())["agent"]["components"]
+    nets = ["model"] if algo == "ppo" else ["actor", "critic", "critic_target", "temperature"]
+    for name in nets:
+        assert src[name].keys() == got[name].keys()
+        for key, value in src[name].items():
+            assert torch.equal(got[name][key], value), f"{name}.{key}"
+    if algo == "ppo":  # the normaliser goes on from the source's statistics (4 more samples)
+        assert got["obs_rms"]["count"] == pytest.approx(src["obs_rms"]["count"] + 4)
+    optim = "optim" if algo == "ppo" else "critic_optim"
+    assert got[optim]["state"] == {}, "the optimiser starts afresh"
+    fresh = train_config(_cfg(tiny_dict, init_from=None, total_steps=1, eval_episodes=0, seed=7),
+                         runs_dir=tmp_path).run  # fmt: skip
+    other = load_checkpoint(fresh.latest_checkpoint())["agent"]["components"]
+    key = next(iter(src[nets[0]]))
+    assert not torch.equal(other[nets[0]][key], src[nets[0]][key]), "scratch differs"
+
+
+def test_init_from_refuses_a_mismatch_naming_both_specs_before_a_folder_exists(tmp_path, tiny_dict):
+    source = train_config(_cfg(tiny_dict), runs_dir=tmp_path).run
+    tiny_dict["lidar"] = {"beams": 24}
+    with pytest.raises(ValueError, match=r"lidar.beams=36; this run has lidar.beams=24"):
+        create_run(_cfg(tiny_dict, init_from=source.id), runs_dir=tmp_path, name="other")
+    assert not (tmp_path / "other").exists()
+    tiny_dict.pop("lidar")
+    tiny_dict["algo"]["name"] = "td3"
+    with pytest.raises(ValueError, match=r"trained by sac, this run uses td3"):
+        create_run(_cfg(tiny_dict, init_from=source.id), runs_dir=tmp_path, name="other")
+    tiny_dict["algo"]["name"] = "sac"
+    tiny_dict["algo"]["hidden"] = [32, 32]
+    with pytest.raises(ValueError, match=r"hidden layers \[16, 16\], this run \[32, 32\]"):
+        create_run(_cfg(tiny_dict, init_from=source.id), runs_dir=tmp_path, name="other")
+    with pytest.raises(FileNotFoundError, match=r"train.init_from: 'nope' is not a checkpoint"):
+        create_run(_cfg(tiny_dict, init_from="nope"), runs_dir=tmp_path, name="other")
+
+
+def test_resolve_checkpoint_takes_a_file_a_run_and_a_shipped_name(tmp_path, tiny_dict):
+    run = train_config(_cfg(tiny_dict), runs_dir=tmp_path).run
+    best = run.best_checkpoint()
+    assert resolve_checkpoint(best, tmp_path) == best
+    assert resolve_checkpoint(run.id, tmp_path) == best
+    assert resolve_checkpoint(str(run.path), tmp_path) == best
+    assert resolve_checkpoint("default", tmp_path).name == "default.pt"
