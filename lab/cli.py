@@ -33,6 +33,25 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     train.add_argument(
         "--steps", type=int, default=1000, help="timed steps per case (default 1000)"
     )
+    learn = which.add_parser(
+        "learn", help="time to competence: held-out success against training wall-clock"
+    )
+    learn.add_argument("--world", default="cluttered", help="cluttered, random or a world file")
+    learn.add_argument("--seeds", type=int, default=5, help="seeds per learner (default 5)")
+    learn.add_argument(
+        "--learners",
+        default="lab,sb3-ppo,sb3-sac",
+        help="comma-separated: lab, lab-ppo, lab-sac, lab-td3, lab-ddpg, lab:<file.toml>, "
+        "sb3-ppo, sb3-sac (default lab,sb3-ppo,sb3-sac)",
+    )
+    learn.add_argument("--budget-s", type=float, default=120.0,
+                       help="training seconds per learner and seed (default 120)")  # fmt: skip
+    learn.add_argument("--eval-every-s", type=float,
+                       help="training seconds between evaluations (default budget/30)")  # fmt: skip
+    learn.add_argument("--init-from", help="warm-start the lab learners from this policy")
+    learn.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    learn.add_argument("--plot", help="also write the success-vs-seconds plot to this PNG")
+    learn.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 
 def _run_bench(args: argparse.Namespace) -> int:
@@ -48,7 +67,26 @@ def _run_bench(args: argparse.Namespace) -> int:
         rows = run_train_benchmark(steps=args.steps)
         print(json.dumps(rows, indent=2) if args.json else format_table(rows))
         return 0
+    if args.bench == "learn":
+        from lab.server.bench_learn import format_table, plot_learning, run_learn_benchmark
+
+        result = run_learn_benchmark(
+            world=args.world, seeds=args.seeds, learners=_learners(args.learners),
+            budget_s=args.budget_s, eval_every_s=args.eval_every_s, init_from=args.init_from,
+            seed0=args.seed,
+        )  # fmt: skip
+        if args.plot:
+            plot_learning(result, args.plot)
+        print(json.dumps(result, indent=2) if args.json else format_table(result))
+        return 0
     raise ValueError(f"unknown benchmark {args.bench!r}")
+
+
+def _learners(text: str) -> tuple[str, ...]:
+    learners = tuple(part.strip() for part in text.split(",") if part.strip())
+    if not learners:
+        raise ValueError("--learners: give at least one learner")
+    return learners
 
 
 def _add_tune(sub: argparse._SubParsersAction) -> None:
@@ -127,6 +165,10 @@ def _run_tune(args: argparse.Namespace) -> int:
 def _add_train(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train runs from an experiment file (or resume one)")
     p.add_argument("experiment", nargs="?", help="experiment TOML file")
+    p.add_argument("--world", help="no experiment file: train the default recipe on this world "
+                   "(a preset or a world JSON file)")  # fmt: skip
+    p.add_argument("--algo", help="with --world: that algorithm's recipe (default: the lab's "
+                   "default recipe)")  # fmt: skip
     p.add_argument("--seeds", type=int, default=1, help="N runs, seeds seed..seed+N-1 (default 1)")
     p.add_argument("--name", help="run/group name (default: the experiment's name or file stem)")
     p.add_argument("--resume", metavar="RUN", help="continue a run (folder, id or group)")
@@ -143,7 +185,7 @@ def _run_train(args: argparse.Namespace) -> int:
     with sigterm_interrupts():
         results = train_cli(args.experiment, seeds=args.seeds, name=args.name,
                             resume=args.resume, runs_dir=args.runs_dir, jobs=args.jobs,
-                            overrides=args.set)  # fmt: skip
+                            overrides=args.set, world=args.world, algo=args.algo)  # fmt: skip
     for r in results:
         print(f"{r['run']}: {r['status']} at step {r['step']}, {_best(r)} ({r['path']})")
     return 0 if all(r["status"] == "finished" for r in results) else 1

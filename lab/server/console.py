@@ -21,6 +21,7 @@ from lab.server.config import ExperimentConfig, load_config
 from lab.server.evaluate import evaluate
 from lab.server.jobs import TERMINAL, JobManager
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged
+from lab.server.recipes import DEFAULT_ALGO, recipe, world_table
 from lab.server.runs import Run, create_runs, find_runs, list_runs
 from lab.server.training import train_run
 
@@ -74,29 +75,46 @@ def train_cli(
     runs_dir: str = "runs",
     jobs: int = 1,
     overrides: list[str] | None = None,
+    world: str | None = None,
+    algo: str | None = None,
 ) -> list[dict[str, Any]]:
-    """`lab train`: new runs from an experiment file, or `resume` (a run, its path or a group).
+    """`lab train`: new runs from an experiment file, or from the default recipe on `world`
+    (`algo`'s recipe if given), or `resume` (a run, its path or a group).
 
     Every argument is checked before a run folder is made, so a bad flag leaves no folder."""
     if jobs < 1:
         raise ValueError(f"--jobs: must be >= 1, got {jobs}")
     if resume is not None:
-        if experiment is not None or seeds != 1 or overrides:
-            raise ValueError("--resume takes no experiment file, --seeds or --set")
+        if experiment is not None or seeds != 1 or overrides or world or algo:
+            raise ValueError("--resume takes no experiment file, --world, --algo, --seeds or --set")
         runs = find_runs(resume, runs_dir)
     else:
-        if experiment is None:
-            raise ValueError("give an experiment file (or --resume RUN)")
         changes = parse_overrides(overrides or [])
-        cfg = load_config(experiment)
+        cfg = _experiment(experiment, world, algo)
         if changes:
             cfg = cfg.with_overrides(changes)
-        if cfg.name is None:
-            cfg = cfg.with_overrides({"name": Path(experiment).stem})
         runs = create_runs(cfg, seeds=seeds, name=name, runs_dir=runs_dir)
     if jobs == 1 or len(runs) == 1:
         return [_train_here(run, resume is not None) for run in runs]
     return _train_in_workers(runs, resume is not None, jobs, runs_dir)
+
+
+def _experiment(experiment: str | None, world: str | None, algo: str | None) -> ExperimentConfig:
+    """The config `lab train` was asked for: an experiment file, or a recipe on a world."""
+    if experiment is not None:
+        if world is not None or algo is not None:
+            raise ValueError(
+                "--world and --algo replace the experiment file: give one or the other"
+            )
+        cfg = load_config(experiment)
+        return cfg if cfg.name is not None else cfg.with_overrides({"name": Path(experiment).stem})
+    if world is None:
+        if algo is not None:
+            raise ValueError("--algo needs --world (or give an experiment file)")
+        raise ValueError("give an experiment file, --world WORLD (or --resume RUN)")
+    table = world_table(world)
+    name = f"{algo or DEFAULT_ALGO}-{Path(world).stem}"
+    return recipe(algo or DEFAULT_ALGO, table).with_overrides({"name": name})
 
 
 def _summary(run: Run) -> dict[str, Any]:

@@ -105,8 +105,12 @@ class LabApp:
             )
         with tabs.add_tab("Train", viser.Icon.BARBELL):
             self.training = TrainingPanel(
-                server, self.jobs, self.doc, self.runs_dir, on_select=self.select_run
-            )
+                server, self.jobs, self.doc, self.runs_dir, on_select=self.select_run,
+                checkpoints=lambda: {
+                    "shipped policy": self.policy.shipped,
+                    "selected checkpoint": self.policy.path,
+                },
+            )  # fmt: skip
             self.curves = Curves(server)
         self.doc.subscribe(self._on_world)
         self._stop = threading.Event()

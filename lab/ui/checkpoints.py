@@ -122,6 +122,11 @@ class CheckpointPanel:
         self.deterministic.on_update(guarded(server, "Deterministic")(lambda _: self._reload()))
         self.eval_button.on_click(guarded(server, "Evaluate")(self._on_evaluate))
 
+    @property
+    def shipped(self) -> Path:
+        """The shipped policy file chosen in the Shipped dropdown."""
+        return self._shipped
+
     # --- choosing --------------------------------------------------------------------------
 
     def show(self, run: Run | None) -> None:

@@ -29,6 +29,8 @@ import viser
 
 from lab.algos import ALGORITHMS
 from lab.server import ExperimentConfig, Job, JobManager, Run, list_runs
+from lab.server.checkpoint import checkpoint_config
+from lab.server.recipes import ALGOS, DEFAULT_ALGO, expected_time, recipe_dict
 from lab.sim import REWARD_PRESETS, REWARD_TERMS
 from lab.ui.notify import guarded, notify
 from lab.ui.world_doc import WorldDoc
@@ -36,8 +38,8 @@ from lab.ui.world_doc import WorldDoc
 log = logging.getLogger(__name__)
 
 SHIPPED = "shipped policy"
-ALGOS = ("ddpg", "td3", "sac", "ppo")
-CHECKPOINTS_PER_RUN = 10
+CHECKPOINTS_PER_RUN = 10  # when the budget is shorter than two of the recipe's eval intervals
+START_FROM = ("scratch", "shipped policy", "selected checkpoint")
 LIVE = ("starting", "running", "paused", "stopping")
 #: Run statuses that Resume continues from the latest checkpoint in a new worker.
 RESUMABLE = ("stopped", "interrupted", "failed")
@@ -59,12 +61,14 @@ class TrainingPanel:
         doc: WorldDoc,
         runs_dir: Path,
         on_select: Callable[[str | None], None],
+        checkpoints: Callable[[], dict[str, Path | None]] = dict,
     ) -> None:
         self._server = server
         self._jobs = jobs
         self._doc = doc
         self._runs_dir = runs_dir
         self._on_select = on_select
+        self._checkpoints = checkpoints  # "shipped policy" / "selected checkpoint" -> its file
         self._reported: set[str] = set()
         self._syncing = False
         self._build_gui()
@@ -72,7 +76,8 @@ class TrainingPanel:
     def _build_gui(self) -> None:
         gui, server = self._server.gui, self._server
         with gui.add_folder("Train"):
-            self.algo = gui.add_dropdown("Algorithm", ALGOS, initial_value="sac")
+            self.algo = gui.add_dropdown("Algorithm", ALGOS, initial_value=DEFAULT_ALGO)
+            self.expected_md = gui.add_markdown("")
             self.reward = gui.add_dropdown("Reward", tuple(REWARD_PRESETS), initial_value="default")
             with gui.add_folder("Reward weights", expand_by_default=False):
                 self.weights = {
@@ -84,6 +89,16 @@ class TrainingPanel:
             self.total_steps = gui.add_number("Total steps", 20_000, step=1000)
             self.num_envs = gui.add_number("Parallel envs", 4, step=1)
             self.seed = gui.add_number("Seed", 0, step=1)
+            self.stop_at = gui.add_number(
+                "Stop at success", 0.95, min=0.0, max=1.0, step=0.05,
+                hint="End the run at the first evaluation with this success rate (0: train "
+                "the whole budget).",
+            )  # fmt: skip
+            self.start_from = gui.add_dropdown(
+                "Start from", START_FROM, initial_value="scratch",
+                hint="Scratch, or the weights of the shipped policy or of the checkpoint on "
+                "the Play tab (the run takes that policy's algorithm and network).",
+            )  # fmt: skip
             self.previous_action = gui.add_checkbox(
                 "Previous action in observation",
                 True,
@@ -100,6 +115,7 @@ class TrainingPanel:
             self.status_md = gui.add_markdown("No run yet.")
             self.runs = gui.add_dropdown("Runs", (SHIPPED,), initial_value=SHIPPED)
         self._apply_preset()
+        self._apply_algo_defaults()
         self.reward.on_update(lambda _: self._apply_preset())
         self.algo.on_update(lambda _: self._apply_algo_defaults())
         self.start_button.on_click(guarded(server, "Start training")(self._on_start))
@@ -115,18 +131,41 @@ class TrainingPanel:
             slider.value = float(weights.get(term, 0.0))
 
     def _apply_algo_defaults(self) -> None:
-        defaults = ALGORITHMS[self.algo.value].defaults
-        lr_key = _hparam_key(self.algo.value, "learning_rate", "lr")
-        batch_key = _hparam_key(self.algo.value, "batch_size", "minibatch_size")
+        """Fill the form with the chosen algorithm's recipe (lab.server.recipes)."""
+        algo = self.algo.value
+        table = recipe_dict(algo)
+        hparams = {**ALGORITHMS[algo].defaults, **table["algo"]}
+        lr_key = _hparam_key(algo, "learning_rate", "lr")
+        batch_key = _hparam_key(algo, "batch_size", "minibatch_size")
         if lr_key is not None:
-            self.lr.value = float(defaults[lr_key])
+            self.lr.value = float(hparams[lr_key])
         if batch_key is not None:
-            self.batch.value = int(defaults[batch_key])
+            self.batch.value = int(hparams[batch_key])
+        train = table["train"]
+        self.total_steps.value = int(train["total_steps"])
+        self.num_envs.value = int(train["num_envs"])
+        self.stop_at.value = float(train.get("stop_at_success", 0.0))
+        seconds = expected_time(algo, 0.90)
+        self.expected_md.content = (
+            f"Recipe: about **{seconds:.0f} s** of training to 90 % success on `cluttered` "
+            "(median of the committed `lab bench learn` run; 2 CPU cores)."
+            if seconds is not None
+            else "Recipe: did not reach 90 % on `cluttered` within the committed benchmark."
+        )
 
     def build_config(self) -> ExperimentConfig:
-        """The experiment the form and the edited world describe (raises ConfigError)."""
-        algo = self.algo.value
-        hparams: dict[str, Any] = {}
+        """The experiment the form and the edited world describe (raises ConfigError): the
+        chosen algorithm's recipe with the form's values on top. Starting from a policy takes
+        that policy's algorithm, network and observation settings, which its weights need."""
+        data = recipe_dict(self.algo.value)
+        source = self._source()
+        if source is not None:
+            src = checkpoint_config(source).to_dict()
+            data["algo"] = src["algo"]
+            for table in ("robot", "lidar"):
+                data[table] = src[table]
+        algo = data["algo"]["name"]
+        hparams = dict(data["algo"])
         lr_key = _hparam_key(algo, "learning_rate", "lr")
         batch_key = _hparam_key(algo, "batch_size", "minibatch_size")
         if lr_key is not None:
@@ -134,29 +173,49 @@ class TrainingPanel:
         if batch_key is not None:
             hparams[batch_key] = int(self.batch.value)
         total = int(self.total_steps.value)
-        every = max(1, total // CHECKPOINTS_PER_RUN)
+        train = data["train"]
+        if total < 2 * int(train["eval_every"]):
+            every = max(1, total // CHECKPOINTS_PER_RUN)
+            train.update(checkpoint_every=every, eval_every=every)
+        train.update(total_steps=total, num_envs=int(self.num_envs.value),
+                     seed=int(self.seed.value),
+                     log_every=max(1, min(1000, int(train["eval_every"]) // 2)))  # fmt: skip
+        stop_at = float(self.stop_at.value)
+        train.pop("stop_at_success", None)
+        if stop_at > 0:
+            train["stop_at_success"] = stop_at
+        if source is not None:
+            train["init_from"] = str(source)
         preset = REWARD_PRESETS[self.reward.value]
         weights = {
             t: float(s.value) for t, s in self.weights.items() if s.value != preset.get(t, 0.0)
         }
+        env = dict(data.get("env", {}))
+        env["previous_action"] = (
+            src["env"].get("previous_action", True) if source is not None
+            else bool(self.previous_action.value)
+        )  # fmt: skip
         return ExperimentConfig.from_dict(
             {
+                **data,
                 "name": f"{algo}-{self._doc.world.name}",
                 "world": {"inline": self._doc.data},
-                "env": {"previous_action": bool(self.previous_action.value)},
+                "env": env,
                 "reward": {"preset": self.reward.value, "weights": weights},
-                "algo": {"name": algo, **hparams},
-                "train": {
-                    "total_steps": total,
-                    "num_envs": int(self.num_envs.value),
-                    "seed": int(self.seed.value),
-                    "checkpoint_every": every,
-                    "eval_every": every,
-                    "eval_episodes": 10,
-                    "log_every": max(1, min(1000, every // 2)),
-                },
+                "algo": hparams,
+                "train": train,
             }
         )
+
+    def _source(self) -> Path | None:
+        """The checkpoint "Start from" names (None: scratch); ValueError if there is none."""
+        choice = self.start_from.value
+        if choice == "scratch":
+            return None
+        path = self._checkpoints().get(choice)
+        if path is None:
+            raise ValueError(f"Start from: no {choice} is loaded on the Play tab")
+        return path
 
     # --- buttons ---------------------------------------------------------------------------
 

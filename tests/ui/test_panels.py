@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from lab.server import Run, StochasticPolicy
+from lab.server.checkpoint import checkpoint_config
+from lab.server.recipes import DEFAULT_ALGO, recipe_dict
 from lab.sim import World
 from lab.ui.app import LabApp
 from tests.ui.helpers import make_server
@@ -33,7 +35,8 @@ def test_start_a_tiny_run_from_the_form(app: LabApp) -> None:
     assert cfg.algo.name == "td3" and cfg.train.total_steps == 400 and cfg.train.num_envs == 1
     assert cfg.reward.preset == "thesis"
     assert cfg.reward.weights == {"progress": 12.5, "proximity": -0.3}  # only what was changed
-    assert cfg.algo.hparams == {"learning_rate": 1e-3, "batch_size": 64}
+    recipe_algo = {k: v for k, v in recipe_dict("td3")["algo"].items() if k != "name"}
+    assert cfg.algo.hparams == {**recipe_algo, "learning_rate": 1e-3, "batch_size": 64}
     assert cfg.train.seed == 7 and jobs[0].run.seed == 7
     assert cfg.make_world().to_dict() == app.doc.world.to_dict()  # the edited world is saved
     assert cfg.env.previous_action is True  # the box starts ticked, like the config's default
@@ -132,3 +135,66 @@ def test_the_shipped_dropdown_switches_between_the_shipped_policies(
     finally:
         app.close()
         server.stop()
+
+
+def test_the_train_tab_opens_on_the_default_recipe_and_each_algorithm_on_its_own(
+    app: LabApp,
+) -> None:
+    t = app.training
+    assert t.algo.value == DEFAULT_ALGO
+    for algo in ("ppo", "sac", "td3", "ddpg", DEFAULT_ALGO):
+        t.algo.value = algo
+        table = recipe_dict(algo)
+        assert t.total_steps.value == table["train"]["total_steps"]
+        assert t.num_envs.value == table["train"]["num_envs"]
+        assert t.lr.value == table["algo"]["learning_rate"]
+        assert t.stop_at.value == table["train"]["stop_at_success"]
+        assert (
+            "to 90 % success" in t.expected_md.content or "did not reach" in t.expected_md.content
+        )
+        cfg = t.build_config()  # untouched form: exactly the recipe, on the edited world
+        assert cfg.algo.name == algo
+        assert cfg.algo.hparams == {k: v for k, v in table["algo"].items() if k != "name"}
+        for key in ("total_steps", "num_envs", "eval_every", "eval_episodes", "stop_at_success"):
+            assert getattr(cfg.train, key) == table["train"][key], key
+        assert cfg.train.init_from is None
+        assert cfg.make_world().to_dict() == app.doc.world.to_dict()
+
+
+def test_stop_at_success_and_start_from_reach_the_config(tmp_path: Path) -> None:
+    shipped = Path(__file__).resolve().parents[2] / "experiments" / "policies" / "default.pt"
+    server = make_server()
+    app = LabApp(server, World.preset("cluttered"), runs_dir=tmp_path, shipped_policy=shipped)
+    try:
+        t = app.training
+        t.stop_at.value = 0.0
+        assert t.build_config().train.stop_at_success is None  # 0: the whole budget
+        t.stop_at.value = 0.8
+        assert t.build_config().train.stop_at_success == 0.8
+        t.start_from.value = "shipped policy"
+        cfg = t.build_config()
+        source = checkpoint_config(shipped)
+        assert cfg.train.init_from == str(shipped)
+        assert cfg.algo.name == source.algo.name  # its weights need its algorithm and network
+        assert cfg.algo.hparams["hidden"] == source.algo.hparams["hidden"]
+        assert cfg.lidar == source.lidar
+        t.start_from.value = "selected checkpoint"  # what drives on the Play tab: shipped
+        assert t.build_config().train.init_from == str(app.policy.path) == str(shipped)
+        t.start_from.value = "shipped policy"
+        t.start_button.value = True  # the run is created: init_from passed its checks
+        (job,) = app.jobs.jobs()
+        t.control.value = "Stop"
+        app.jobs.wait(job.id, timeout=60)
+        assert job.run.config.train.init_from == str(shipped)
+    finally:
+        app.close()
+        server.stop()
+
+
+def test_start_from_a_checkpoint_that_is_not_loaded_says_so(
+    app: LabApp, notes: list[tuple[str, str]]
+) -> None:
+    app.training.start_from.value = "selected checkpoint"
+    app.training.start_button.value = True
+    assert not app.jobs.jobs()
+    assert "Start from: no selected checkpoint is loaded" in notes[-1][1]

@@ -1,0 +1,73 @@
+"""Default recipes: the experiment a user gets for each algorithm when they do not choose.
+
+Each algorithm's recipe is the best setting `lab bench learn` found for time to competence on
+this project's reference machine (2 CPU cores, no GPU): ``<algo>.toml`` beside this module, an
+ordinary experiment file without a world. `lab train --world W`, the browser's Train tab and
+`lab bench learn`'s ``lab`` learners start from them; how they were found, and what did not
+win, is in experiments/README.md ("Time to competence").
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from lab.server.config import ExperimentConfig
+from lab.server.config_sections import ConfigError
+
+DEFAULT_ALGO = (
+    "ppo"  # the recipe that wins time to competence: what a user who does not choose gets
+)
+ALGOS = ("ppo", "sac", "td3", "ddpg")
+
+
+def recipe_dict(algo: str = DEFAULT_ALGO) -> dict[str, Any]:
+    """The recipe's tables (TOML layout), without a world."""
+    if algo not in ALGOS:
+        raise ConfigError(f"algo.name: no recipe for {algo!r} (allowed: {', '.join(ALGOS)})")
+    text = resources.files(__name__).joinpath(f"{algo}.toml").read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+def recipe(algo: str = DEFAULT_ALGO, world: dict[str, Any] | None = None) -> ExperimentConfig:
+    """The validated recipe of `algo`, training on `world` (a `[world]` table; default the
+    `cluttered` preset)."""
+    data = recipe_dict(algo)
+    if world is not None:
+        data["world"] = world
+    return ExperimentConfig.from_dict(data)
+
+
+def world_table(world: str) -> dict[str, Any]:
+    """The `[world]` table that trains on `world`: a preset name or a world JSON file."""
+    from lab.sim import World
+
+    if world in World.presets():
+        return {"preset": world}
+    if Path(world).is_file():
+        return {"path": str(Path(world).resolve())}
+    raise ConfigError(
+        f"world: {world!r} is neither a preset ({', '.join(World.presets())}) nor a world file"
+    )
+
+
+EXPECTED_FILE = "expected.json"  # written by experiments/learn/run.py from the committed bench
+
+
+def expected_time(algo: str, threshold: float = 0.90) -> float | None:
+    """Median training seconds the committed `lab bench learn` run took `algo`'s recipe to
+    reach `threshold` held-out success on `cluttered`; None where no seed reached it (or the
+    recipe was not benchmarked)."""
+    path = resources.files(__name__).joinpath(EXPECTED_FILE)
+    if not path.is_file():
+        return None
+    entry = json.loads(path.read_text(encoding="utf-8"))["recipes"].get(algo)
+    if entry is None:
+        return None
+    tag = round(threshold * 100)
+    if not entry.get(f"reached{tag}"):
+        return None
+    return entry.get(f"median_t{tag}_s")
