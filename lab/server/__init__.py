@@ -10,6 +10,13 @@ from lab.server.export import export_onnx
 from lab.server.jobs import Job, JobManager
 from lab.server.metrics_io import MetricTail
 from lab.server.plotting import plot_runs
+from lab.server.policies import (
+    ShippedPolicy,
+    resolve_policy,
+    shipped_policies,
+    shipped_policy,
+    trained_world,
+)
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
 from lab.server.runs import Run, create_run, create_runs, find_runs, list_runs, sanitize_name
 from lab.server.training import train_config, train_run
@@ -24,6 +31,7 @@ __all__ = [
     "MetricTail",
     "Progress",
     "Run",
+    "ShippedPolicy",
     "StochasticPolicy",
     "TrainHooks",
     "TrainResult",
@@ -39,7 +47,11 @@ __all__ = [
     "load_config",
     "load_policy",
     "plot_runs",
+    "resolve_policy",
     "sanitize_name",
+    "shipped_policies",
+    "shipped_policy",
     "train_config",
     "train_run",
+    "trained_world",
 ]

@@ -1,54 +1,98 @@
-"""The shipped policies still drive: each one, loaded the way the lab loads it, reaches its goals.
+"""The shipped policies still drive, and their catalogue tells the truth about each file.
 
-Every `experiments/policies/*.pt` is loaded with `load_policy` (torch.load weights_only=True)
-and evaluated deterministically with the env settings stored in it (`checkpoint_config`) on a
-small seeded set of start/goal pairs. The thresholds sit a little below each row's target
-(experiments/README.md, "Navigation policies"), so a regression in the simulator, the
-observation layout, the reward/outcome logic or the policy loader fails here.
+Every shipped policy (package data: lab/policies/, `lab.server.shipped_policies`) is loaded
+with `load_policy` (torch.load weights_only=True) and evaluated deterministically with the env
+settings stored in it (`checkpoint_config`) on a small seeded set of start/goal pairs. The
+thresholds sit a little below each row's target (experiments/README.md, "Navigation
+policies"), so a regression in the simulator, the observation layout, the reward/outcome logic
+or the policy loader fails here. Each catalogue entry (world, algorithm, robot, steps,
+observation spec, SHA-256) must be what experiments/nav/ship.py would write for its file, so a
+file replaced without re-shipping it fails too.
 """
 
 from __future__ import annotations
 
+import hashlib
+import re
 from pathlib import Path
 
 import pytest
 
-from lab.server import checkpoint_config, evaluate, load_checkpoint, load_policy
+from lab.server import (
+    checkpoint_config,
+    evaluate,
+    load_checkpoint,
+    load_policy,
+    shipped_policies,
+    shipped_policy,
+    trained_world,
+)
+from lab.server.policies import CATALOGUE, observation_spec, shipped_dir
 
-POLICIES = Path(__file__).resolve().parents[2] / "experiments" / "policies"
-HELDOUT = Path(__file__).resolve().parents[2] / "experiments" / "nav" / "eval_worlds"
+REPO = Path(__file__).resolve().parents[2]
+HELDOUT = REPO / "experiments" / "nav" / "eval_worlds"
 EPISODES = 20
 SEED = 31_337  # neither the training eval set (10 000) nor the README table's set (20 260)
 
-# file -> (evaluation worlds, or None for the world it was trained in; minimum success rate)
+# name -> (evaluation worlds, or None for the world it was trained in; minimum success rate)
 SHIPPED: dict[str, tuple[str | None, float]] = {
-    "default.pt": (None, 0.85),
-    "cluttered.pt": (None, 0.85),
-    "empty.pt": (None, 0.9),
-    "escape.pt": (None, 0.8),
-    "random.pt": (str(HELDOUT / "random_heldout"), 0.8),
-    "moving.pt": (None, 0.75),
+    "cluttered": (None, 0.85),
+    "empty": (None, 0.9),
+    "escape": (None, 0.8),
+    "random": (str(HELDOUT / "random_heldout"), 0.8),
+    "moving": (None, 0.75),
 }
 MAX_BYTES = 1_000_000
 
 
-def _shipped() -> list[str]:
-    return sorted(p.name for p in POLICIES.glob("*.pt"))
+def _names() -> list[str]:
+    return [p.name for p in shipped_policies()]
 
 
-def test_default_policy_is_shipped() -> None:
-    assert (POLICIES / "default.pt").is_file(), "the browser lab's default policy is missing"
-    cfg = checkpoint_config(POLICIES / "default.pt")
+def test_the_package_holds_each_catalogued_file_once_and_nothing_else() -> None:
+    folder = shipped_dir()
+    assert folder == REPO / "lab" / "policies"  # found through importlib.resources
+    files = sorted(p.name for p in folder.iterdir() if p.suffix == ".pt")
+    assert files == sorted(p.path.name for p in shipped_policies())
+    assert not (REPO / "experiments" / "policies").exists(), "one copy of each policy: lab's"
+    assert (folder / CATALOGUE).is_file()
+    assert all(re.fullmatch(r"[a-z0-9_-]+", p.name) for p in shipped_policies())  # not path-like
+
+
+def test_default_policy_is_the_cluttered_one() -> None:
+    default = shipped_policy("default")
+    assert default.name == "cluttered" and default.aliases == ("default",)
+    assert shipped_policies()[0] == default  # listed first
+    cfg = checkpoint_config(default.path)
     assert cfg.make_world().name == "cluttered"
     assert (cfg.robot.preset, cfg.lidar.beams) == ("burger", 36)
 
 
-@pytest.mark.parametrize("name", _shipped())
+@pytest.mark.parametrize("name", _names())
+def test_the_catalogue_entry_describes_its_file(name: str) -> None:
+    p = shipped_policy(name)
+    assert p.path.stat().st_size < MAX_BYTES, f"{name}: shipped policies must stay small"
+    assert hashlib.sha256(p.path.read_bytes()).hexdigest() == p.sha256, (
+        f"{name}: the file changed; re-ship it (python -m experiments.nav.ship --refresh {name})"
+    )
+    state = load_checkpoint(p.path)  # weights-only load of the whole file
+    cfg = checkpoint_config(p.path)
+    assert (p.world, p.algo, p.robot, p.steps) == (
+        trained_world(cfg),
+        cfg.algo.name,
+        cfg.robot.preset,
+        state["step"],
+    )
+    assert p.observation == observation_spec(cfg)
+    assert p.observation["size"] == load_policy(p.path).metadata["obs_shape"][0]
+    rates = [p.heldout[k] for k in ("success_rate", "collision_rate", "timeout_rate")]
+    assert sum(rates) == pytest.approx(1) and p.heldout["episodes"] == 200
+
+
+@pytest.mark.parametrize("name", _names())
 def test_shipped_policy_reaches_goals(name: str) -> None:
     assert name in SHIPPED, f"{name}: add its evaluation worlds and threshold to SHIPPED"
-    path = POLICIES / name
-    assert path.stat().st_size < MAX_BYTES, f"{name}: shipped policies must stay small"
-    load_checkpoint(path)  # weights-only load of the whole file
+    path = shipped_policy(name).path
     worlds, threshold = SHIPPED[name]
     cfg = checkpoint_config(path)
     result = evaluate(load_policy(path), worlds, episodes=EPISODES, seed=SEED, config=cfg)
