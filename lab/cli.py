@@ -21,6 +21,8 @@ import signal
 import sys
 from collections.abc import Callable, Sequence
 
+POLICY_HELP = "checkpoint .pt, run folder or id (its best), or shipped policy name (lab policies)"
+
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="run a benchmark and print its results")
@@ -162,19 +164,20 @@ def _best(result: dict) -> str:
 
 def _add_eval(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("eval", help="evaluate a checkpoint's deterministic policy")
-    p.add_argument("--policy", required=True, help="checkpoint .pt (or a run folder: its best)")
+    p.add_argument("--policy", required=True, help=POLICY_HELP)
     p.add_argument("--world", action="append", help="preset, world JSON or folder (repeatable)")
     p.add_argument("--episodes", type=int, default=100, help="episodes (default 100)")
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0)")
     p.add_argument("--num-envs", type=int, default=32, help="episodes side by side (default 32)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--runs-dir", default="runs", help="where run ids are looked up (default runs/)")
 
 
 def _run_eval(args: argparse.Namespace) -> int:
     from lab.server.console import eval_cli
 
     metrics = eval_cli(args.policy, worlds=args.world, episodes=args.episodes, seed=args.seed,
-                       num_envs=args.num_envs)  # fmt: skip
+                       num_envs=args.num_envs, runs_dir=args.runs_dir)  # fmt: skip
     if args.json:
         print(json.dumps(metrics))
     else:
@@ -211,15 +214,33 @@ def _run_plot(args: argparse.Namespace) -> int:
 
 
 def _add_export(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("export", help="write a checkpoint's deterministic policy as ONNX")
-    p.add_argument("checkpoint", help="checkpoint .pt file")
+    p = sub.add_parser("export", help="write a policy's deterministic actor as ONNX")
+    p.add_argument("policy", help=POLICY_HELP)
     p.add_argument("-o", "--output", required=True, help="ONNX file to write")
+    p.add_argument("--runs-dir", default="runs", help="where run ids are looked up (default runs/)")
 
 
 def _run_export(args: argparse.Namespace) -> int:
-    from lab.server import export_onnx
+    from lab.server import export_onnx, resolve_policy
 
-    print(export_onnx(args.checkpoint, args.output))
+    print(export_onnx(resolve_policy(args.policy, args.runs_dir), args.output))
+    return 0
+
+
+def _add_policies(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("policies", help="list the shipped policies (names for --policy)")
+    p.add_argument("--json", action="store_true", help="print the catalogue as JSON")
+
+
+def _run_policies(args: argparse.Namespace) -> int:
+    if args.json:
+        from lab.server import shipped_policies
+
+        print(json.dumps([p.to_dict() for p in shipped_policies()], indent=2))
+        return 0
+    from lab.server.console import policies_table
+
+    print(policies_table())
     return 0
 
 
@@ -245,20 +266,23 @@ def _run_serve(args: argparse.Namespace) -> int:
 
 
 def _add_render(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("render", help="write a GIF of a checkpoint's policy driving (no browser)")
-    p.add_argument("checkpoint", help="checkpoint .pt file")
+    p = sub.add_parser("render", help="write a GIF of a policy driving (no browser)")
+    p.add_argument("policy", help=POLICY_HELP)
     p.add_argument("-o", "--output", required=True, help="GIF file to write")
     p.add_argument("--world", help="preset, world JSON or folder (default: the training world)")
     p.add_argument("--episodes", type=int, default=1, help="episodes, one after another")
     p.add_argument("--seed", type=int, default=0, help="episode seed, as in lab eval")
     p.add_argument("--every", type=int, default=2, help="keep every n-th step as a frame")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
+    p.add_argument("--runs-dir", default="runs", help="where run ids are looked up (default runs/)")
 
 
 def _run_render(args: argparse.Namespace) -> int:
+    from lab.server import resolve_policy
     from lab.server.render import render_episodes
 
-    done = render_episodes(args.checkpoint, args.output, world=args.world, episodes=args.episodes,
+    checkpoint = resolve_policy(args.policy, args.runs_dir)
+    done = render_episodes(checkpoint, args.output, world=args.world, episodes=args.episodes,
                            seed=args.seed, every=args.every, speed=args.speed)  # fmt: skip
     for ep in done:
         print(f"seed {ep.seed}: {ep.outcome} after {ep.steps} steps")
@@ -275,6 +299,7 @@ COMMANDS: dict[str, tuple[Callable, Callable]] = {
     "plot": (_add_plot, _run_plot),
     "export": (_add_export, _run_export),
     "render": (_add_render, _run_render),
+    "policies": (_add_policies, _run_policies),
     "serve": (_add_serve, _run_serve),
 }
 

@@ -1,4 +1,4 @@
-"""What the headless CLI (`lab train | eval | runs`) does, with tqdm progress bars.
+"""What the headless CLI (`lab train | eval | runs | policies`) does, with tqdm progress bars.
 
 lab/cli.py only parses arguments and calls these; they raise ValueError/FileNotFoundError with
 one-line messages for anything the user can fix.
@@ -20,6 +20,7 @@ from lab.server.checkpoint import checkpoint_config, load_policy
 from lab.server.config import ExperimentConfig, load_config
 from lab.server.evaluate import evaluate
 from lab.server.jobs import TERMINAL, JobManager
+from lab.server.policies import describe_observation, resolve_policy, shipped_policies
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged
 from lab.server.runs import Run, create_runs, find_runs, list_runs
 from lab.server.training import train_run
@@ -148,26 +149,21 @@ def _train_in_workers(runs: list[Run], resume: bool, jobs: int, runs_dir: str) -
 
 
 def eval_cli(
-    policy_path: str,
+    policy: str,
     *,
     worlds: list[str] | None,
     episodes: int,
     seed: int,
     num_envs: int = 32,
+    runs_dir: str = "runs",
 ) -> dict[str, Any]:
-    """`lab eval`: the JSON metrics of a checkpoint (or a run folder's best/latest checkpoint),
-    evaluated on the env it was trained on; a metric that does not apply (NaN: the navigation
-    metrics of a Gymnasium env) is None, JSON's null."""
-    path = Path(policy_path)
-    if path.is_dir():
-        run = Run(path)
-        found = run.best_checkpoint() or run.latest_checkpoint()
-        if found is None:
-            raise FileNotFoundError(f"run {run.id} has no checkpoints yet")
-        path = found
+    """`lab eval`: the JSON metrics of a policy (`resolve_policy`: a checkpoint, a run's
+    best/latest checkpoint, or a shipped policy by name), evaluated on the env it was trained
+    on; a metric that does not apply (NaN: the navigation metrics of a Gymnasium env) is None,
+    JSON's null."""
+    path = resolve_policy(policy, runs_dir)
     cfg: ExperimentConfig = checkpoint_config(path)
-    policy = load_policy(path)
-    res = evaluate(policy, worlds or None, episodes=episodes, seed=seed, config=cfg,
+    res = evaluate(load_policy(path), worlds or None, episodes=episodes, seed=seed, config=cfg,
                    num_envs=num_envs)  # fmt: skip
     return {k: None if _is_nan(v) else v for k, v in res.to_dict().items()}
 
@@ -202,3 +198,27 @@ def runs_table(runs_dir: str = "runs") -> pd.DataFrame:
             }
         )
     return pd.DataFrame(rows)
+
+
+def policies_table() -> str:
+    """`lab policies`: one line per shipped policy — its names, the world it was trained on,
+    algorithm and training steps, held-out success (episodes, on which set), what it observes,
+    and its file (or where it is missing), left-aligned columns under a header."""
+    rows = [("policy", "world", "algo", "held-out success", "observation", "file")]
+    for p in shipped_policies():
+        h = p.heldout
+        rows.append(
+            (
+                p.name + "".join(f" ({alias})" for alias in p.aliases),
+                p.world,
+                f"{p.algo} {p.steps / 1000:g}k",
+                f"{h['success_rate']:.1%} of {h['episodes']} ({Path(h['eval_set']).name})",
+                describe_observation(p.observation),
+                p.path.name if p.available else f"MISSING {p.path}",
+            )
+        )
+    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]) - 1)]
+    return "\n".join(
+        "  ".join([*(c.ljust(w) for c, w in zip(row, widths, strict=False)), row[-1]])
+        for row in rows
+    )

@@ -32,8 +32,8 @@ from typing import Any
 
 import viser
 
-import lab
 from lab.server import JobManager, Run, list_runs
+from lab.server import shipped_policy as shipped_policy_named
 from lab.sim import World
 from lab.ui.checkpoints import CheckpointPanel
 from lab.ui.editor import Editor
@@ -48,7 +48,6 @@ log = logging.getLogger(__name__)
 
 POLL_HZ = 4.0
 RUNS_REFRESH_S = 2.0
-SHIPPED_POLICY = Path(lab.__file__).resolve().parent.parent / "experiments/policies/default.pt"
 OUTCOME_TEXT = {"goal": "GOAL reached", "collision": "COLLISION", "timeout": "TIMEOUT"}
 
 
@@ -75,9 +74,13 @@ class LabApp:
         server: viser.ViserServer,
         world: World,
         runs_dir: Path | str = "runs",
-        shipped_policy: Path = SHIPPED_POLICY,
+        shipped_policy: Path | None = None,
         jobs: JobManager | None = None,
     ) -> None:
+        """``shipped_policy``: the file that drives when no run is shown (default: the
+        package's default shipped policy, ``lab.server.shipped_policy("default")``)."""
+        if shipped_policy is None:
+            shipped_policy = shipped_policy_named("default").path
         self.server = server
         self.runs_dir = Path(runs_dir)
         server.gui.configure_theme(show_share_button=False, brand_color=(30, 90, 230))
@@ -214,10 +217,15 @@ def serve(
     runs_dir: str | Path = "runs",
     announce: Callable[[str], None] | None = None,
 ) -> None:
-    """Run the lab until Ctrl-C (or SIGTERM), then stop playback and every worker cleanly."""
+    """Run the lab until Ctrl-C (or SIGTERM), then stop playback and every worker cleanly.
+
+    The default shipped policy is resolved before anything starts: a lab without it (an
+    install that lost its package data) fails here, saying what is missing and how to get
+    it, instead of opening with nothing driving."""
     start_world = load_world(world)
+    shipped = shipped_policy_named("default").path
     server = viser.ViserServer(host=host, port=port, label="Mapless Lab", verbose=False)
-    app = LabApp(server, start_world, runs_dir=runs_dir)
+    app = LabApp(server, start_world, runs_dir=runs_dir, shipped_policy=shipped)
     app.start()
     url = f"http://{host}:{server.get_port()}"
     log.info("Mapless Lab at %s", url)

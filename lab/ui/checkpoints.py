@@ -7,10 +7,11 @@ evenly spread, the first and the newest always, and follow the run as checkpoint
 through lab.server (``load_policy``, weights-only, CPU) and handed to the `Player`, together
 with the env settings it was trained with (``checkpoint_config(path).env_kwargs()``: robot,
 LiDAR, reward), so the robot starts driving with it at once, in the world being edited. With no
-run selected a shipped policy drives: experiments/policies/default.pt at first, or whichever
-file of that folder the "Shipped" dropdown names (empty, escape, moving, random...; each one
-trained on the world the panel names, which the Edit tab's presets can load); if the file is
-missing the lab says so and the robot stands still. The dropdown is off while a run is shown.
+run selected a shipped policy drives: the package's default one at first, or whichever the
+"Shipped" dropdown names (lab.server's catalogue, `shipped_policies`: cluttered, empty, escape,
+moving, random...; each one trained on the world the panel names, which the Edit tab's presets
+can load); if its file is missing the lab says so and the robot stands still (``lab serve``
+refuses to start without it). The dropdown is off while a run is shown.
 
 Loading is all or nothing. A checkpoint the player refuses — its robot does not fit at the
 edited world's fixed start or goal (a waffle_pi, 0.19 m, where only the burger's 0.105 m fits),
@@ -33,7 +34,14 @@ from typing import Any
 import viser
 from viser._messages import GuiSliderMark
 
-from lab.server import Run, checkpoint_config, evaluate, load_policy
+from lab.server import (
+    Run,
+    checkpoint_config,
+    evaluate,
+    load_policy,
+    shipped_policies,
+    trained_world,
+)
 from lab.ui.notify import guarded, notify
 from lab.ui.playback import Player
 from lab.ui.world_doc import WorldDoc
@@ -67,21 +75,11 @@ def set_marks(slider: viser.GuiSliderHandle, marks: list[tuple[int, str]]) -> No
     slider._marks = tuple(GuiSliderMark(float(v), label) for v, label in marks) or None
 
 
-def shipped_names(default: Path) -> tuple[str, ...]:
-    """The shipped policies next to ``default`` (file stems), ``default`` first."""
-    others = sorted(p.stem for p in default.parent.glob("*.pt") if p != default)
-    return (default.stem, *others)
-
-
-def trained_world(config: Any) -> str:
-    """The world a checkpoint was trained on, as its config (`checkpoint_config`) names it:
-    the preset, the world file's stem, or the saved world's own name."""
-    world = config.world
-    if world.preset:
-        return world.preset
-    if world.path:
-        return Path(world.path).stem
-    return str((world.inline or {}).get("name") or "an unnamed world")
+def shipped_choices(first: Path) -> dict[str, Path]:
+    """The Shipped dropdown: name -> file, ``first`` (the file that drives when no run is
+    shown) under its stem, then every other shipped policy of lab.server's catalogue."""
+    others = {p.name: p.path for p in shipped_policies() if p.path != first}
+    return {first.stem: first, **others}
 
 
 class CheckpointPanel:
@@ -104,7 +102,8 @@ class CheckpointPanel:
         gui = server.gui
         with gui.add_folder("Policy"):
             self.driving_md = gui.add_markdown("")
-            names = shipped_names(shipped)
+            self._choices = shipped_choices(shipped)
+            names = tuple(self._choices)
             self.shipped_choice = gui.add_dropdown(
                 "Shipped", names, initial_value=shipped.stem, disabled=len(names) < 2
             )
@@ -177,7 +176,7 @@ class CheckpointPanel:
     def _on_shipped(self, _: Any) -> None:
         if self._syncing or self._run is not None:
             return
-        chosen = self._shipped.with_name(f"{self.shipped_choice.value}.pt")
+        chosen = self._choices[self.shipped_choice.value]
         try:
             self._load_shipped(chosen)
         except Exception:
@@ -250,13 +249,12 @@ class CheckpointPanel:
             self._player.set_policy(None, "none")
             self.path, self._label, self._driving_run = None, label, run
             if run is None:
-                self.driving_md.content = f"No shipped policy at `{self._shipped}`: train one."
-                notify(
-                    self._server,
-                    "No policy",
-                    f"{self._shipped} is missing; the robot stands still until you train one.",
-                    seconds=10,
+                missing = (
+                    f"`{self._shipped}` is missing (reinstall mapless-lab, or train a policy in "
+                    "the Train tab); the robot stands still"
                 )
+                self.driving_md.content = f"No shipped policy: {missing}."
+                notify(self._server, "No policy", missing, seconds=10)
             else:
                 self.driving_md.content = f"{source}: no checkpoint yet; the robot waits."
             return

@@ -14,8 +14,9 @@ from pathlib import Path
 
 from playwright.sync_api import sync_playwright
 
+from lab.server import shipped_policy
 from lab.sim import World
-from lab.ui.app import SHIPPED_POLICY, LabApp
+from lab.ui.app import LabApp
 from tests.e2e.browser import launch, tab_ready, wait_until
 from tests.ui.helpers import make_server
 
@@ -25,8 +26,7 @@ HIDE_NOTIFICATIONS = "[class*='Notification'] { display: none !important; }"
 def main(out: Path, seconds: float = 12.0) -> None:
     """Play the shipped policy for ``seconds`` of a tab's life, then save the tab as ``out``
     once the robot is well into an episode (so its trail shows)."""
-    if not SHIPPED_POLICY.is_file():
-        raise FileNotFoundError(f"no shipped policy at {SHIPPED_POLICY}")
+    shipped_policy("default")  # its file must be there: FileNotFoundError saying how to get it
     server = make_server()
     app = LabApp(server, World.preset("cluttered"), runs_dir=Path(tempfile.mkdtemp()) / "runs")
     app.start()

@@ -15,7 +15,7 @@ import torch
 from lab.cli import main
 from lab.server import find_runs, load_checkpoint, load_policy
 
-SHIPPED = str(Path(__file__).parents[2] / "experiments" / "policies" / "default.pt")
+SHIPPED = str(Path(__file__).parents[2] / "lab" / "policies" / "cluttered.pt")
 
 JSON_KEYS = [
     "episodes",

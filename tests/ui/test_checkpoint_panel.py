@@ -9,9 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from lab.server import Run
+from lab.server import Run, shipped_policy
 from lab.sim import World
-from lab.ui.app import SHIPPED_POLICY, LabApp
+from lab.ui.app import LabApp
 from tests.ui.helpers import make_server, wait_for
 
 
@@ -74,7 +74,7 @@ def test_evaluate_here_runs_in_the_world_as_edited(shipped_app: LabApp) -> None:
     """The shipped policy reaches an open goal; walled off through the editor, it cannot,
     and the rates "Evaluate here" reports say so."""
     app = shipped_app
-    assert app.player.policy_name == f"shipped:{SHIPPED_POLICY.name}"
+    assert app.player.policy_name == f"shipped:{shipped_policy('default').path.name}"
     app.editor.random_start_goal.value = False  # the fixed pair: (-1, 0) to (1, 1)
     open_goal = evaluate_here(app, 4)
     assert open_goal["episodes"] == 4 and open_goal["success_rate"] >= 0.75, open_goal

@@ -98,29 +98,22 @@ def test_checkpoint_slider_changes_the_playing_policy(run_app: LabApp, tiny_run:
 def test_missing_shipped_policy_leaves_the_robot_standing(app: LabApp, tmp_path: Path) -> None:
     assert app.player.policy is None
     assert "No shipped policy" in app.policy.driving_md.content
-
-
-def test_the_shipped_dropdown_switches_between_the_shipped_policies(
-    tiny_run: Run, tmp_path: Path
-) -> None:
-    """With no run shown, "Shipped" picks which file of the policies folder drives (default
-    first) and the panel names the world it was trained on; showing a run turns it off."""
-    shipped = Path(__file__).resolve().parents[2] / "experiments" / "policies"
-    folder = tmp_path / "policies"
-    folder.mkdir()
-    for name in ("default.pt", "escape.pt"):
-        (folder / name).write_bytes((shipped / name).read_bytes())
-    server = make_server()
-    app = LabApp(
-        server,
-        World.preset("cluttered"),
-        runs_dir=tiny_run.path.parent,
-        shipped_policy=folder / "default.pt",
+    assert (
+        "missing.pt` is missing (reinstall mapless-lab, or train" in app.policy.driving_md.content
     )
+
+
+def test_the_shipped_dropdown_switches_between_the_shipped_policies(tiny_run: Run) -> None:
+    """With no run shown, "Shipped" picks which of the package's shipped policies drives (the
+    default first) and the panel names the world it was trained on; showing a run turns it
+    off."""
+    server = make_server()
+    app = LabApp(server, World.preset("cluttered"), runs_dir=tiny_run.path.parent)
     try:
         choice = app.policy.shipped_choice
-        assert tuple(choice.options) == ("default", "escape") and not choice.disabled
-        assert app.player.policy_name == "shipped:default.pt"
+        names = ("cluttered", "empty", "escape", "moving", "random")
+        assert tuple(choice.options) == names and not choice.disabled
+        assert app.player.policy_name == "shipped:cluttered.pt"
         assert "trained on `cluttered`" in app.policy.driving_md.content
         choice.value = "escape"
         assert app.player.policy_name == "shipped:escape.pt"
