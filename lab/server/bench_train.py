@@ -4,12 +4,13 @@ For SAC and TD3 on Pendulum-v1 and on the navigation env, both libraries train w
 settings — 256×256 networks, batch 256, one gradient update per env step, one env, the same
 random warm-up — and the timed part is ``steps`` env steps *after* the warm-up, so it measures
 the update loop, in alternating chunks. Both run in this process with torch at 1 thread.
-Stable-Baselines3 is a dev dependency, imported only here.
+Stable-Baselines3 is the ``[sb3]`` extra (``pip install 'mapless-lab[sb3]'``), imported only here.
 Rows: ``{"algo", "env", "precision", "lab_sps", "sb3_sps", "ratio"}``.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 import time
 from collections.abc import Callable
@@ -85,6 +86,11 @@ def run_train_benchmark(
     a change in machine load during the run affects all sides alike. Each row also says the
     ``precision`` of lab's updates (SB3 is always float32).
     """
+    if importlib.util.find_spec("stable_baselines3") is None:
+        raise ValueError(
+            "lab bench train compares against Stable-Baselines3, which is not installed: "
+            "pip install 'mapless-lab[sb3]'"
+        )
     torch.set_num_threads(1)
     rows = []
     chunk = max(1, steps // rounds)
