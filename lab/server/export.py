@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import warnings
 from pathlib import Path
 
@@ -12,6 +13,8 @@ from lab.server.checkpoint import load_policy
 
 def export_onnx(checkpoint: str | Path, out: str | Path) -> Path:
     """Write `checkpoint`'s policy as ONNX: input "obs" [B, d] float32, output "action" [B, a]."""
+    if importlib.util.find_spec("onnx") is None:  # torch's exporter writes through it
+        raise ValueError("lab export needs the onnx package: pip install 'mapless-lab[onnx]'")
     out = Path(out)
     if out.is_dir():
         raise ValueError(f"-o: {out} is a folder; give the ONNX file to write, e.g. policy.onnx")
