@@ -120,10 +120,10 @@ def write_catalogue(entries: list[dict[str, Any]], default: str | None) -> Path:
 
 def ship(source: str | Path, name: str, row: str | None = None) -> dict[str, Any]:
     """Write the slimmed ``source`` checkpoint to lab/policies/<name>.pt; its catalogue entry."""
-    source = Path(source)
+    source, row = Path(source), _row(name, row)  # checked before anything is written
     save_checkpoint(POLICIES / f"{name}.pt", slim(load_checkpoint(source)))
     run = source.parent.parent.name if source.parent.name == "checkpoints" else None
-    return entry(name, _row(name, row), f"run {run}" if run else None)
+    return entry(name, row, f"run {run}" if run else None)
 
 
 def _row(name: str, row: str | None) -> str:
