@@ -34,9 +34,11 @@ from typing import Any
 import numpy as np
 import torch
 
+from lab.algos import make_agent
 from lab.server.config import ExperimentConfig
 from lab.server.evaluate import evaluate
 from lab.server.recipes import DEFAULT_ALGO, recipe, world_table
+from lab.server.warm_start import warm_start
 
 log = logging.getLogger(__name__)
 
@@ -174,14 +176,11 @@ class Schedule:
 
 
 def _train_lab(cfg: ExperimentConfig, seed: int, schedule: Schedule) -> None:
-    from lab.algos import make_agent
-    from lab.server.warm_start import warm_start
-
     envs = cfg.make_train_envs(cfg.train.num_envs, seed)
     agent = make_agent(cfg.algo.name, envs.single_observation_space, envs.single_action_space,
                        num_envs=cfg.train.num_envs, seed=seed, **cfg.algo.hparams)  # fmt: skip
     if cfg.train.init_from is not None:
-        warm_start(agent, cfg)
+        warm_start(agent, cfg, "runs")
     schedule.start()
     agent.learn(envs, cfg.train.total_steps, lambda ls: schedule.tick(ls.step, agent.policy))
     schedule.finish(agent.num_steps, agent.policy)

@@ -36,7 +36,7 @@ from lab.server.fsio import atomic_copy, remove_temp_files
 from lab.server.metrics_io import EVAL_COLUMNS, CsvLog, eval_rank, truncate_after
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
 from lab.server.recorder import Recorder
-from lab.server.runs import LIVE_STATUSES, Run, create_run, resolve_checkpoint
+from lab.server.runs import LIVE_STATUSES, Run, create_run
 from lab.server.warm_start import warm_start
 
 log = logging.getLogger(__name__)
@@ -101,8 +101,7 @@ class _Trainer:
         )
         self.evals_log = CsvLog(self.run.path / "evals.csv", EVAL_COLUMNS)
         if tc.init_from is not None and ckpt is None:
-            source = resolve_checkpoint(tc.init_from, self.run.path.parent, "train.init_from")
-            parts = warm_start(self.agent, self.cfg, source)
+            source, parts = warm_start(self.agent, self.cfg, self.run.path.parent)
             log.info("%s: starting from %s (%s)", self.run.id, source, ", ".join(parts))
         if ckpt:
             self.agent.load_state_dict(ckpt["agent"])

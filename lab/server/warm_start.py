@@ -1,7 +1,7 @@
 """`[train] init_from`: start a run from a policy's weights instead of from scratch.
 
 The source is a checkpoint file, a run (id or folder: its best checkpoint, else its latest) or
-a shipped policy's name (resolved by lab.server.runs.resolve_checkpoint). It must have been
+a shipped policy's name (resolved by lab.server.policies.resolve_policy). It must have been
 trained by the same algorithm, with the same network sizes and the same observation spec
 (LiDAR, previous action, robot: what each observation entry means); anything else is refused
 naming both sides. The run takes the source's networks (actor and, where the checkpoint has
@@ -17,6 +17,7 @@ from typing import Any
 
 from lab.server.checkpoint import load_checkpoint
 from lab.server.config import ExperimentConfig
+from lab.server.policies import resolve_policy
 
 
 def observation_spec(cfg: ExperimentConfig) -> dict[str, Any]:
@@ -61,14 +62,24 @@ def check_compatible(source: ExperimentConfig, target: ExperimentConfig, where: 
         )
 
 
-def check_source(cfg: ExperimentConfig, path: Path) -> dict[str, Any]:
-    """The checkpoint at `path`, refused (ValueError) unless `cfg` can start from it."""
+def source_of(cfg: ExperimentConfig, runs_dir: str | Path) -> Path:
+    """The checkpoint file `cfg.train.init_from` names (errors name the setting)."""
+    try:
+        return resolve_policy(cfg.train.init_from, runs_dir)
+    except (FileNotFoundError, ValueError) as err:
+        raise type(err)(f"train.init_from: {err}") from None
+
+
+def check_init_from(cfg: ExperimentConfig, runs_dir: str | Path) -> dict[str, Any]:
+    """The checkpoint `cfg` starts from, refused (ValueError) unless `cfg` can take it."""
+    path = source_of(cfg, runs_dir)
     state = load_checkpoint(path)
     check_compatible(ExperimentConfig.from_dict(state["config"]), cfg, str(path))
     return state
 
 
-def warm_start(agent: Any, cfg: ExperimentConfig, path: Path) -> list[str]:
-    """Load the weights of the checkpoint at `path` (`cfg.train.init_from`, resolved) into the
-    fresh `agent`; returns the parts loaded."""
-    return agent.load_weights(check_source(cfg, path)["agent"])
+def warm_start(agent: Any, cfg: ExperimentConfig, runs_dir: str | Path) -> tuple[Path, list[str]]:
+    """Load the weights `cfg.train.init_from` names into the fresh `agent`; returns the source
+    file and the parts loaded."""
+    state = check_init_from(cfg, runs_dir)
+    return source_of(cfg, runs_dir), agent.load_weights(state["agent"])

@@ -6,7 +6,6 @@ import pytest
 import torch
 
 from lab.server import ConfigError, ExperimentConfig, create_run, load_checkpoint, train_config
-from lab.server.runs import resolve_checkpoint
 
 
 def _cfg(tiny_dict, **train) -> ExperimentConfig:
@@ -93,14 +92,5 @@ def test_init_from_refuses_a_mismatch_naming_both_specs_before_a_folder_exists(t
     tiny_dict["algo"]["hidden"] = [32, 32]
     with pytest.raises(ValueError, match=r"hidden layers \[16, 16\], this run \[32, 32\]"):
         create_run(_cfg(tiny_dict, init_from=source.id), runs_dir=tmp_path, name="other")
-    with pytest.raises(FileNotFoundError, match=r"train.init_from: 'nope' is not a checkpoint"):
+    with pytest.raises(FileNotFoundError, match=r"train.init_from: policy 'nope': not a"):
         create_run(_cfg(tiny_dict, init_from="nope"), runs_dir=tmp_path, name="other")
-
-
-def test_resolve_checkpoint_takes_a_file_a_run_and_a_shipped_name(tmp_path, tiny_dict):
-    run = train_config(_cfg(tiny_dict), runs_dir=tmp_path).run
-    best = run.best_checkpoint()
-    assert resolve_checkpoint(best, tmp_path) == best
-    assert resolve_checkpoint(run.id, tmp_path) == best
-    assert resolve_checkpoint(str(run.path), tmp_path) == best
-    assert resolve_checkpoint("default", tmp_path).name == "default.pt"
