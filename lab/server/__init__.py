@@ -3,7 +3,13 @@ metrics and evaluation. The UI, the CLI and `lab tune` use only the names export
 (docs/INTERFACES.md). Knows nothing of viser.
 """
 
-from lab.server.checkpoint import StochasticPolicy, checkpoint_config, load_checkpoint, load_policy
+from lab.server.checkpoint import (
+    StochasticPolicy,
+    checkpoint_config,
+    checkpoint_observation,
+    load_checkpoint,
+    load_policy,
+)
 from lab.server.config import ConfigError, ExperimentConfig, load_config
 from lab.server.evaluate import SPIN_TURNS, EvalResult, evaluate
 from lab.server.export import export_onnx
@@ -29,6 +35,7 @@ __all__ = [
     "TrainResult",
     "TrainingDiverged",
     "checkpoint_config",
+    "checkpoint_observation",
     "create_run",
     "create_runs",
     "evaluate",

@@ -1,8 +1,9 @@
 """Checkpoint files: one `torch.save` dict per file, written atomically, loaded weights-only.
 
 A checkpoint holds everything a resume needs (agent state, config, step, schedule, best
-evaluation so far, torch's global RNG state) and the exported deterministic policy, so playback
-and `lab eval` never have to rebuild the agent.
+evaluation so far, torch's global RNG state), the exported deterministic policy, so playback
+and `lab eval` never have to rebuild the agent, and (navigation env) the observation spec the
+policy reads (``"observation"``: lab.sim ObservationSpec.to_dict()).
 """
 
 from __future__ import annotations
@@ -64,8 +65,21 @@ def _load_error(path: Path, err: Exception) -> str:
 
 
 def checkpoint_config(path: str | Path) -> ExperimentConfig:
-    """The experiment config stored in a checkpoint (the env settings its policy expects)."""
-    return ExperimentConfig.from_dict(load_checkpoint(path)["config"])
+    """The experiment config stored in a checkpoint (the env settings its policy expects;
+    a checkpoint from before versioned observation specs gets ``env.obs_version = 1``)."""
+    return ExperimentConfig.from_dict(load_checkpoint(path)["config"], stored=True)
+
+
+def checkpoint_observation(path: str | Path):
+    """The lab.sim ObservationSpec a checkpoint's policy was trained with (recorded in it,
+    or for an older checkpoint derived from its config as version 1); None for a Gymnasium
+    env's checkpoint."""
+    from lab.sim import ObservationSpec
+
+    state = load_checkpoint(path)
+    if state.get("observation") is not None:
+        return ObservationSpec.from_dict(state["observation"])
+    return ExperimentConfig.from_dict(state["config"], stored=True).observation_spec()
 
 
 class StochasticPolicy:
@@ -120,6 +134,6 @@ def build_agent(cfg: ExperimentConfig):
 
 
 def _rebuild_agent(state: dict[str, Any]):
-    agent = build_agent(ExperimentConfig.from_dict(state["config"]))
+    agent = build_agent(ExperimentConfig.from_dict(state["config"], stored=True))
     agent.load_state_dict(state["agent"])
     return agent

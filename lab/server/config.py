@@ -12,6 +12,7 @@ given explicitly are errors.
 
 from __future__ import annotations
 
+import math
 import tomllib
 import typing
 from pathlib import Path
@@ -72,11 +73,18 @@ class ExperimentConfig(Section):
 
     @classmethod
     def from_dict(
-        cls, data: dict[str, Any], base_dir: str | Path | None = None
+        cls, data: dict[str, Any], base_dir: str | Path | None = None, stored: bool = False
     ) -> ExperimentConfig:
-        """Validate a plain dict (TOML tables, UI form values); paths are relative to base_dir."""
+        """Validate a plain dict (TOML tables, UI form values); paths are relative to base_dir.
+
+        ``stored``: the dict is one the engine wrote (a checkpoint's config, a run folder's
+        config.toml), which spells out every setting; a navigation config there without
+        ``env.obs_version`` predates versioned observation specs and was trained on version 1.
+        """
         if not isinstance(data, dict):
             raise ConfigError(f"config must be a table/dict, got {type(data).__name__}")
+        if stored:
+            data = _legacy_observation(data)
         try:
             cfg = cls.model_validate(data)
         except ValidationError as err:
@@ -90,8 +98,8 @@ class ExperimentConfig(Section):
         return cfg
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> ExperimentConfig:
-        """Read and validate a TOML experiment file.
+    def from_toml(cls, path: str | Path, stored: bool = False) -> ExperimentConfig:
+        """Read and validate a TOML experiment file (``stored``: see ``from_dict``).
 
         A ``[search]`` table declares `lab tune`'s search space (lab.server.tune reads it); it
         is not part of the experiment itself, so training the same file ignores it.
@@ -100,7 +108,7 @@ class ExperimentConfig(Section):
         data = read_toml(path)
         data.pop("search", None)
         try:
-            return cls.from_dict(data, base_dir=path.parent)
+            return cls.from_dict(data, base_dir=path.parent, stored=stored)
         except ConfigError as err:
             raise ConfigError(f"{path}: {err}") from None
 
@@ -239,7 +247,26 @@ class ExperimentConfig(Section):
             "dt": self.env.dt,
             "goal_radius": self.env.goal_radius,
             "previous_action": self.env.previous_action,
+            "obs_version": self.env.obs_version,
+            "goal_range": self.env.goal_range,
         }
+
+    def observation_spec(self):
+        """The lab.sim ObservationSpec of the navigation env this config builds (None for a
+        Gymnasium env, whose observation is its own)."""
+        if self.is_gym:
+            return None
+        from lab.sim import LidarSpec, ObservationSpec
+
+        lidar = self.lidar
+        arena = self.make_world().arena
+        return ObservationSpec.build(
+            LidarSpec(lidar.beams, lidar.fov, lidar.range_min, lidar.range_max),
+            self.env.obs_version,
+            self.env.goal_range,
+            self.env.previous_action,
+            math.hypot(arena.width, arena.height),
+        )
 
     # -- checks that need the lower layers ----------------------------------------------------
 
@@ -304,6 +331,15 @@ class ExperimentConfig(Section):
 def load_config(path: str | Path) -> ExperimentConfig:
     """Read and validate a TOML experiment file (same as `ExperimentConfig.from_toml`)."""
     return ExperimentConfig.from_toml(path)
+
+
+def _legacy_observation(data: dict[str, Any]) -> dict[str, Any]:
+    """A stored navigation config without ``env.obs_version``, marked as version 1."""
+    env = data.get("env")
+    env = env if isinstance(env, dict) else {}
+    if env.get("id") is not None or "obs_version" in env:
+        return data
+    return {**data, "env": {**env, "obs_version": 1}}
 
 
 def _is_preset(name: str) -> bool:

@@ -21,6 +21,8 @@ from pydantic import (
     model_validator,
 )
 
+from lab.sim.observation import GOAL_RANGE, MAX_GOAL_RANGE, OBS_VERSION, OBS_VERSIONS
+
 
 def check_integer(value: Any) -> int:
     """An int or a whole float; anything else (a string, a bool, 2.5) is an error."""
@@ -105,14 +107,18 @@ class EnvConfig(Section):
     continuous actions (e.g. "Pendulum-v1") to train on instead of the navigation env (None);
     with an id, `max_episode_steps` overrides the env's own time limit only when given, and
     the rest is refused. For the navigation env: time limit in steps, control period (s), goal
-    radius (m), and whether the observation ends with the previous action (false: n + 3
-    entries instead of n + 5)."""
+    radius (m), whether the observation ends with the previous action (false: n + 3
+    entries instead of n + 5), the observation spec version (lab.sim.observation: 2 scales
+    the goal distance by the fixed `goal_range` in metres, 1 by the arena's diagonal, as
+    checkpoints trained before versioned specs did)."""
 
     id: str | None = None
     max_episode_steps: Int = Field(default=500, ge=1, le=100_000)
     dt: Number = Field(default=0.1, gt=0.0, le=1.0)
     goal_radius: Number = Field(default=0.3, gt=0.0, le=5.0)
     previous_action: StrictBool = True
+    obs_version: Int = Field(default=OBS_VERSION, ge=min(OBS_VERSIONS), le=max(OBS_VERSIONS))
+    goal_range: Number = Field(default=GOAL_RANGE, gt=0.0, le=MAX_GOAL_RANGE)
 
 
 class RewardConfig(Section):

@@ -20,7 +20,10 @@ from lab.server.config_sections import ConfigError
 
 # Settings that only the navigation env reads: whole tables, then single keys of a table.
 NAV_ONLY_TABLES = ("world", "robot", "lidar", "reward")
-NAV_ONLY_KEYS = {"env": ("dt", "goal_radius", "previous_action"), "train": ("eval_worlds",)}
+NAV_ONLY_KEYS = {
+    "env": ("dt", "goal_radius", "previous_action", "obs_version", "goal_range"),
+    "train": ("eval_worlds",),
+}
 
 
 def nav_only_settings(config: Any) -> list[str]:

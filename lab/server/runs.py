@@ -78,7 +78,7 @@ class Run:
     def config(self) -> ExperimentConfig:
         """The run's resolved config (written once at creation, so read once per handle)."""
         if self._config is None:
-            self._config = ExperimentConfig.from_toml(self.path / "config.toml")
+            self._config = ExperimentConfig.from_toml(self.path / "config.toml", stored=True)
         return self._config
 
     @property

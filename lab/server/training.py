@@ -55,6 +55,8 @@ class _Trainer:
         self.stop_reason: str | None = None
         # Loaded once, not per evaluation; a Gymnasium env has none (evaluate takes None).
         self.eval_worlds = None if self.cfg.is_gym else self.cfg.make_eval_worlds()
+        spec = self.cfg.observation_spec()  # recorded in every checkpoint
+        self.observation = None if spec is None else spec.to_dict()
         self._last_progress = 0.0
         self._sps = 0.0
         self._sps_mark: tuple[float, int] | None = None
@@ -252,6 +254,7 @@ class _Trainer:
             "config": self.cfg.to_dict(),
             "agent": self.agent.state_dict(include_buffer=self.tc.save_replay_buffer),
             "policy": self.agent.policy().export_state(),
+            "observation": self.observation,
             "torch_rng": torch.get_rng_state(),
             "best": self.best,
             "last_eval": self.last_eval,

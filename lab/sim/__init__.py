@@ -9,6 +9,7 @@ from gymnasium.envs.registration import WrapperSpec, register, registry
 
 from lab.sim.env import NavEnv
 from lab.sim.lidar import LidarSpec
+from lab.sim.observation import GOAL_RANGE, OBS_VERSION, OBS_VERSIONS, ObservationSpec
 from lab.sim.planning import shortest_path_length
 from lab.sim.rewards import REWARD_PRESETS, REWARD_TERMS, RewardSpec
 from lab.sim.robot import ROBOTS, RobotSpec
@@ -40,6 +41,9 @@ if ENV_ID not in registry:
 
 __all__ = [
     "ENV_ID",
+    "GOAL_RANGE",
+    "OBS_VERSION",
+    "OBS_VERSIONS",
     "REWARD_PRESETS",
     "REWARD_TERMS",
     "ROBOTS",
@@ -49,6 +53,7 @@ __all__ = [
     "LidarSpec",
     "NavEnv",
     "NavVecEnv",
+    "ObservationSpec",
     "Point",
     "Polygon",
     "Pose",

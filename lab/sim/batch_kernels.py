@@ -23,6 +23,7 @@ from lab.sim.kernels import (
     P_FIRST,
     P_FULL,
     P_GOAL,
+    P_GSCALE,
     P_MAXSTEPS,
     P_RADIUS,
     P_RMAX,
@@ -121,7 +122,8 @@ def _sense(
     gx, gy = state[i, S_GX] - x, state[i, S_GY] - y
     d = math.hypot(gx, gy)
     c, s = math.cos(yaw), math.sin(yaw)
-    obs_out[i, n] = min(d / math.hypot(2.0 * hw, 2.0 * hh), 1.0)
+    scale = params[P_GSCALE] if params[P_GSCALE] > 0.0 else math.hypot(2.0 * hw, 2.0 * hh)
+    obs_out[i, n] = min(d / scale, 1.0)
     obs_out[i, n + 1] = (-s * gx + c * gy) / d if d > 0 else 0.0
     obs_out[i, n + 2] = (c * gx + s * gy) / d if d > 0 else 1.0
     if obs_out.shape[1] == n + 5:

@@ -32,6 +32,7 @@ from lab.sim.kernels import (
     T_PATH,
 )
 from lab.sim.lidar import LidarSpec
+from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec, check_obs_settings
 from lab.sim.planning import shortest_path_length
 from lab.sim.rewards import TERM_NAMES, RewardSpec
 from lab.sim.robot import RobotSpec, wrap_angle
@@ -77,7 +78,10 @@ class BatchSim:
         max_episode_steps: int | None,
         shortest_path: bool = True,
         previous_action: bool = True,
+        obs_version: int = OBS_VERSION,
+        goal_range: float = GOAL_RANGE,
     ) -> None:
+        self.obs_version, self.goal_range = check_obs_settings(obs_version, goal_range)
         if not isinstance(previous_action, bool):
             raise ValueError(f"previous_action: must be True or False, got {previous_action!r}")
         if not dt > 0:
@@ -108,6 +112,7 @@ class BatchSim:
                 spacing,
                 float(lidar.full_circle or n == 1),
                 float(max_episode_steps or 0),
+                self.goal_range if self.obs_version >= 2 else 0.0,  # 0: the arena's diagonal
             ],
             dtype=np.float64,
         )
@@ -134,6 +139,14 @@ class BatchSim:
         self.worlds: list[World | None] = [None] * num_envs  # the world each env was given
         self.episode_worlds: list[World | None] = [None] * num_envs  # this episode's layout
         self._cache: dict[tuple[int, ...], tuple[World, Geometry, Geometry]] = {}
+
+    def observation_spec(self) -> ObservationSpec:
+        """The spec of this batch's observations (version 1 records env 0's arena diagonal)."""
+        world = self.worlds[0]
+        diagonal = math.hypot(world.arena.width, world.arena.height) if world else None
+        return ObservationSpec.build(
+            self.lidar, self.obs_version, self.goal_range, self.previous_action, diagonal
+        )
 
     def _alloc(self, cap: tuple[int, int, int, int]) -> None:
         """(Re)allocate the padded geometry arrays for capacities (C, O, S, M), keeping rows."""

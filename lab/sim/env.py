@@ -12,6 +12,7 @@ import numpy as np
 
 from lab.sim.core import OUTCOMES, BatchSim, resolve_world
 from lab.sim.lidar import LidarSpec
+from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec
 from lab.sim.rewards import TERM_NAMES, RewardSpec
 from lab.sim.robot import RobotSpec, resolve_robot
 from lab.sim.world import World
@@ -45,6 +46,8 @@ def build_sim(
     allow_reverse: bool,
     shortest_path: bool,
     previous_action: bool,
+    obs_version: int = OBS_VERSION,
+    goal_range: float = GOAL_RANGE,
 ) -> BatchSim:
     """The shared batch simulator both envs wrap, from the envs' keyword arguments."""
     if not isinstance(lidar_range, tuple | list) or len(lidar_range) != 2:
@@ -66,6 +69,8 @@ def build_sim(
         max_episode_steps,
         shortest_path,
         previous_action,
+        obs_version,
+        goal_range,
     )
 
 
@@ -85,7 +90,7 @@ class NavEnv(gym.Env):
     | index    | meaning                                                    | range   |
     |----------|------------------------------------------------------------|---------|
     | 0..n−1   | LiDAR range / range_max, beam i at ``beam_angles[i]``      | [0, 1]  |
-    | n        | goal distance / arena diagonal (clipped)                   | [0, 1]  |
+    | n        | min(goal distance / goal_range, 1) (see below)             | [0, 1]  |
     | n+1, n+2 | sin, cos of the goal bearing in the robot frame            | [−1, 1] |
     | n+3, n+4 | previous action (a0, a1) as applied (clipped); 0 at reset  | [−1, 1] |
     |          | (only with ``previous_action=True``, the default)          |         |
@@ -93,6 +98,14 @@ class NavEnv(gym.Env):
     Beams start at the robot's centre; 360° scans put beam 0 straight ahead and go
     counter-clockwise at 2π·i/n. Readings are clipped to [range_min, range_max]; a beam that
     hits nothing reads range_max; noise (``lidar_noise_std``) is added to hits only.
+
+    Goal encoding (observation spec version 2, ``obs_version=2``, the default): the distance
+    is divided by the fixed ``goal_range`` (default 5 m, about the thesis arena's diagonal) and
+    clipped to 1, so no feature depends on the arena: a goal 8 m away in a large hall reads 1
+    and its bearing still points at it. Version 1 (``obs_version=1``, what checkpoints trained
+    before versioned specs use) divides by the current arena's diagonal instead.
+    ``env.observation_spec`` (``lab.sim.ObservationSpec``) describes the layout, the beam
+    angles, the range clip and the goal scale; checkpoints record it.
 
     ## Rewards
     A weighted sum of named terms (``lab.sim.REWARD_TERMS``): ``reward`` is a preset name
@@ -126,7 +139,8 @@ class NavEnv(gym.Env):
     a RobotSpec), ``lidar_beams``, ``lidar_fov`` (rad), ``lidar_range`` (min, max) m,
     ``lidar_noise_std`` m, ``reward``, ``max_episode_steps`` (None: no limit), ``dt`` s,
     ``goal_radius`` m, ``allow_reverse``, ``shortest_path`` (plan the optimum each reset),
-    ``previous_action`` (append the previous action to the observation).
+    ``previous_action`` (append the previous action to the observation), ``obs_version``
+    (1 or 2, the goal encoding above), ``goal_range`` (m, in (0, 1000]; version 2's scale).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "render_fps": 10}
@@ -146,6 +160,8 @@ class NavEnv(gym.Env):
         allow_reverse: bool = False,
         shortest_path: bool = True,
         previous_action: bool = True,
+        obs_version: int = OBS_VERSION,
+        goal_range: float = GOAL_RANGE,
         render_mode: str | None = None,
     ) -> None:
         if render_mode is not None:
@@ -166,6 +182,8 @@ class NavEnv(gym.Env):
             allow_reverse,
             shortest_path,
             previous_action,
+            obs_version,
+            goal_range,
         )
         self.sim.worlds[0] = resolve_world(world)
         self.observation_space = observation_space(self.sim.lidar.beams, previous_action)
@@ -182,6 +200,11 @@ class NavEnv(gym.Env):
     @world.setter
     def world(self, world: World) -> None:
         self.set_world(world)
+
+    @property
+    def observation_spec(self) -> ObservationSpec:
+        """What each observation entry means (lab.sim.observation), as checkpoints record it."""
+        return self.sim.observation_spec()
 
     @property
     def pose(self) -> tuple[float, float, float]:

@@ -19,7 +19,8 @@ from numba import njit
 S_X, S_Y, S_YAW, S_GX, S_GY, S_DPREV, S_PATH, S_A0, S_A1, S_STEPS, S_DPATH = range(11)
 STATE_COLS = 11
 # params: v_min, v_max, w_max, radius, dt, range_min, range_max, goal_radius,
-#         first beam angle, beam spacing, full circle (0/1), max steps (0: none)
+#         first beam angle, beam spacing, full circle (0/1), max steps (0: none),
+#         goal-distance scale (m; 0: the arena's diagonal, observation version 1)
 (
     P_VMIN,
     P_VMAX,
@@ -33,7 +34,8 @@ STATE_COLS = 11
     P_SPACING,
     P_FULL,
     P_MAXSTEPS,
-) = range(12)
+    P_GSCALE,
+) = range(13)
 OUT_NONE, OUT_GOAL, OUT_COLLISION, OUT_TIMEOUT = 0, 1, 2, 3
 # reward terms, in rewards.TERM_NAMES order
 T_GOAL, T_COLLISION, T_PROGRESS, T_PATH, T_TIME, T_PROXIMITY, T_ANGULAR, T_FORWARD = range(8)

@@ -30,6 +30,7 @@ import numpy as np
 from lab.sim.geodesic import CELL, CROSSED, MOVE_LENGTH, MOVES, SEED_CELLS, grid_shape
 from lab.sim.geometry import Geometry, cast_rays_np, clearance_np, compile_world
 from lab.sim.lidar import LidarSpec
+from lab.sim.observation import GOAL_RANGE
 from lab.sim.rewards import TERM_NAMES, RewardSpec
 from lab.sim.robot import RobotSpec, unicycle
 from lab.sim.shapes import Box, Circle, Obstacle, Point, Polygon, Pose, Segment, translated
@@ -103,7 +104,9 @@ class ReferenceNav:
         goal_radius: float = 0.3,
         max_episode_steps: int | None = 500,
         previous_action: bool = True,
+        goal_range: float | None = GOAL_RANGE,
     ) -> None:
+        """``goal_range`` None: observation version 1 (the arena's diagonal scales the goal)."""
         if lidar.noise_std > 0:
             raise ValueError("ReferenceNav: noise-free LiDAR only")
         self.world, self.robot, self.lidar = world, robot, lidar
@@ -112,7 +115,7 @@ class ReferenceNav:
         self.previous_action = previous_action
         self.dt, self.goal_radius, self.max_steps = dt, goal_radius, max_episode_steps
         self.angles = lidar.angles()
-        self.diag = math.hypot(world.arena.width, world.arena.height)
+        self.goal_scale = goal_range or math.hypot(world.arena.width, world.arena.height)
         self._place(world.obstacles)
 
     def _place(self, obstacles: Sequence[Obstacle]) -> None:
@@ -220,7 +223,7 @@ class ReferenceNav:
         d = math.hypot(gx, gy)
         c, s = math.cos(self.yaw), math.sin(self.yaw)
         tail = [
-            min(d / self.diag, 1.0),
+            min(d / self.goal_scale, 1.0),
             (-s * gx + c * gy) / d if d > 0 else 0.0,
             (c * gx + s * gy) / d if d > 0 else 1.0,
             *(self.prev if self.previous_action else ()),

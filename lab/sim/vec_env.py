@@ -15,6 +15,7 @@ from gymnasium.vector.utils import batch_space
 
 from lab.sim.core import OUTCOMES, resolve_world
 from lab.sim.env import _OPTION_KEYS, action_space, build_sim, observation_space
+from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec
 from lab.sim.rewards import TERM_NAMES
 from lab.sim.robot import RobotSpec
 from lab.sim.world import World
@@ -67,6 +68,8 @@ class NavVecEnv(gym.vector.VectorEnv):
         allow_reverse: bool = False,
         shortest_path: bool = True,
         previous_action: bool = True,
+        obs_version: int = OBS_VERSION,
+        goal_range: float = GOAL_RANGE,
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs: must be a positive integer, got {num_envs!r}")
@@ -86,6 +89,8 @@ class NavVecEnv(gym.vector.VectorEnv):
             allow_reverse,
             shortest_path,
             previous_action,
+            obs_version,
+            goal_range,
         )
         if isinstance(worlds, Sequence) and not isinstance(worlds, str):
             if len(worlds) != num_envs:
@@ -197,6 +202,11 @@ class NavVecEnv(gym.vector.VectorEnv):
             "reward_terms": terms,
             "_reward_terms": every,
         }
+
+    @property
+    def observation_spec(self) -> ObservationSpec:
+        """What each observation entry means (the same for every env of the batch)."""
+        return self.sim.observation_spec()
 
     @property
     def worlds(self) -> list[World]:

@@ -9,11 +9,18 @@ observation layout, the reward/outcome logic or the policy loader fails here.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pytest
 
-from lab.server import checkpoint_config, evaluate, load_checkpoint, load_policy
+from lab.server import (
+    checkpoint_config,
+    checkpoint_observation,
+    evaluate,
+    load_checkpoint,
+    load_policy,
+)
 
 POLICIES = Path(__file__).resolve().parents[2] / "experiments" / "policies"
 HELDOUT = Path(__file__).resolve().parents[2] / "experiments" / "nav" / "eval_worlds"
@@ -54,3 +61,17 @@ def test_shipped_policy_reaches_goals(name: str) -> None:
     result = evaluate(load_policy(path), worlds, episodes=EPISODES, seed=SEED, config=cfg)
     assert result.success_rate >= threshold, (name, result.to_dict())
     assert result.success_rate + result.collision_rate + result.timeout_rate == pytest.approx(1)
+
+
+@pytest.mark.parametrize("name", _shipped())
+def test_shipped_policy_is_fed_the_spec_it_was_trained_with(name: str) -> None:
+    """Policies trained before versioned observation specs read the goal distance over the
+    training arena's diagonal (version 1); the env their config builds does exactly that."""
+    path = POLICIES / name
+    spec, cfg = checkpoint_observation(path), checkpoint_config(path)
+    env = cfg.make_eval_env()
+    assert env.observation_spec == spec
+    obs, info = env.reset(seed=0)
+    arena = env.world.arena
+    scale = spec.goal_range if spec.version >= 2 else math.hypot(arena.width, arena.height)
+    assert obs[spec.beams] == pytest.approx(min(info["distance_to_goal"] / scale, 1.0), rel=1e-6)

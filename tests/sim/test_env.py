@@ -94,7 +94,7 @@ def test_reset_places_the_robot_exactly_and_reports_info() -> None:
     bearing = math.atan2(0.8, 2.2) - 2.0
     np.testing.assert_allclose(
         obs[36:],
-        [d / math.hypot(3.7, 3.85), math.sin(bearing), math.cos(bearing), 0.0, 0.0],
+        [d / 5.0, math.sin(bearing), math.cos(bearing), 0.0, 0.0],  # goal_range: 5 m
         atol=1e-6,
     )
     np.testing.assert_allclose(env.unwrapped.beam_angles, 2 * np.pi * np.arange(36) / 36, rtol=1e-6)
