@@ -1,13 +1,17 @@
 """lab.sim — an exact, batched 2-D navigation simulator with analytic LiDAR and Gymnasium envs.
 
-``NavEnv`` is registered as ``lab/MaplessNav-v0``. Through ``gymnasium.make`` the episode limit
-is Gymnasium's TimeLimit (``max_episode_steps``, default 500) and a small wrapper reports its
-truncations as ``info["outcome"] == "timeout"``.
+``NavEnv`` is registered as ``lab/MaplessNav-v0`` (``gymnasium.make``) and ``NavVecEnv`` as its
+vector entry point (``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``). The
+registered episode limit, 500 steps, is the env's own ``max_episode_steps`` (truncations report
+``info["outcome"] == "timeout"``); the spec's TimeLimit of the same length only makes it visible
+to tools that read ``env.spec.max_episode_steps``. A shorter limit of your own (``gymnasium.make``'s
+``max_episode_steps``, a ``TimeLimit``) is a wrapper the env cannot see: wrap ``TimeoutOutcome``
+around it to have its truncations reported as "timeout" too.
 """
 
-from gymnasium.envs.registration import WrapperSpec, register, registry
+from gymnasium.envs.registration import register, registry
 
-from lab.sim.env import NavEnv
+from lab.sim.env import NavEnv, TimeoutOutcome
 from lab.sim.lidar import LidarSpec
 from lab.sim.observation import GOAL_RANGE, OBS_VERSION, OBS_VERSIONS, ObservationSpec
 from lab.sim.planning import shortest_path_length
@@ -34,9 +38,8 @@ if ENV_ID not in registry:
     register(
         id=ENV_ID,
         entry_point="lab.sim.env:NavEnv",
+        vector_entry_point="lab.sim.vec_env:NavVecEnv",
         max_episode_steps=500,
-        kwargs={"max_episode_steps": None},
-        additional_wrappers=(WrapperSpec("TimeoutOutcome", "lab.sim.env:TimeoutOutcome", {}),),
     )
 
 __all__ = [
@@ -60,6 +63,7 @@ __all__ = [
     "RewardSpec",
     "RobotSpec",
     "Segment",
+    "TimeoutOutcome",
     "World",
     "WorldError",
     "extent",

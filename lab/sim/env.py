@@ -13,6 +13,7 @@ import numpy as np
 from lab.sim.core import OUTCOMES, BatchSim, resolve_world
 from lab.sim.lidar import LidarSpec
 from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec
+from lab.sim.render import draw_env
 from lab.sim.rewards import TERM_NAMES, RewardSpec
 from lab.sim.robot import RobotSpec, resolve_robot
 from lab.sim.world import World
@@ -80,8 +81,8 @@ class NavEnv(gym.Env):
     ## Action space
     ``Box(-1, 1, (2,), float32)``: a[0] maps linearly onto the linear velocity
     [v_min, v_max] (v_min = 0, or −v_max with ``allow_reverse``), a[1] onto the angular velocity
-    [−ω_max, ω_max]. Out-of-range actions are clipped. The robot drives the exact arc of
-    constant (v, ω) for ``dt`` seconds.
+    [−ω_max, ω_max]. Out-of-range actions are clipped; a non-finite action (NaN, inf) is a
+    ValueError naming it. The robot drives the exact arc of constant (v, ω) for ``dt`` seconds.
 
     ## Observation space
     ``Box(float32, (n + 5,))`` for n beams, every entry in [0, 1] or [−1, 1]
@@ -134,16 +135,23 @@ class NavEnv(gym.Env):
     goal for this robot's radius, ignoring moving obstacles; nan with
     ``shortest_path=False``), ``distance_to_goal``, ``pose`` (x, y, yaw), ``reward_terms``.
 
+    ## Rendering
+    ``render_mode="rgb_array"``: ``render()`` returns a top-down uint8[H, W, 3] frame (the
+    longer side 480 px): arena, obstacles where they are now, goal disc, LiDAR rays, the path
+    so far and the robot with its heading; ``metadata["render_fps"]`` is 1/dt (real time), so
+    ``gymnasium.wrappers.RecordVideo`` and SB3's ``VecVideoRecorder`` play it at true speed.
+
     ## Arguments
     ``world`` (preset name, JSON path, dict or World), ``robot`` ("burger", "waffle_pi" or
     a RobotSpec), ``lidar_beams``, ``lidar_fov`` (rad), ``lidar_range`` (min, max) m,
     ``lidar_noise_std`` m, ``reward``, ``max_episode_steps`` (None: no limit), ``dt`` s,
     ``goal_radius`` m, ``allow_reverse``, ``shortest_path`` (plan the optimum each reset),
     ``previous_action`` (append the previous action to the observation), ``obs_version``
-    (1 or 2, the goal encoding above), ``goal_range`` (m, in (0, 1000]; version 2's scale).
+    (1 or 2, the goal encoding above), ``goal_range`` (m, in (0, 1000]; version 2's scale),
+    ``render_mode`` (None or "rgb_array").
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "render_fps": 10}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(
         self,
@@ -164,10 +172,12 @@ class NavEnv(gym.Env):
         goal_range: float = GOAL_RANGE,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode is not None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(
-                f"render_mode: NavEnv does not render (the UI draws it), got {render_mode!r}"
+                f"render_mode: must be None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
             )
+        self.render_mode = render_mode
         self.sim = build_sim(
             1,
             robot,
@@ -189,8 +199,10 @@ class NavEnv(gym.Env):
         self.observation_space = observation_space(self.sim.lidar.beams, previous_action)
         self.action_space = action_space()
         self.beam_angles = self.sim.angles.astype(np.float32)
+        self.metadata = {**self.metadata, "render_fps": 1.0 / float(dt)}  # real time
         self._action = np.zeros((1, 2))
         self._active = np.ones(1, dtype=np.bool_)
+        self._path: list[tuple[float, float]] = []  # this episode's positions, for render()
 
     @property
     def world(self) -> World:
@@ -236,14 +248,17 @@ class NavEnv(gym.Env):
         if unknown:
             raise ValueError(f"options.{sorted(unknown)[0]}: unknown; allowed {_OPTION_KEYS}")
         self.sim.reset_envs([0], [self.np_random], options)
+        self._path = [self.pose[:2]]
         return self.sim.obs[0].copy(), self._info(None)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         sim = self.sim
         if sim.episode_worlds[0] is None:
             raise gym.error.ResetNeeded("reset() must be called before step()")
-        self._action[0] = action
+        self._action[0] = check_actions(action, (2,))
         sim.step(self._action, self._active, [self.np_random])
+        if self.render_mode is not None:
+            self._path.append(self.pose[:2])
         code = int(sim.outcomes[0])
         return (
             sim.obs[0].copy(),
@@ -252,6 +267,16 @@ class NavEnv(gym.Env):
             code == 3,
             self._info(OUTCOMES[code]),
         )
+
+    def render(self) -> np.ndarray | None:
+        """With ``render_mode="rgb_array"``: a top-down uint8[H, W, 3] image of the arena,
+        the obstacles where they are now (moving ones orange), the goal disc, the LiDAR rays
+        as measured, the path driven this episode and the robot with its heading. Else None."""
+        if self.render_mode is None:
+            return None
+        if self.sim.episode_worlds[0] is None:
+            raise gym.error.ResetNeeded("reset() must be called before render()")
+        return draw_env(self.sim, 0, self.world, self._path)
 
     def _info(self, outcome: str | None) -> dict[str, Any]:
         sim = self.sim
@@ -267,9 +292,26 @@ class NavEnv(gym.Env):
         }
 
 
-class TimeoutOutcome(gym.Wrapper):
-    """Marks ``info["outcome"] = "timeout"`` when an outer TimeLimit truncates the episode
-    (``gymnasium.make``'s ``max_episode_steps`` is its own TimeLimit, not the env's)."""
+def check_actions(action: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """``action`` as float64 of ``shape``, or a ValueError naming it when it has the wrong
+    size or a non-finite entry (NaN would poison the pose, every later reward and a replay
+    buffer; the clipping that bounds finite actions cannot repair it)."""
+    a = np.asarray(action, dtype=np.float64)
+    if a.size != math.prod(shape):
+        raise ValueError(f"action: expected {math.prod(shape)} numbers, got shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"action: must be finite, got {np.array2string(a.reshape(-1))}")
+    return a.reshape(shape)
+
+
+class TimeoutOutcome(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Reports ``info["outcome"] = "timeout"`` for any truncation that the env itself did not
+    explain: put it outside your own ``TimeLimit`` (or any wrapper that truncates), which the
+    env cannot see. Records its (no) arguments, so a spec that lists it can be remade."""
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)

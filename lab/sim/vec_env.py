@@ -14,8 +14,9 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from lab.sim.core import OUTCOMES, resolve_world
-from lab.sim.env import _OPTION_KEYS, action_space, build_sim, observation_space
+from lab.sim.env import _OPTION_KEYS, action_space, build_sim, check_actions, observation_space
 from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec
+from lab.sim.render import draw_env
 from lab.sim.rewards import TERM_NAMES
 from lab.sim.robot import RobotSpec
 from lab.sim.world import World
@@ -31,9 +32,10 @@ class NavVecEnv(gym.vector.VectorEnv):
     with ``s + i`` (a list seeds each env), as Gymnasium's own vector envs do; the constructor's
     ``seed`` is used by a first ``reset()`` that passes none.
 
-    ``worlds`` is one world for all envs or a list of B. ``reset`` ``options`` (``start``,
-    ``goal``, ``world``) apply to every env being reset; ``options["reset_mask"]`` (bool[B])
-    resets only some envs.
+    ``worlds`` is one world for all envs or a list of B (default "cluttered"); ``world``,
+    NavEnv's name for one world, is accepted too, so ``gymnasium.make_vec`` can pass NavEnv's
+    kwargs. ``reset`` ``options`` (``start``, ``goal``, ``world``) apply to every env being
+    reset; ``options["reset_mask"]`` (bool[B]) resets only some envs.
 
     Autoreset (``autoreset_mode``), Gymnasium's semantics:
 
@@ -45,6 +47,9 @@ class NavVecEnv(gym.vector.VectorEnv):
       the last info in ``infos["final_info"]``, both masked by ``"_final_obs"``/``"_final_info"``.
     * ``DISABLED``: envs are never reset by ``step``; call ``reset(options={"reset_mask": m})``.
 
+    ``autoreset_mode`` takes the enum or its value or name in any case ("next_step").
+    Actions must be finite: a NaN or inf anywhere is a ValueError naming it.
+
     Infos are dicts of arrays with ``"_key"`` masks: ``ranges`` [B, n] (m), ``path_length``,
     ``shortest_path``, ``distance_to_goal`` [B], ``pose`` [B, 3], ``reward_terms`` {term: [B]}
     and ``outcome``, an object array set (and masked True) where an episode ended this step.
@@ -53,7 +58,7 @@ class NavVecEnv(gym.vector.VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        worlds: WorldLike | Sequence[WorldLike] = "cluttered",
+        worlds: WorldLike | Sequence[WorldLike] | None = None,
         seed: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         robot: str | RobotSpec = "burger",
@@ -70,10 +75,12 @@ class NavVecEnv(gym.vector.VectorEnv):
         previous_action: bool = True,
         obs_version: int = OBS_VERSION,
         goal_range: float = GOAL_RANGE,
+        render_mode: str | None = None,
+        world: WorldLike | None = None,
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs: must be a positive integer, got {num_envs!r}")
-        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        self.autoreset_mode = parse_autoreset_mode(autoreset_mode)
         self.num_envs = num_envs
         self.sim = build_sim(
             num_envs,
@@ -92,6 +99,9 @@ class NavVecEnv(gym.vector.VectorEnv):
             obs_version,
             goal_range,
         )
+        if world is not None and worlds is not None:
+            raise ValueError("world: give either world (NavEnv's name) or worlds, not both")
+        worlds = world if world is not None else worlds if worlds is not None else "cluttered"
         if isinstance(worlds, Sequence) and not isinstance(worlds, str):
             if len(worlds) != num_envs:
                 raise ValueError(f"worlds: got {len(worlds)} worlds for num_envs={num_envs}")
@@ -99,7 +109,15 @@ class NavVecEnv(gym.vector.VectorEnv):
         else:
             resolved = [resolve_world(worlds)] * num_envs
         self.sim.worlds[:] = resolved
-        self.metadata = {"autoreset_mode": self.autoreset_mode, "render_modes": []}
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.metadata = {
+            "autoreset_mode": self.autoreset_mode,
+            "render_modes": ["rgb_array"],
+            "render_fps": 1.0 / float(dt),
+        }
+        self._paths: list[list[tuple[float, float]]] = [[] for _ in range(num_envs)]
         self.single_observation_space = observation_space(self.sim.lidar.beams, previous_action)
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -136,6 +154,7 @@ class NavVecEnv(gym.vector.VectorEnv):
             ]
         idx = np.flatnonzero(mask).tolist()
         self.sim.reset_envs(idx, [self._rngs[i] for i in idx], options)
+        self._restart_paths(idx)
         self._needs_reset[mask] = False
         return self.sim.obs.copy(), self._infos(np.zeros(self.num_envs, dtype=np.int8))
 
@@ -145,14 +164,18 @@ class NavVecEnv(gym.vector.VectorEnv):
         if self._rngs is None:
             raise RuntimeError("reset() must be called before step()")
         sim = self.sim
-        actions = np.ascontiguousarray(actions, dtype=np.float64).reshape(self.num_envs, 2)
+        actions = np.ascontiguousarray(check_actions(actions, (self.num_envs, 2)))
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._needs_reset.any():
             active = ~self._needs_reset
             idx = np.flatnonzero(self._needs_reset).tolist()
             sim.reset_envs(idx, [self._rngs[i] for i in idx], {})
+            self._restart_paths(idx)
         else:
             active = self._all
         sim.step(actions, active, self._rngs)
+        if self.render_mode is not None:
+            for i in np.flatnonzero(active).tolist():
+                self._paths[i].append(sim.pose(i)[:2])
         codes = np.where(active, sim.outcomes, 0).astype(np.int8)
         rewards = np.where(active, sim.rewards, 0.0)
         terminated = (codes == 1) | (codes == 2)
@@ -167,6 +190,7 @@ class NavVecEnv(gym.vector.VectorEnv):
             final_info = infos
             idx = np.flatnonzero(done).tolist()
             sim.reset_envs(idx, [self._rngs[i] for i in idx], {})
+            self._restart_paths(idx)
             obs = sim.obs.copy()
             infos = self._infos(codes)
             infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
@@ -177,6 +201,26 @@ class NavVecEnv(gym.vector.VectorEnv):
             else np.zeros(self.num_envs, dtype=np.bool_)
         )
         return obs, rewards, terminated, truncated, infos
+
+    def _restart_paths(self, idx: list[int]) -> None:
+        if self.render_mode is not None:
+            for i in idx:
+                self._paths[i] = [self.sim.pose(i)[:2]]
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """With ``render_mode="rgb_array"``: one top-down frame per env (as ``NavEnv.render``
+        draws it), as Gymnasium's vector envs return them; else None."""
+        if self.render_mode is None:
+            return None
+        if self._rngs is None:
+            raise RuntimeError("reset() must be called before render()")
+        return tuple(self.render_env(i) for i in range(self.num_envs))
+
+    def render_env(self, i: int) -> np.ndarray:
+        """Env i's frame (uint8[H, W, 3]); needs ``render_mode="rgb_array"``."""
+        if self.render_mode is None:
+            raise ValueError("render_env: the env was made with render_mode=None")
+        return draw_env(self.sim, i, self.worlds[i], self._paths[i])
 
     def _infos(self, codes: np.ndarray) -> dict[str, Any]:
         sim, every = self.sim, self._all.copy()
@@ -216,6 +260,20 @@ class NavVecEnv(gym.vector.VectorEnv):
     def set_world(self, i: int, world: WorldLike) -> None:
         """Swap env i's world between steps, keeping its robot and goal where they are."""
         self.sim.set_world(i, resolve_world(world))
+
+
+def parse_autoreset_mode(mode: AutoresetMode | str) -> AutoresetMode:
+    """The enum, or its value or name in any case and with or without underscores
+    ("NextStep", "next_step", "NEXT_STEP", "nextstep"); else a ValueError listing them."""
+    if isinstance(mode, AutoresetMode):
+        return mode
+    if isinstance(mode, str):
+        key = mode.replace("_", "").replace("-", "").lower()
+        for m in AutoresetMode:
+            if key in (m.value.lower(), m.name.replace("_", "").lower()):
+                return m
+    allowed = ", ".join(repr(m.value) for m in AutoresetMode)
+    raise ValueError(f"autoreset_mode: must be an AutoresetMode or one of {allowed}, got {mode!r}")
 
 
 def _env_seeds(seed: int | Sequence[int | None] | None, n: int) -> list[int | None]:
