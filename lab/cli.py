@@ -214,12 +214,18 @@ def _add_export(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("export", help="write a checkpoint's deterministic policy as ONNX")
     p.add_argument("checkpoint", help="checkpoint .pt file")
     p.add_argument("-o", "--output", required=True, help="ONNX file to write")
+    p.add_argument(
+        "--raw-io",
+        action="store_true",
+        help="sensor units in and out: LiDAR ranges (m), goal in the robot frame (m) and the "
+        "previous command in; (v m/s, omega rad/s) out (navigation policies)",
+    )
 
 
 def _run_export(args: argparse.Namespace) -> int:
     from lab.server import export_onnx
 
-    print(export_onnx(args.checkpoint, args.output))
+    print(export_onnx(args.checkpoint, args.output, raw_io=args.raw_io))
     return 0
 
 

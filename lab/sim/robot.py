@@ -37,6 +37,13 @@ class RobotSpec:
         v = self.v_min + (a[..., 0] + 1.0) * 0.5 * (self.v_max - self.v_min)
         return v, a[..., 1] * self.w_max
 
+    def actions(self, v: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """The inverse of ``velocities``: commands (v m/s, ω rad/s) as actions in [-1, 1]²
+        (clipped), e.g. a robot's last command as the policy's previous action."""
+        a0 = 2.0 * (np.asarray(v, dtype=np.float64) - self.v_min) / (self.v_max - self.v_min) - 1
+        a1 = np.asarray(w, dtype=np.float64) / self.w_max
+        return np.clip(np.stack([a0, a1], axis=-1), -1.0, 1.0)
+
 
 ROBOTS: dict[str, RobotSpec] = {
     "burger": RobotSpec(v_max=0.22, w_max=2.84, radius=0.105),
