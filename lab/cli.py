@@ -168,13 +168,16 @@ def _add_eval(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0)")
     p.add_argument("--num-envs", type=int, default=32, help="episodes side by side (default 32)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument(
+        "--device", help='where the policy runs: "auto", "cpu", "cuda" or "cuda:N" (default cpu)'
+    )
 
 
 def _run_eval(args: argparse.Namespace) -> int:
     from lab.server.console import eval_cli
 
     metrics = eval_cli(args.policy, worlds=args.world, episodes=args.episodes, seed=args.seed,
-                       num_envs=args.num_envs)  # fmt: skip
+                       num_envs=args.num_envs, device=args.device)  # fmt: skip
     if args.json:
         print(json.dumps(metrics))
     else:

@@ -19,6 +19,7 @@ import torch
 from lab.algos.base import Agent, LoopStep
 from lab.algos.buffers import ReplayBuffer, RolloutBuffer
 from lab.algos.ddpg import DDPG
+from lab.algos.devices import resolve_device
 from lab.algos.networks import (
     CriticEnsemble,
     DeterministicActor,
@@ -54,4 +55,5 @@ __all__ = [
     "SquashedGaussianActor",
     "load_policy_state",
     "make_agent",
+    "resolve_device",
 ]

@@ -136,7 +136,8 @@ class Agent(ABC):
         self.num_envs = num_envs
         self.seed = seed
         self.num_steps = 0
-        self.generator = torch.Generator().manual_seed(seed)
+        self.generator = torch.Generator().manual_seed(seed)  # on the CPU for every device
+        self.device = torch.device("cpu")
         self.scaler = ActionScaler(action_space)
         self._loop: EnvLoop | None = None
         self._saved_loop: dict[str, Any] | None = None
@@ -144,7 +145,8 @@ class Agent(ABC):
     # --- acting -------------------------------------------------------------------------------
     @abstractmethod
     def _act(self, obs: torch.Tensor, deterministic: bool) -> torch.Tensor:
-        """Normalised actions in [-1, 1] for raw observations (no gradient)."""
+        """Normalised actions in [-1, 1] for raw observations (no gradient); CPU tensors in
+        and out, whatever the agent's device."""
 
     def act(self, obs: np.ndarray, deterministic: bool = False) -> np.ndarray:
         """Actions in the env's bounds for a batch of observations ``[B, obs_dim]``.
@@ -155,6 +157,24 @@ class Agent(ABC):
         with torch.no_grad():
             obs_t = torch.as_tensor(np.asarray(obs, np.float32).reshape(-1, self.obs_dim))
             return self.scaler.to_env(self._act(obs_t, deterministic))
+
+    # --- device -------------------------------------------------------------------------------
+    def to(self, device: str | torch.device) -> Agent:
+        """Put the networks (and their optimiser state) on ``device``; returns the agent.
+
+        Only the networks move: buffers, normalisers, noise and the RNG stay on the CPU, the
+        networks' inputs go to the device and their outputs come back, so a CPU agent runs
+        exactly as before and every device draws the same random numbers. bf16 updates are
+        CPU-only (they target CPUs with AMX).
+        """
+        device = torch.device(device)
+        if device.type != "cpu" and getattr(self.cfg, "bf16", False):
+            raise ValueError(f"bf16: CPU only (bfloat16 updates target CPUs), got device {device}")
+        for component in self._components().values():
+            if isinstance(component, nn.Module):
+                component.to(device)
+        self.device = device
+        return self
 
     # --- learning -----------------------------------------------------------------------------
     @abstractmethod
@@ -253,7 +273,7 @@ class Agent(ABC):
             **parts,
         }
         return Policy(
-            without_bf16_copies(copy.deepcopy(net)), metadata, deterministic=deterministic
+            without_bf16_copies(copy.deepcopy(net)).cpu(), metadata, deterministic=deterministic
         )
 
 

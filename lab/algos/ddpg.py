@@ -49,7 +49,8 @@ class DDPG(OffPolicyAgent):
 
     def _explore(self, obs: torch.Tensor) -> torch.Tensor:
         actions = self.actor(obs)
-        return (actions + self.noise(actions.shape, self.generator)).clamp(-1.0, 1.0)
+        noise = self.noise(actions.shape, self.generator).to(actions.device)  # drawn on the CPU
+        return (actions + noise).clamp(-1.0, 1.0)
 
     def _policy_noise(self) -> dict[str, Any]:
         return {"kind": "post", "std": [self.noise.std] * self.act_dim}

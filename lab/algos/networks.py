@@ -94,7 +94,8 @@ class SquashedGaussianActor(nn.Module):
         2 (log 2 − u − softplus(−2u)) (Haarnoja et al. 2018, appendix C).
         """
         mean, log_std = self.distribution(obs)
-        eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype, device=mean.device)
+        # drawn on the generator's device (the CPU), then moved: the same numbers on every device
+        eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype).to(mean.device)
         u = mean + log_std.exp() * eps
         log_prob = (-0.5 * eps.square() - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
         log_prob = log_prob - (2 * (math.log(2) - u - nn.functional.softplus(-2 * u))).sum(-1)

@@ -112,7 +112,7 @@ class OffPolicyAgent(Agent):
                 actions = torch.rand(obs.shape[0], self.act_dim, generator=self.generator) * 2 - 1
             else:
                 with torch.no_grad():
-                    actions = self._explore(obs)
+                    actions = self._explore(obs.to(self.device)).cpu()
             step = loop.step(self.scaler.to_env(actions))
             self._store(step.valid, obs, actions, step.rewards, step.next_obs, step.terminated)
             self.num_steps += obs.shape[0]
@@ -120,6 +120,7 @@ class OffPolicyAgent(Agent):
             if self.num_steps >= cfg.learning_starts and len(self.buffer) >= cfg.batch_size:
                 for _ in range(cfg.gradient_steps):
                     batch = self.buffer.sample(cfg.batch_size, self.generator)
+                    batch = Batch(*(t.to(self.device) for t in batch))  # CPU: the same
                     with bf16_compute(cfg.bf16):
                         out = self._update(batch)
                     self.num_updates += 1
@@ -158,7 +159,8 @@ class OffPolicyAgent(Agent):
         self.buffer.add(*fields)
 
     def _act(self, obs: torch.Tensor, deterministic: bool) -> torch.Tensor:
-        return self.actor(obs) if deterministic else self._explore(obs)
+        obs = obs.to(self.device)
+        return (self.actor(obs) if deterministic else self._explore(obs)).cpu()
 
     def _policy_parts(self) -> tuple[nn.Sequential, dict[str, Any]]:
         net, squash = self.actor.policy_head()

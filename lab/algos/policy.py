@@ -76,20 +76,25 @@ class Policy(nn.Module):
         if self.deterministic:
             action = self._squash(mean)
         else:
-            eps = torch.randn(mean.shape, generator=self.generator)
+            eps = torch.randn(mean.shape, generator=self.generator).to(mean.device)
             if noise["kind"] == "state":
                 log_std = out[..., self.act_dim :].clamp(LOG_STD_MIN, LOG_STD_MAX)
                 action = self._squash(mean + log_std.exp() * eps)
             elif noise["kind"] == "pre":
-                action = self._squash(mean + torch.tensor(noise["std"]) * eps)
+                action = self._squash(mean + self._std(noise) * eps)
             else:
-                action = (self._squash(mean) + torch.tensor(noise["std"]) * eps).clamp(-1.0, 1.0)
+                action = (self._squash(mean) + self._std(noise) * eps).clamp(-1.0, 1.0)
         return self.center + self.half_range * action
 
+    def _std(self, noise: dict[str, Any]) -> torch.Tensor:
+        return torch.tensor(noise["std"], device=self.center.device)
+
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """Actions (float32) for a batch ``[B, d]`` or a single observation ``[d]``."""
+        """Actions (float32) for a batch ``[B, d]`` or a single observation ``[d]``, computed
+        on the policy's device (``policy.to("cuda")``; the CPU by default)."""
         with torch.no_grad():
-            return self(torch.as_tensor(obs, dtype=torch.float32)).numpy()
+            obs_t = torch.as_tensor(obs, dtype=torch.float32).to(self.center.device)
+            return self(obs_t).cpu().numpy()
 
     def export_state(self) -> dict[str, Any]:
         """Layers and metadata as tensors and plain Python values only."""
@@ -97,7 +102,11 @@ class Policy(nn.Module):
         for layer in self.net:
             if isinstance(layer, nn.Linear):
                 layers.append(
-                    {"kind": "linear", "weight": layer.weight.clone(), "bias": layer.bias.clone()}
+                    {
+                        "kind": "linear",
+                        "weight": layer.weight.detach().cpu().clone(),
+                        "bias": layer.bias.detach().cpu().clone(),
+                    }
                 )
             else:
                 layers.append({"kind": _name(layer)})

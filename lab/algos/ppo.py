@@ -102,8 +102,16 @@ class PPO(Agent):
         return scaled.clamp(-OBS_CLIP, OBS_CLIP)
 
     # --- acting -------------------------------------------------------------------------------
+    def _distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(mean, log σ) on the CPU for normalised CPU observations, computed on the device."""
+        mean, log_std = self.model.distribution(obs.to(self.device))
+        return mean.cpu(), log_std.cpu()
+
+    def _value(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.model.value(obs.to(self.device)).cpu()
+
     def _act(self, obs: torch.Tensor, deterministic: bool) -> torch.Tensor:
-        mean, log_std = self.model.distribution(self._norm_obs(obs))
+        mean, log_std = self._distribution(self._norm_obs(obs))
         if deterministic:
             return mean.clamp(-1.0, 1.0)
         noise = torch.randn(mean.shape, generator=self.generator)
@@ -131,10 +139,10 @@ class PPO(Agent):
                 self.obs_rms.update(raw[valid])
             obs = self._norm_obs(raw)
             with torch.no_grad():
-                mean, log_std = self.model.distribution(obs)
+                mean, log_std = self._distribution(obs)
                 actions = mean + log_std.exp() * torch.randn(mean.shape, generator=self.generator)
                 log_probs = gaussian_log_prob(actions, mean, log_std)
-                values = self.model.value(obs)
+                values = self._value(obs)
             step = loop.step(self.scaler.to_env(actions.clamp(-1.0, 1.0)))
             rewards = torch.from_numpy(step.rewards)
             done = torch.from_numpy(step.terminated | step.truncated)
@@ -146,7 +154,7 @@ class PPO(Agent):
                 with torch.no_grad():
                     final_obs = self._norm_obs(torch.from_numpy(step.next_obs[cut.numpy()]))
                     rewards = rewards.clone()
-                    rewards[cut] += cfg.gamma * self.model.value(final_obs)
+                    rewards[cut] += cfg.gamma * self._value(final_obs)
             self.rollout.add(
                 obs=obs, actions=actions, log_probs=log_probs, values=values,
                 rewards=rewards, dones=done.float(), valid=valid,
@@ -157,7 +165,7 @@ class PPO(Agent):
                 if cfg.anneal_lr:
                     self._anneal(total_steps)
                 with torch.no_grad():
-                    last_value = self.model.value(self._norm_obs(torch.from_numpy(loop.obs)))
+                    last_value = self._value(self._norm_obs(torch.from_numpy(loop.obs)))
                 metrics = self._update(last_value)
                 self.rollout.t = 0
             if callback is not None:
@@ -185,10 +193,14 @@ class PPO(Agent):
         obs, actions = ro.obs.flatten(0, 1)[keep], ro.actions.flatten(0, 1)[keep]
         old_log_probs, old_values = ro.log_probs.flatten()[keep], ro.values.flatten()[keep]
         advantages, returns = advantages.flatten()[keep], returns.flatten()[keep]
+        obs, actions, old_log_probs, old_values, advantages, returns = (  # the epochs' device
+            t.to(self.device)
+            for t in (obs, actions, old_log_probs, old_values, advantages, returns)
+        )
         n_minibatches = max(1, len(obs) // cfg.batch_size)
         for _ in range(cfg.n_epochs):
             perm = torch.randperm(len(obs), generator=self.generator)
-            for idx in torch.tensor_split(perm, n_minibatches):
+            for idx in torch.tensor_split(perm.to(self.device), n_minibatches):
                 mean, log_std = self.model.distribution(obs[idx])
                 log_probs = gaussian_log_prob(actions[idx], mean, log_std)
                 ratio = torch.exp(log_probs - old_log_probs[idx])

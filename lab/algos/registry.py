@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import torch
 from gymnasium import spaces
 
 from lab.algos.base import Agent
@@ -22,13 +23,16 @@ def make_agent(
     *,
     num_envs: int = 1,
     seed: int = 0,
+    device: str | torch.device = "cpu",
     **hparams: Any,
 ) -> Agent:
     """Build agent ``name`` with its defaults (``ALGORITHMS[name].defaults``) overridden by
     ``hparams``; components (``actor=``, ``critic=``, ``buffer=``, ``noise=``, ``model=``) may
-    be passed the same way."""
+    be passed the same way. ``device`` ("cpu", "cuda", "cuda:1", a torch.device) is where
+    the networks run (``Agent.to``)."""
     if name not in ALGORITHMS:
         raise ValueError(f"algorithm: unknown {name!r}; choose from {sorted(ALGORITHMS)}")
-    return ALGORITHMS[name](
+    agent = ALGORITHMS[name](
         observation_space, action_space, num_envs=num_envs, seed=seed, **hparams
     )
+    return agent if torch.device(device).type == "cpu" else agent.to(device)

@@ -34,6 +34,7 @@ class TD3(DDPG):
         # Critics: y = r + γ (1 − terminated) min_i Q'_i(s', clip(μ'(s') + clip(ε, ±c), ±1)).
         with torch.no_grad():
             eps = torch.randn(batch.actions.shape, generator=self.generator) * cfg.policy_noise
+            eps = eps.to(batch.actions.device)  # drawn on the CPU for every device
             eps = eps.clamp(-cfg.noise_clip, cfg.noise_clip)
             next_actions = (self.actor_target(batch.next_obs) + eps).clamp(-1.0, 1.0)
             next_q = self.critic_target(batch.next_obs, next_actions).min(dim=0).values

@@ -103,15 +103,20 @@ class StochasticPolicy:
         return actions[0] if single else actions
 
 
-def load_policy(path: str | Path, deterministic: bool = True):
-    """A checkpoint's policy: a lab.algos Policy, or a StochasticPolicy if not deterministic."""
+def load_policy(path: str | Path, deterministic: bool = True, device: str | None = None):
+    """A checkpoint's policy: a lab.algos Policy, or a StochasticPolicy if not deterministic;
+    on the CPU, or on ``device`` ("auto", "cpu", "cuda", "cuda:N"; a missing GPU is a
+    ConfigError naming ``device``)."""
     from lab.algos import load_policy_state
+    from lab.server.config import train_device
 
+    target = train_device(device, key="device") if device is not None else None
     state = load_checkpoint(path)
     policy = load_policy_state(state["policy"])
     if deterministic:
-        return policy
-    return StochasticPolicy(_rebuild_agent(state), policy.metadata)
+        return policy if target is None else policy.to(target)
+    agent = _rebuild_agent(state)
+    return StochasticPolicy(agent if target is None else agent.to(target), policy.metadata)
 
 
 def build_agent(cfg: ExperimentConfig):

@@ -333,6 +333,17 @@ def load_config(path: str | Path) -> ExperimentConfig:
     return ExperimentConfig.from_toml(path)
 
 
+def train_device(name: str, key: str = "train.device"):
+    """The torch.device for a device setting, or a ConfigError naming ``key`` when this
+    machine does not have it (lab.algos.resolve_device)."""
+    from lab.algos import resolve_device
+
+    try:
+        return resolve_device(name)
+    except ValueError as err:
+        raise ConfigError(f"{key}: {err}") from None
+
+
 def _legacy_observation(data: dict[str, Any]) -> dict[str, Any]:
     """A stored navigation config without ``env.obs_version``, marked as version 1."""
     env = data.get("env")

@@ -21,6 +21,7 @@ from pydantic import (
     model_validator,
 )
 
+from lab.algos.devices import check_device_name
 from lab.sim.observation import GOAL_RANGE, MAX_GOAL_RANGE, OBS_VERSION, OBS_VERSIONS
 
 
@@ -44,6 +45,7 @@ def check_number(value: Any) -> float:
 
 Int = Annotated[int, BeforeValidator(check_integer)]
 Number = Annotated[float, BeforeValidator(check_number)]
+Device = Annotated[str, BeforeValidator(check_device_name)]
 
 
 MAX_SEED = 2**31 - 1  # the range of every seed: train.seed, train.eval_seed, lab eval --seed
@@ -149,7 +151,10 @@ class AlgoConfig(Section):
 
 
 class TrainConfig(Section):
-    """The training schedule: budget, parallel envs, seed, checkpoint/eval/log intervals."""
+    """The training schedule: budget, parallel envs, seed, checkpoint/eval/log intervals, and
+    the device the networks train and evaluate on ("auto": CUDA when torch sees a GPU; the
+    default "cpu" keeps runs reproducible bit for bit; a missing GPU fails when training
+    starts, so a checkpoint trained on a GPU still loads anywhere)."""
 
     total_steps: Int = Field(default=100_000, ge=1, le=10**10)
     num_envs: Int = Field(default=1, ge=1, le=1024)
@@ -161,3 +166,4 @@ class TrainConfig(Section):
     eval_worlds: list[str | dict[str, Any]] = Field(default_factory=list)
     save_replay_buffer: StrictBool = False
     log_every: Int = Field(default=1_000, ge=1)
+    device: Device = "cpu"

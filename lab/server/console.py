@@ -154,6 +154,7 @@ def eval_cli(
     episodes: int,
     seed: int,
     num_envs: int = 32,
+    device: str | None = None,
 ) -> dict[str, Any]:
     """`lab eval`: the JSON metrics of a checkpoint (or a run folder's best/latest checkpoint),
     evaluated on the env it was trained on; a metric that does not apply (NaN: the navigation
@@ -168,7 +169,7 @@ def eval_cli(
     cfg: ExperimentConfig = checkpoint_config(path)
     policy = load_policy(path)
     res = evaluate(policy, worlds or None, episodes=episodes, seed=seed, config=cfg,
-                   num_envs=num_envs)  # fmt: skip
+                   num_envs=num_envs, device=device)  # fmt: skip
     return {k: None if _is_nan(v) else v for k, v in res.to_dict().items()}
 
 

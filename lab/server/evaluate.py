@@ -29,8 +29,9 @@ from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
+import torch
 
-from lab.server.config import ExperimentConfig
+from lab.server.config import ExperimentConfig, train_device
 from lab.server.config_sections import MAX_SEED
 from lab.server.metrics_io import EVAL_JSON_KEYS
 
@@ -210,6 +211,7 @@ def evaluate(
     seed: int = 0,
     config: ExperimentConfig | None = None,
     num_envs: int = 32,
+    device: str | None = None,
 ) -> EvalResult:
     """Run `episodes` seeded episodes of `policy` and aggregate the navigation metrics.
 
@@ -217,8 +219,14 @@ def evaluate(
     was trained with); `worlds` defaults to the config's evaluation worlds. For a Gymnasium env
     (`env.id`) there are no worlds and only mean_return and timeout_rate are measured; the
     navigation metrics are NaN (mean_time_to_goal_s None, spins None, as without successes).
+    ``device`` ("auto", "cpu", "cuda", "cuda:N"; None: where the policy is) moves a torch
+    policy there first (in place) and runs its forward passes there.
     """
     _check_counts(episodes, seed, num_envs)
+    if device is not None:
+        target = train_device(device, key="device")  # a missing GPU fails here, named
+        if isinstance(policy, torch.nn.Module):
+            policy = policy.to(target)
     cfg = config if config is not None else ExperimentConfig()
     size = min(num_envs, episodes)
     if cfg.is_gym:

@@ -18,7 +18,7 @@ from typing import Any
 
 import pandas as pd
 
-from lab.server.config import ExperimentConfig
+from lab.server.config import ExperimentConfig, train_device
 from lab.server.fsio import atomic_write_json, atomic_write_text, read_json
 from lab.server.metrics_io import (
     EPISODE_COLUMNS,
@@ -168,7 +168,9 @@ def create_run(
     runs_dir: str | Path = "runs",
     group: str | None = None,
 ) -> Run:
-    """Make a fresh run folder for `config` (seed = config.train.seed) and write its metadata."""
+    """Make a fresh run folder for `config` (seed = config.train.seed) and write its metadata.
+    A `train.device` this machine lacks fails first, leaving no folder behind."""
+    train_device(config.train.device)
     runs_dir = Path(runs_dir)
     runs_dir.mkdir(parents=True, exist_ok=True)
     base = sanitize_name(name or config.name or time.strftime("run-%Y%m%d-%H%M%S"))

@@ -25,7 +25,7 @@ from typing import Any
 import torch
 
 from lab.server.checkpoint import load_checkpoint, save_checkpoint
-from lab.server.config import ExperimentConfig
+from lab.server.config import ExperimentConfig, train_device
 from lab.server.evaluate import evaluate
 from lab.server.fsio import atomic_copy, remove_temp_files
 from lab.server.metrics_io import EVAL_COLUMNS, CsvLog, eval_rank, truncate_after
@@ -69,6 +69,7 @@ class _Trainer:
         owner = self.run.status()
         if owner.get("status") in LIVE_STATUSES and owner.get("pid") != os.getpid():
             raise ValueError(f"run {self.run.id} is being trained by process {owner.get('pid')}")
+        self.device = train_device(self.tc.device)  # a missing GPU fails before anything else
         ckpt = self._latest_state() if resume else None
         if not resume and (self.run.checkpoints() or self.run.episodes().shape[0]):
             raise ValueError(f"run {self.run.id} already has progress; resume it instead")
@@ -82,6 +83,7 @@ class _Trainer:
             self.envs.single_action_space,
             num_envs=tc.num_envs,
             seed=tc.seed,
+            device=self.device,
             **self.cfg.algo.hparams,
         )
         sched = ckpt["schedule"] if ckpt else {}
@@ -230,6 +232,7 @@ class _Trainer:
             episodes=self.tc.eval_episodes,
             seed=self.tc.eval_seed,
             config=self.cfg,
+            device=self.tc.device,
         )
         row = result.to_row(step)
         self.evals_log.append(row)
