@@ -213,13 +213,17 @@ def _add_eval(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--num-envs", type=int, default=32, help="episodes side by side (default 32)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
     p.add_argument("--runs-dir", default="runs", help="where run ids are looked up (default runs/)")
+    p.add_argument(
+        "--device", help='where the policy runs: "auto", "cpu", "cuda" or "cuda:N" (default cpu)'
+    )
 
 
 def _run_eval(args: argparse.Namespace) -> int:
     from lab.server.console import eval_cli
 
     metrics = eval_cli(args.policy, worlds=args.world, episodes=args.episodes, seed=args.seed,
-                       num_envs=args.num_envs, runs_dir=args.runs_dir)  # fmt: skip
+                       num_envs=args.num_envs, runs_dir=args.runs_dir,
+                       device=args.device)  # fmt: skip
     if args.json:
         print(json.dumps(metrics))
     else:
@@ -260,12 +264,18 @@ def _add_export(sub: argparse._SubParsersAction) -> None:
     p.add_argument("policy", help=POLICY_HELP)
     p.add_argument("-o", "--output", required=True, help="ONNX file to write")
     p.add_argument("--runs-dir", default="runs", help="where run ids are looked up (default runs/)")
+    p.add_argument(
+        "--raw-io",
+        action="store_true",
+        help="sensor units in and out: LiDAR ranges (m), goal in the robot frame (m) and the "
+        "previous command in; (v m/s, omega rad/s) out (navigation policies)",
+    )
 
 
 def _run_export(args: argparse.Namespace) -> int:
     from lab.server import export_onnx, resolve_policy
 
-    print(export_onnx(resolve_policy(args.policy, args.runs_dir), args.output))
+    print(export_onnx(resolve_policy(args.policy, args.runs_dir), args.output, raw_io=args.raw_io))
     return 0
 
 

@@ -1,8 +1,9 @@
 """Checkpoint files: one `torch.save` dict per file, written atomically, loaded weights-only.
 
 A checkpoint holds everything a resume needs (agent state, config, step, schedule, best
-evaluation so far, torch's global RNG state) and the exported deterministic policy, so playback
-and `lab eval` never have to rebuild the agent.
+evaluation so far, torch's global RNG state), the exported deterministic policy, so playback
+and `lab eval` never have to rebuild the agent, and (navigation env) the observation spec the
+policy reads (``"observation"``: lab.sim ObservationSpec.to_dict()).
 """
 
 from __future__ import annotations
@@ -64,8 +65,21 @@ def _load_error(path: Path, err: Exception) -> str:
 
 
 def checkpoint_config(path: str | Path) -> ExperimentConfig:
-    """The experiment config stored in a checkpoint (the env settings its policy expects)."""
-    return ExperimentConfig.from_dict(load_checkpoint(path)["config"])
+    """The experiment config stored in a checkpoint (the env settings its policy expects;
+    a checkpoint from before versioned observation specs gets ``env.obs_version = 1``)."""
+    return ExperimentConfig.from_dict(load_checkpoint(path)["config"], stored=True)
+
+
+def checkpoint_observation(path: str | Path):
+    """The lab.sim ObservationSpec a checkpoint's policy was trained with (recorded in it,
+    or for an older checkpoint derived from its config as version 1); None for a Gymnasium
+    env's checkpoint."""
+    from lab.sim import ObservationSpec
+
+    state = load_checkpoint(path)
+    if state.get("observation") is not None:
+        return ObservationSpec.from_dict(state["observation"])
+    return ExperimentConfig.from_dict(state["config"], stored=True).observation_spec()
 
 
 class StochasticPolicy:
@@ -89,15 +103,20 @@ class StochasticPolicy:
         return actions[0] if single else actions
 
 
-def load_policy(path: str | Path, deterministic: bool = True):
-    """A checkpoint's policy: a lab.algos Policy, or a StochasticPolicy if not deterministic."""
+def load_policy(path: str | Path, deterministic: bool = True, device: str | None = None):
+    """A checkpoint's policy: a lab.algos Policy, or a StochasticPolicy if not deterministic;
+    on the CPU, or on ``device`` ("auto", "cpu", "cuda", "cuda:N"; a missing GPU is a
+    ConfigError naming ``device``)."""
     from lab.algos import load_policy_state
+    from lab.server.config import train_device
 
+    target = train_device(device, key="device") if device is not None else None
     state = load_checkpoint(path)
     policy = load_policy_state(state["policy"])
     if deterministic:
-        return policy
-    return StochasticPolicy(_rebuild_agent(state), policy.metadata)
+        return policy if target is None else policy.to(target)
+    agent = _rebuild_agent(state)
+    return StochasticPolicy(agent if target is None else agent.to(target), policy.metadata)
 
 
 def build_agent(cfg: ExperimentConfig):
@@ -120,6 +139,6 @@ def build_agent(cfg: ExperimentConfig):
 
 
 def _rebuild_agent(state: dict[str, Any]):
-    agent = build_agent(ExperimentConfig.from_dict(state["config"]))
+    agent = build_agent(ExperimentConfig.from_dict(state["config"], stored=True))
     agent.load_state_dict(state["agent"])
     return agent

@@ -21,6 +21,9 @@ from pydantic import (
     model_validator,
 )
 
+from lab.algos.devices import check_device_name
+from lab.sim.observation import GOAL_RANGE, MAX_GOAL_RANGE, OBS_VERSION, OBS_VERSIONS
+
 
 def check_integer(value: Any) -> int:
     """An int or a whole float; anything else (a string, a bool, 2.5) is an error."""
@@ -42,6 +45,7 @@ def check_number(value: Any) -> float:
 
 Int = Annotated[int, BeforeValidator(check_integer)]
 Number = Annotated[float, BeforeValidator(check_number)]
+Device = Annotated[str, BeforeValidator(check_device_name)]
 
 
 MAX_SEED = 2**31 - 1  # the range of every seed: train.seed, train.eval_seed, lab eval --seed
@@ -105,14 +109,18 @@ class EnvConfig(Section):
     continuous actions (e.g. "Pendulum-v1") to train on instead of the navigation env (None);
     with an id, `max_episode_steps` overrides the env's own time limit only when given, and
     the rest is refused. For the navigation env: time limit in steps, control period (s), goal
-    radius (m), and whether the observation ends with the previous action (false: n + 3
-    entries instead of n + 5)."""
+    radius (m), whether the observation ends with the previous action (false: n + 3
+    entries instead of n + 5), the observation spec version (lab.sim.observation: 2 scales
+    the goal distance by the fixed `goal_range` in metres, 1 by the arena's diagonal, as
+    checkpoints trained before versioned specs did)."""
 
     id: str | None = None
     max_episode_steps: Int = Field(default=500, ge=1, le=100_000)
     dt: Number = Field(default=0.1, gt=0.0, le=1.0)
     goal_radius: Number = Field(default=0.3, gt=0.0, le=5.0)
     previous_action: StrictBool = True
+    obs_version: Int = Field(default=OBS_VERSION, ge=min(OBS_VERSIONS), le=max(OBS_VERSIONS))
+    goal_range: Number = Field(default=GOAL_RANGE, gt=0.0, le=MAX_GOAL_RANGE)
 
 
 class RewardConfig(Section):
@@ -150,6 +158,11 @@ class TrainConfig(Section):
     weights — a checkpoint file, a run id or a shipped policy name (lab.server.warm_start).
     """
 
+    """The training schedule: budget, parallel envs, seed, checkpoint/eval/log intervals, and
+    the device the networks train and evaluate on ("auto": CUDA when torch sees a GPU; the
+    default "cpu" keeps runs reproducible bit for bit; a missing GPU fails when training
+    starts, so a checkpoint trained on a GPU still loads anywhere)."""
+
     total_steps: Int = Field(default=100_000, ge=1, le=10**10)
     num_envs: Int = Field(default=1, ge=1, le=1024)
     seed: Int = Field(default=0, ge=0, le=MAX_SEED)
@@ -162,3 +175,4 @@ class TrainConfig(Section):
     log_every: Int = Field(default=1_000, ge=1)
     stop_at_success: Number | None = Field(default=None, gt=0.0, le=1.0)
     init_from: str | None = Field(default=None, min_length=1)
+    device: Device = "cpu"

@@ -174,6 +174,7 @@ def eval_cli(
     seed: int,
     num_envs: int = 32,
     runs_dir: str = "runs",
+    device: str | None = None,
 ) -> dict[str, Any]:
     """`lab eval`: the JSON metrics of a policy (`resolve_policy`: a checkpoint, a run's
     best/latest checkpoint, or a shipped policy by name), evaluated on the env it was trained
@@ -182,7 +183,7 @@ def eval_cli(
     path = resolve_policy(policy, runs_dir)
     cfg: ExperimentConfig = checkpoint_config(path)
     res = evaluate(load_policy(path), worlds or None, episodes=episodes, seed=seed, config=cfg,
-                   num_envs=num_envs)  # fmt: skip
+                   num_envs=num_envs, device=device)  # fmt: skip
     return {k: None if _is_nan(v) else v for k, v in res.to_dict().items()}
 
 

@@ -18,7 +18,7 @@ from typing import Any
 
 import pandas as pd
 
-from lab.server.config import ExperimentConfig
+from lab.server.config import ExperimentConfig, train_device
 from lab.server.fsio import atomic_write_json, atomic_write_text, read_json
 from lab.server.metrics_io import (
     EPISODE_COLUMNS,
@@ -78,7 +78,7 @@ class Run:
     def config(self) -> ExperimentConfig:
         """The run's resolved config (written once at creation, so read once per handle)."""
         if self._config is None:
-            self._config = ExperimentConfig.from_toml(self.path / "config.toml")
+            self._config = ExperimentConfig.from_toml(self.path / "config.toml", stored=True)
         return self._config
 
     @property
@@ -170,8 +170,9 @@ def create_run(
 ) -> Run:
     """Make a fresh run folder for `config` (seed = config.train.seed) and write its metadata.
 
-    A `train.init_from` that names no checkpoint, or one the config cannot start from, is
-    refused before the folder exists."""
+    A `train.device` this machine lacks fails first, leaving no folder behind, and so does a
+    `train.init_from` that names no checkpoint, or one the config cannot start from."""
+    train_device(config.train.device)
     runs_dir = Path(runs_dir)
     if config.train.init_from is not None:
         # Imported here: lab.server.warm_start resolves the source with lab.server.policies,

@@ -30,7 +30,7 @@ from typing import Any
 import torch
 
 from lab.server.checkpoint import load_checkpoint, save_checkpoint
-from lab.server.config import ExperimentConfig
+from lab.server.config import ExperimentConfig, train_device
 from lab.server.evaluate import evaluate
 from lab.server.fsio import atomic_copy, remove_temp_files
 from lab.server.metrics_io import EVAL_COLUMNS, CsvLog, eval_rank, truncate_after
@@ -61,6 +61,8 @@ class _Trainer:
         self.stop_reason: str | None = None
         # Loaded once, not per evaluation; a Gymnasium env has none (evaluate takes None).
         self.eval_worlds = None if self.cfg.is_gym else self.cfg.make_eval_worlds()
+        spec = self.cfg.observation_spec()  # recorded in every checkpoint
+        self.observation = None if spec is None else spec.to_dict()
         self._last_progress = 0.0
         self._sps = 0.0
         self._sps_mark: tuple[float, int] | None = None
@@ -73,6 +75,7 @@ class _Trainer:
         owner = self.run.status()
         if owner.get("status") in LIVE_STATUSES and owner.get("pid") != os.getpid():
             raise ValueError(f"run {self.run.id} is being trained by process {owner.get('pid')}")
+        self.device = train_device(self.tc.device)  # a missing GPU fails before anything else
         ckpt = self._latest_state() if resume else None
         if not resume and (self.run.checkpoints() or self.run.episodes().shape[0]):
             raise ValueError(f"run {self.run.id} already has progress; resume it instead")
@@ -86,6 +89,7 @@ class _Trainer:
             self.envs.single_action_space,
             num_envs=tc.num_envs,
             seed=tc.seed,
+            device=self.device,
             **self.cfg.algo.hparams,
         )
         sched = ckpt["schedule"] if ckpt else {}
@@ -237,6 +241,7 @@ class _Trainer:
             episodes=self.tc.eval_episodes,
             seed=self.tc.eval_seed,
             config=self.cfg,
+            device=self.tc.device,
         )
         row = result.to_row(step)
         self.evals_log.append(row)
@@ -268,6 +273,7 @@ class _Trainer:
             "config": self.cfg.to_dict(),
             "agent": self.agent.state_dict(include_buffer=self.tc.save_replay_buffer),
             "policy": self.agent.policy().export_state(),
+            "observation": self.observation,
             "torch_rng": torch.get_rng_state(),
             "best": self.best,
             "last_eval": self.last_eval,

@@ -12,6 +12,8 @@ import numpy as np
 
 from lab.sim.core import OUTCOMES, BatchSim, resolve_world
 from lab.sim.lidar import LidarSpec
+from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec
+from lab.sim.render import draw_env
 from lab.sim.rewards import TERM_NAMES, RewardSpec
 from lab.sim.robot import RobotSpec, resolve_robot
 from lab.sim.world import World
@@ -45,6 +47,8 @@ def build_sim(
     allow_reverse: bool,
     shortest_path: bool,
     previous_action: bool,
+    obs_version: int = OBS_VERSION,
+    goal_range: float = GOAL_RANGE,
 ) -> BatchSim:
     """The shared batch simulator both envs wrap, from the envs' keyword arguments."""
     if not isinstance(lidar_range, tuple | list) or len(lidar_range) != 2:
@@ -66,6 +70,8 @@ def build_sim(
         max_episode_steps,
         shortest_path,
         previous_action,
+        obs_version,
+        goal_range,
     )
 
 
@@ -75,8 +81,8 @@ class NavEnv(gym.Env):
     ## Action space
     ``Box(-1, 1, (2,), float32)``: a[0] maps linearly onto the linear velocity
     [v_min, v_max] (v_min = 0, or −v_max with ``allow_reverse``), a[1] onto the angular velocity
-    [−ω_max, ω_max]. Out-of-range actions are clipped. The robot drives the exact arc of
-    constant (v, ω) for ``dt`` seconds.
+    [−ω_max, ω_max]. Out-of-range actions are clipped; a non-finite action (NaN, inf) is a
+    ValueError naming it. The robot drives the exact arc of constant (v, ω) for ``dt`` seconds.
 
     ## Observation space
     ``Box(float32, (n + 5,))`` for n beams, every entry in [0, 1] or [−1, 1]
@@ -85,7 +91,7 @@ class NavEnv(gym.Env):
     | index    | meaning                                                    | range   |
     |----------|------------------------------------------------------------|---------|
     | 0..n−1   | LiDAR range / range_max, beam i at ``beam_angles[i]``      | [0, 1]  |
-    | n        | goal distance / arena diagonal (clipped)                   | [0, 1]  |
+    | n        | min(goal distance / goal_range, 1) (see below)             | [0, 1]  |
     | n+1, n+2 | sin, cos of the goal bearing in the robot frame            | [−1, 1] |
     | n+3, n+4 | previous action (a0, a1) as applied (clipped); 0 at reset  | [−1, 1] |
     |          | (only with ``previous_action=True``, the default)          |         |
@@ -93,6 +99,14 @@ class NavEnv(gym.Env):
     Beams start at the robot's centre; 360° scans put beam 0 straight ahead and go
     counter-clockwise at 2π·i/n. Readings are clipped to [range_min, range_max]; a beam that
     hits nothing reads range_max; noise (``lidar_noise_std``) is added to hits only.
+
+    Goal encoding (observation spec version 2, ``obs_version=2``, the default): the distance
+    is divided by the fixed ``goal_range`` (default 5 m, about the thesis arena's diagonal) and
+    clipped to 1, so no feature depends on the arena: a goal 8 m away in a large hall reads 1
+    and its bearing still points at it. Version 1 (``obs_version=1``, what checkpoints trained
+    before versioned specs use) divides by the current arena's diagonal instead.
+    ``env.observation_spec`` (``lab.sim.ObservationSpec``) describes the layout, the beam
+    angles, the range clip and the goal scale; checkpoints record it.
 
     ## Rewards
     A weighted sum of named terms (``lab.sim.REWARD_TERMS``): ``reward`` is a preset name
@@ -121,15 +135,23 @@ class NavEnv(gym.Env):
     goal for this robot's radius, ignoring moving obstacles; nan with
     ``shortest_path=False``), ``distance_to_goal``, ``pose`` (x, y, yaw), ``reward_terms``.
 
+    ## Rendering
+    ``render_mode="rgb_array"``: ``render()`` returns a top-down uint8[H, W, 3] frame (the
+    longer side 480 px): arena, obstacles where they are now, goal disc, LiDAR rays, the path
+    so far and the robot with its heading; ``metadata["render_fps"]`` is 1/dt (real time), so
+    ``gymnasium.wrappers.RecordVideo`` and SB3's ``VecVideoRecorder`` play it at true speed.
+
     ## Arguments
     ``world`` (preset name, JSON path, dict or World), ``robot`` ("burger", "waffle_pi" or
     a RobotSpec), ``lidar_beams``, ``lidar_fov`` (rad), ``lidar_range`` (min, max) m,
     ``lidar_noise_std`` m, ``reward``, ``max_episode_steps`` (None: no limit), ``dt`` s,
     ``goal_radius`` m, ``allow_reverse``, ``shortest_path`` (plan the optimum each reset),
-    ``previous_action`` (append the previous action to the observation).
+    ``previous_action`` (append the previous action to the observation), ``obs_version``
+    (1 or 2, the goal encoding above), ``goal_range`` (m, in (0, 1000]; version 2's scale),
+    ``render_mode`` (None or "rgb_array").
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "render_fps": 10}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(
         self,
@@ -146,12 +168,16 @@ class NavEnv(gym.Env):
         allow_reverse: bool = False,
         shortest_path: bool = True,
         previous_action: bool = True,
+        obs_version: int = OBS_VERSION,
+        goal_range: float = GOAL_RANGE,
         render_mode: str | None = None,
     ) -> None:
-        if render_mode is not None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(
-                f"render_mode: NavEnv does not render (the UI draws it), got {render_mode!r}"
+                f"render_mode: must be None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
             )
+        self.render_mode = render_mode
         self.sim = build_sim(
             1,
             robot,
@@ -166,13 +192,17 @@ class NavEnv(gym.Env):
             allow_reverse,
             shortest_path,
             previous_action,
+            obs_version,
+            goal_range,
         )
         self.sim.worlds[0] = resolve_world(world)
         self.observation_space = observation_space(self.sim.lidar.beams, previous_action)
         self.action_space = action_space()
         self.beam_angles = self.sim.angles.astype(np.float32)
+        self.metadata = {**self.metadata, "render_fps": 1.0 / float(dt)}  # real time
         self._action = np.zeros((1, 2))
         self._active = np.ones(1, dtype=np.bool_)
+        self._path: list[tuple[float, float]] = []  # this episode's positions, for render()
 
     @property
     def world(self) -> World:
@@ -182,6 +212,11 @@ class NavEnv(gym.Env):
     @world.setter
     def world(self, world: World) -> None:
         self.set_world(world)
+
+    @property
+    def observation_spec(self) -> ObservationSpec:
+        """What each observation entry means (lab.sim.observation), as checkpoints record it."""
+        return self.sim.observation_spec()
 
     @property
     def pose(self) -> tuple[float, float, float]:
@@ -213,14 +248,17 @@ class NavEnv(gym.Env):
         if unknown:
             raise ValueError(f"options.{sorted(unknown)[0]}: unknown; allowed {_OPTION_KEYS}")
         self.sim.reset_envs([0], [self.np_random], options)
+        self._path = [self.pose[:2]]
         return self.sim.obs[0].copy(), self._info(None)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         sim = self.sim
         if sim.episode_worlds[0] is None:
             raise gym.error.ResetNeeded("reset() must be called before step()")
-        self._action[0] = action
+        self._action[0] = check_actions(action, (2,))
         sim.step(self._action, self._active, [self.np_random])
+        if self.render_mode is not None:
+            self._path.append(self.pose[:2])
         code = int(sim.outcomes[0])
         return (
             sim.obs[0].copy(),
@@ -229,6 +267,16 @@ class NavEnv(gym.Env):
             code == 3,
             self._info(OUTCOMES[code]),
         )
+
+    def render(self) -> np.ndarray | None:
+        """With ``render_mode="rgb_array"``: a top-down uint8[H, W, 3] image of the arena,
+        the obstacles where they are now (moving ones orange), the goal disc, the LiDAR rays
+        as measured, the path driven this episode and the robot with its heading. Else None."""
+        if self.render_mode is None:
+            return None
+        if self.sim.episode_worlds[0] is None:
+            raise gym.error.ResetNeeded("reset() must be called before render()")
+        return draw_env(self.sim, 0, self.world, self._path)
 
     def _info(self, outcome: str | None) -> dict[str, Any]:
         sim = self.sim
@@ -244,9 +292,26 @@ class NavEnv(gym.Env):
         }
 
 
-class TimeoutOutcome(gym.Wrapper):
-    """Marks ``info["outcome"] = "timeout"`` when an outer TimeLimit truncates the episode
-    (``gymnasium.make``'s ``max_episode_steps`` is its own TimeLimit, not the env's)."""
+def check_actions(action: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """``action`` as float64 of ``shape``, or a ValueError naming it when it has the wrong
+    size or a non-finite entry (NaN would poison the pose, every later reward and a replay
+    buffer; the clipping that bounds finite actions cannot repair it)."""
+    a = np.asarray(action, dtype=np.float64)
+    if a.size != math.prod(shape):
+        raise ValueError(f"action: expected {math.prod(shape)} numbers, got shape {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"action: must be finite, got {np.array2string(a.reshape(-1))}")
+    return a.reshape(shape)
+
+
+class TimeoutOutcome(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Reports ``info["outcome"] = "timeout"`` for any truncation that the env itself did not
+    explain: put it outside your own ``TimeLimit`` (or any wrapper that truncates), which the
+    env cannot see. Records its (no) arguments, so a spec that lists it can be remade."""
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
 
     def step(self, action: Any) -> tuple[Any, Any, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)

@@ -13,6 +13,7 @@ file replaced without re-shipping it fails too.
 from __future__ import annotations
 
 import hashlib
+import math
 import re
 from pathlib import Path
 
@@ -20,6 +21,7 @@ import pytest
 
 from lab.server import (
     checkpoint_config,
+    checkpoint_observation,
     evaluate,
     load_checkpoint,
     load_policy,
@@ -98,3 +100,17 @@ def test_shipped_policy_reaches_goals(name: str) -> None:
     result = evaluate(load_policy(path), worlds, episodes=EPISODES, seed=SEED, config=cfg)
     assert result.success_rate >= threshold, (name, result.to_dict())
     assert result.success_rate + result.collision_rate + result.timeout_rate == pytest.approx(1)
+
+
+@pytest.mark.parametrize("name", _names())
+def test_shipped_policy_is_fed_the_spec_it_was_trained_with(name: str) -> None:
+    """Policies trained before versioned observation specs read the goal distance over the
+    training arena's diagonal (version 1); the env their config builds does exactly that."""
+    path = shipped_policy(name).path
+    spec, cfg = checkpoint_observation(path), checkpoint_config(path)
+    env = cfg.make_eval_env()
+    assert env.observation_spec == spec
+    obs, info = env.reset(seed=0)
+    arena = env.world.arena
+    scale = spec.goal_range if spec.version >= 2 else math.hypot(arena.width, arena.height)
+    assert obs[spec.beams] == pytest.approx(min(info["distance_to_goal"] / scale, 1.0), rel=1e-6)

@@ -40,9 +40,10 @@ def test_make_with_the_documented_kwargs(tmp_path) -> None:
             lidar_beams=24,
             lidar_noise_std=0.0,
             reward={"goal": 1.0, "collision": -1.0},
-            max_episode_steps=5,
+            max_episode_steps=5,  # gymnasium's TimeLimit, outside the env
             dt=0.1,
         )
+        env = lab.sim.TimeoutOutcome(env)  # reports that TimeLimit's truncations
         obs, info = env.reset(seed=3)
         assert obs.shape == (29,) and env.unwrapped.beam_angles.shape == (24,)
         for _ in range(5):
@@ -94,7 +95,7 @@ def test_reset_places_the_robot_exactly_and_reports_info() -> None:
     bearing = math.atan2(0.8, 2.2) - 2.0
     np.testing.assert_allclose(
         obs[36:],
-        [d / math.hypot(3.7, 3.85), math.sin(bearing), math.cos(bearing), 0.0, 0.0],
+        [d / 5.0, math.sin(bearing), math.cos(bearing), 0.0, 0.0],  # goal_range: 5 m
         atol=1e-6,
     )
     np.testing.assert_allclose(env.unwrapped.beam_angles, 2 * np.pi * np.arange(36) / 36, rtol=1e-6)
