@@ -14,7 +14,7 @@ from lab.server import checkpoint_config, export_onnx, load_policy
 from lab.sim import NavEnv
 from lab.sim.scan import ScanLayout, goal_in_robot_frame
 
-POLICY = Path(__file__).resolve().parents[1] / "experiments" / "policies" / "default.pt"
+POLICY = Path(__file__).resolve().parents[1] / "lab" / "policies" / "cluttered.pt"
 LDS01 = ScanLayout(360, -math.pi, math.radians(1.0), 0.12, 3.5)  # beam 0 pointing backwards
 
 

@@ -6,7 +6,7 @@ Twist (/cmd_vel), at the policy's control period. Everything that decides what t
 the simulator; this file only converts messages. Needs rclpy (a ROS 2 install) and
 `pip install mapless-lab[deploy]`:
 
-    lab export experiments/policies/default.pt -o default_raw.onnx --raw-io
+    lab export default -o default_raw.onnx --raw-io
     python3 experiments/deploy/ros2_policy_node.py --ros-args \
         -p policy:=default_raw.onnx -p goal_x:=1.5 -p goal_y:=0.5
 """

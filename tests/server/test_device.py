@@ -20,6 +20,7 @@ from lab.server import (
     load_policy,
     train_config,
 )
+from lab.server.policies import resolve_policy
 
 TINY = {
     "env": {"max_episode_steps": 40},
@@ -57,7 +58,7 @@ def test_a_missing_gpu_fails_before_training(tmp_path) -> None:
     assert not list(tmp_path.iterdir())  # no run folder was made
     with pytest.raises(ValueError, match="device: 'cuda:1' requested"):
         evaluate(lambda obs: obs, None, episodes=1, device="cuda:1")
-    assert main(["eval", "--policy", "experiments/policies/default.pt", "--episodes", "1",
+    assert main(["eval", "--policy", "default", "--episodes", "1",
                  "--device", "cuda"]) == 2  # fmt: skip
 
 
@@ -91,7 +92,7 @@ def test_the_gpu_benchmark_runs_on_the_cpu(tmp_path) -> None:
 
 
 def test_load_policy_on_a_device() -> None:
-    path = "experiments/policies/default.pt"
+    path = resolve_policy("default")
     obs = np.zeros((3, 41), np.float32)
     np.testing.assert_array_equal(
         load_policy(path, device="cpu").act(obs), load_policy(path).act(obs)

@@ -24,7 +24,7 @@ from lab.server import (
 )
 from lab.sim.scan import goal_in_robot_frame
 
-POLICIES = Path(__file__).resolve().parents[2] / "experiments" / "policies"
+POLICIES = Path(__file__).resolve().parents[2] / "lab" / "policies"
 TOL = 1e-5
 
 
@@ -50,7 +50,7 @@ def _tiny(tmp_path_factory, reverse: bool = False, **env) -> Path:
 @pytest.fixture(scope="module")
 def checkpoints(tmp_path_factory) -> dict[str, Path]:
     return {
-        "default (v1 SAC)": POLICIES / "default.pt",
+        "default (v1 SAC)": POLICIES / "cluttered.pt",
         "escape (v1 PPO, normalised)": POLICIES / "escape.pt",
         "v2 without previous action": _tiny(tmp_path_factory, previous_action=False),
         "v2 reverse, goal_range 3": _tiny(tmp_path_factory, goal_range=3.0, reverse=True),
@@ -159,7 +159,7 @@ def test_the_contract_is_in_the_metadata(checkpoints, tmp_path) -> None:
     v2 = _props(export_onnx(checkpoints["v2 reverse, goal_range 3"], tmp_path / "v2.onnx"))
     assert v2["mapless.obs_spec_version"] == "2" and float(v2["mapless.goal_range_m"]) == 3.0
     assert (
-        _props(export_onnx(POLICIES / "default.pt", tmp_path / "d.onnx"))[
+        _props(export_onnx(POLICIES / "cluttered.pt", tmp_path / "d.onnx"))[
             "mapless.obs_normalization"
         ]
         == "none"
@@ -168,7 +168,7 @@ def test_the_contract_is_in_the_metadata(checkpoints, tmp_path) -> None:
 
 def test_lab_export_raw_io(checkpoints, tmp_path, capsys) -> None:
     out = tmp_path / "raw.onnx"
-    assert main(["export", str(POLICIES / "default.pt"), "-o", str(out), "--raw-io"]) == 0
+    assert main(["export", str(POLICIES / "cluttered.pt"), "-o", str(out), "--raw-io"]) == 0
     assert capsys.readouterr().out.strip() == str(out)
     assert _props(out)["mapless.graph"] == "raw_io"
 
