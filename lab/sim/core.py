@@ -185,11 +185,16 @@ class BatchSim:
         self.episode_worlds[i] = world
 
     def reset_envs(
-        self, idx: list[int], rngs: list[np.random.Generator], options: Mapping[str, Any]
+        self,
+        idx: list[int],
+        rngs: list[np.random.Generator],
+        options: Mapping[str, Any] | list[Mapping[str, Any]],
     ) -> None:
-        """Start new episodes in envs ``idx`` (each drawing from its own RNG) and observe."""
-        for i, rng in zip(idx, rngs, strict=True):
-            self._begin(i, rng, options)
+        """Start new episodes in envs ``idx`` (each drawing from its own RNG) and observe;
+        ``options`` is one mapping for all of them or a list, one per entry of ``idx``."""
+        each = options if isinstance(options, list) else [options] * len(idx)
+        for i, rng, opts in zip(idx, rngs, each, strict=True):
+            self._begin(i, rng, opts)
         self._draw_noise(idx, rngs)
         observe_batch(
             np.asarray(idx, dtype=np.int64),

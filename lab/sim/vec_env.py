@@ -32,7 +32,9 @@ class NavVecEnv(gym.vector.VectorEnv):
 
     ``worlds`` is one world for all envs or a list of B. ``reset`` ``options`` (``start``,
     ``goal``, ``world``) apply to every env being reset; ``options["reset_mask"]`` (bool[B])
-    resets only some envs.
+    resets only some envs. ``start`` and ``goal`` may also be a list of B (one per env, each a
+    pose dict or None; entries of envs not being reset are ignored): B episodes from B places
+    in one call.
 
     Autoreset (``autoreset_mode``), Gymnasium's semantics:
 
@@ -43,6 +45,9 @@ class NavVecEnv(gym.vector.VectorEnv):
       the new episode's first, the last one is in ``infos["final_obs"]`` (object array) and
       the last info in ``infos["final_info"]``, both masked by ``"_final_obs"``/``"_final_info"``.
     * ``DISABLED``: envs are never reset by ``step``; call ``reset(options={"reset_mask": m})``.
+      Here ``step(actions, active=m)`` steps only the envs with ``m[i]``: the others keep their
+      state exactly (reward 0, no outcome), so a batch of episodes of different lengths costs
+      only the steps each one takes (what lab.server's stress map does).
 
     Infos are dicts of arrays with ``"_key"`` masks: ``ranges`` [B, n] (m), ``path_length``,
     ``shortest_path``, ``distance_to_goal`` [B], ``pose`` [B, 3], ``reward_terms`` {term: [B]}
@@ -130,18 +135,39 @@ class NavVecEnv(gym.vector.VectorEnv):
                 for i in range(self.num_envs)
             ]
         idx = np.flatnonzero(mask).tolist()
-        self.sim.reset_envs(idx, [self._rngs[i] for i in idx], options)
+        per_env = {
+            k: v for k, v in options.items() if k in ("start", "goal") and isinstance(v, list)
+        }
+        for key, values in per_env.items():
+            if len(values) != self.num_envs:
+                raise ValueError(
+                    f"options.{key}: a list must hold {self.num_envs} entries, got {len(values)}"
+                )
+        each = (
+            [options | {k: v[i] for k, v in per_env.items()} for i in idx] if per_env else options
+        )
+        self.sim.reset_envs(idx, [self._rngs[i] for i in idx], each)
         self._needs_reset[mask] = False
         return self.sim.obs.copy(), self._infos(np.zeros(self.num_envs, dtype=np.int8))
 
     def step(
-        self, actions: np.ndarray
+        self, actions: np.ndarray, active: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Gymnasium's vector step; ``active`` (bool[B], DISABLED autoreset only) steps only
+        those envs, leaving the others as they are."""
         if self._rngs is None:
             raise RuntimeError("reset() must be called before step()")
         sim = self.sim
         actions = np.ascontiguousarray(actions, dtype=np.float64).reshape(self.num_envs, 2)
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._needs_reset.any():
+        if active is not None:
+            if self.autoreset_mode != AutoresetMode.DISABLED:
+                raise ValueError(
+                    "active: only with autoreset_mode Disabled (else autoreset decides)"
+                )
+            active = np.asarray(active, dtype=np.bool_)
+            if active.shape != (self.num_envs,):
+                raise ValueError(f"active: must be bool[{self.num_envs}], got shape {active.shape}")
+        elif self.autoreset_mode == AutoresetMode.NEXT_STEP and self._needs_reset.any():
             active = ~self._needs_reset
             idx = np.flatnonzero(self._needs_reset).tolist()
             sim.reset_envs(idx, [self._rngs[i] for i in idx], {})

@@ -98,3 +98,28 @@ def test_large_batch_runs_in_one_call() -> None:
     obs, rew, _, _, _ = venv.step(np.random.default_rng(0).uniform(-1, 1, (1024, 2)))
     assert obs.shape == (1024, 365) and obs.dtype == np.float32 and rew.shape == (1024,)
     assert venv.observation_space.contains(obs)
+
+
+def test_active_mask_freezes_the_others_and_per_env_starts() -> None:
+    """DISABLED autoreset: step(active=m) leaves unmasked envs exactly as they were; reset
+    takes one start and goal per env from lists."""
+    starts = [{"x": -1.0, "y": 0.0, "yaw": 0.0}, {"x": 1.0, "y": -1.0, "yaw": 1.5}]
+    goals = [{"x": 1.0, "y": 1.0}, {"x": -1.0, "y": 1.0}]
+    venv = NavVecEnv(2, "empty", autoreset_mode="Disabled", seed=0)
+    _, infos = venv.reset(options={"start": starts, "goal": goals})
+    np.testing.assert_allclose(infos["pose"], [[-1.0, 0.0, 0.0], [1.0, -1.0, 1.5]])
+    frozen = infos["pose"][1].copy()
+    _, rew, _, _, infos = venv.step(np.ones((2, 2)), active=np.array([True, False]))
+    assert infos["path_length"][0] > 0 and infos["path_length"][1] == 0 and rew[1] == 0
+    np.testing.assert_array_equal(infos["pose"][1], frozen)
+    single = NavEnv(world="empty")
+    single.reset(seed=1, options={"start": starts[1], "goal": goals[1]})
+    venv.step(np.ones((2, 2)), active=np.array([False, True]))
+    single.step(np.ones(2))
+    np.testing.assert_array_equal(venv.sim.state[1], single.unwrapped.sim.state[0])
+    other = NavVecEnv(2, "empty", seed=0)
+    other.reset()
+    with pytest.raises(ValueError, match=r"active: only with autoreset_mode Disabled"):
+        other.step(np.zeros((2, 2)), active=np.ones(2, bool))
+    with pytest.raises(ValueError, match=r"options.start: a list must hold 2 entries, got 1"):
+        venv.reset(options={"start": starts[:1]})
