@@ -3,6 +3,7 @@ metrics and evaluation. The UI, the CLI and `lab tune` use only the names export
 (docs/INTERFACES.md). Knows nothing of viser.
 """
 
+from lab.server.background import LatestOnly
 from lab.server.checkpoint import StochasticPolicy, checkpoint_config, load_checkpoint, load_policy
 from lab.server.config import ConfigError, ExperimentConfig, load_config
 from lab.server.evaluate import SPIN_TURNS, EvalResult, evaluate
@@ -12,6 +13,7 @@ from lab.server.metrics_io import MetricTail
 from lab.server.plotting import plot_runs
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
 from lab.server.runs import Run, create_run, create_runs, find_runs, list_runs, sanitize_name
+from lab.server.stress import GridSpec, Rollouts, StressMap, goal_map, rollouts, stress_map
 from lab.server.training import train_config, train_run
 
 __all__ = [
@@ -19,12 +21,16 @@ __all__ = [
     "ConfigError",
     "EvalResult",
     "ExperimentConfig",
+    "GridSpec",
     "Job",
     "JobManager",
+    "LatestOnly",
     "MetricTail",
     "Progress",
+    "Rollouts",
     "Run",
     "StochasticPolicy",
+    "StressMap",
     "TrainHooks",
     "TrainResult",
     "TrainingDiverged",
@@ -34,12 +40,15 @@ __all__ = [
     "evaluate",
     "export_onnx",
     "find_runs",
+    "goal_map",
     "list_runs",
     "load_checkpoint",
     "load_config",
     "load_policy",
     "plot_runs",
+    "rollouts",
     "sanitize_name",
+    "stress_map",
     "train_config",
     "train_run",
 ]

@@ -27,8 +27,8 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
-from typing import Any, Literal, Protocol
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Literal, Protocol
 
 import numpy as np
 
@@ -91,8 +91,8 @@ class Rollouts:
     the starts; an ended episode repeats its last position) and the ``actions`` [T, B, 2] the
     policy took (float32, zero after an episode's end). T is the longest episode's length."""
 
-    outcome: np.ndarray
-    steps: np.ndarray
+    outcome: np.ndarray = field(repr=False)
+    steps: np.ndarray = field(repr=False)
     returns: np.ndarray
     paths: np.ndarray | None = None
     actions: np.ndarray | None = None
@@ -168,16 +168,19 @@ class StressMap:
     ``taken`` [T, E, 2] holds the actions of the E episodes, in ``outcome``'s order of its
     non-blocked entries (`actions` finds a cell's)."""
 
+    BLOCKED: ClassVar[int] = BLOCKED
+    CODES: ClassVar[dict[str, int]] = OUTCOME_CODES
+
     kind: Literal["start", "goal"]
-    xs: np.ndarray
-    ys: np.ndarray
-    yaws: np.ndarray
-    outcome: np.ndarray
-    steps: np.ndarray
+    xs: np.ndarray = field(repr=False)
+    ys: np.ndarray = field(repr=False)
+    yaws: np.ndarray = field(repr=False)
+    outcome: np.ndarray = field(repr=False)
+    steps: np.ndarray = field(repr=False)
     fixed: dict[str, float]
     max_steps: int
     wall_s: float
-    taken: np.ndarray
+    taken: np.ndarray = field(repr=False)
 
     @property
     def episodes(self) -> int:

@@ -41,6 +41,7 @@ from lab.ui.playback import Frame, Player
 from lab.ui.playback_panel import PlaybackPanel
 from lab.ui.plots import Curves
 from lab.ui.scene import SceneView
+from lab.ui.stress_panel import StressPanel
 from lab.ui.training_panel import TrainingPanel
 from lab.ui.world_doc import WorldDoc
 
@@ -103,6 +104,10 @@ class LabApp:
                 worlds_dir=Path("worlds"),
                 robot_radius=lambda: self.player.robot_radius,
             )
+        with tabs.add_tab("Stress", viser.Icon.MAP):
+            self.stress = StressPanel(
+                server, self.player, self.doc, busy=lambda: self.editor.armed is not None
+            )
         with tabs.add_tab("Train", viser.Icon.BARBELL):
             self.training = TrainingPanel(
                 server, self.jobs, self.doc, self.runs_dir, on_select=self.select_run
@@ -131,6 +136,7 @@ class LabApp:
         self._stop.set()
         if self._poller is not None:
             self._poller.join(timeout=5.0)
+        self.stress.close()
         self.player.close()
         self.jobs.shutdown()
 
@@ -205,6 +211,7 @@ class LabApp:
         self.curves.poll()
         self.policy.poll()
         self.playback.poll()
+        self.stress.poll()
 
 
 def serve(

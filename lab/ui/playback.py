@@ -11,6 +11,10 @@ World edits reach the env through ``env.unwrapped.set_world`` between two steps 
 where it is), which is how dragging an obstacle into the robot's path works while it drives.
 When an episode ends the outcome is counted, shown for ``OUTCOME_HOLD_S`` and a new one starts.
 
+`Player.replay` plays one recorded episode (a stress-map cell: its start, goal and actions) and
+then hands the robot back to the policy; an edit or a new policy ends a replay at once.
+`Player.watch` registers a listener called with every step (the episode inspector's record).
+
 **The robot must fit.** lab.sim refuses to start an episode at a fixed start or goal closer to
 a wall or an obstacle than the robot's radius, so a world that fits the burger (0.105 m) may
 not fit the waffle_pi (0.19 m). The player never lets that break playback: a checkpoint whose
@@ -40,6 +44,11 @@ FRAME_HZ = 30.0
 OUTCOME_HOLD_S = 1.0
 SPEEDS = (1.0, 10.0)
 OUTCOMES = ("goal", "collision", "timeout")
+
+
+#: ``listener(action, reward, info)`` after each step; ``action`` None: an episode began
+#: (``info`` is its reset info). Called in the playback thread under the player's lock.
+StepListener = Callable[[np.ndarray | None, float, dict[str, Any]], None]
 
 
 class ActsOnObs(Protocol):
@@ -119,6 +128,9 @@ class Player:
         self._wake = threading.Event()
         self._thread: threading.Thread | None = None
         self._hold_until = 0.0
+        self._listeners: list[StepListener] = []
+        self._script: list[np.ndarray] | None = None  # a replay's actions, next first
+        self._episode: tuple[dict[str, float], dict[str, float]] | None = None
         self._reset_env()
 
     # --- control (called from UI handlers, any thread) -----------------------------------
@@ -159,6 +171,7 @@ class Player:
                 self._env, self._env_kwargs = env, kwargs
                 self._begin_episode(seed, obs, info)
             self._policy, self.policy_name = policy, name
+            self._script = None
 
     def check_world(self, world: World) -> None:
         """Raise a ``WorldError`` (`started_env`) if the robot that drives now could not start
@@ -180,6 +193,7 @@ class Player:
         dragged onto it), from the world's start instead."""
         with self._lock:
             goal_moved = world.goal is not None and world.goal != self._world.goal
+            self._script = None  # a replay's actions belong to the world before the edit
             self._world = world
             self._env.unwrapped.set_world(world)
             if goal_moved:
@@ -215,6 +229,38 @@ class Player:
         with self._lock:
             self._reset_env()
             self._emit(alpha=1.0)
+
+    def replay(self, start: dict[str, float], goal: dict[str, float], actions: np.ndarray) -> None:
+        """Play the recorded episode from ``start`` to ``goal`` with ``actions`` (lab.server's
+        stress map keeps them: the env then repeats that episode exactly), then go on with the
+        policy. A start or goal the robot does not fit at raises and changes nothing."""
+        with self._lock:
+            self._reset_env({"start": dict(start), "goal": dict(goal)})
+            self._script = [np.asarray(a, dtype=np.float32) for a in actions]
+            self._emit(alpha=1.0)
+        self.play()
+
+    @property
+    def replaying(self) -> bool:
+        """Whether a recorded episode is playing (`replay`)."""
+        return self._script is not None
+
+    def watch(self, listener: StepListener) -> None:
+        """Call ``listener`` with every step and every new episode (`StepListener`)."""
+        self._listeners.append(listener)
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """The NavEnv settings playback uses (the driving checkpoint's: robot, LiDAR...)."""
+        with self._lock:
+            return dict(self._env_kwargs)
+
+    @property
+    def episode(self) -> tuple[dict[str, float], dict[str, float]]:
+        """(start, goal) of the episode playing now: its pose dict and goal dict."""
+        with self._lock:
+            assert self._episode is not None
+            return dict(self._episode[0]), dict(self._episode[1])
 
     def reset_counts(self) -> None:
         """Zero the goal / collision / timeout counters."""
@@ -293,14 +339,18 @@ class Player:
                 return
             self._prev_pose = self._pose()
             action = self._action()
-            self._obs, _, terminated, truncated, self._info = self._env.step(action)
+            self._obs, reward, terminated, truncated, self._info = self._env.step(action)
             self._step += 1
+            for listener in self._listeners:
+                listener(action, float(reward), self._info)
             if terminated or truncated:
                 outcome = self._info.get("outcome") or ("timeout" if truncated else "collision")
                 self._ended = outcome
                 self.counts[outcome] = self.counts.get(outcome, 0) + 1
 
     def _action(self) -> np.ndarray:
+        if self._script:
+            return self._script.pop(0)
         if self._policy is None:
             return np.array([-1.0, 0.0], dtype=np.float32)  # v = v_min (standing), ω = 0
         return np.asarray(self._policy.act(self._obs), dtype=np.float32).reshape(-1)
@@ -313,12 +363,18 @@ class Player:
 
     def _begin_episode(self, seed: int, obs: np.ndarray, info: dict[str, Any]) -> None:
         self._episode_seed, self._obs, self._info = seed, obs, info
+        self._script = None  # a replay is one episode; replay() sets it after the reset
+        x, y, yaw = self._pose()
+        gx, gy = self._env.unwrapped.goal
+        self._episode = ({"x": x, "y": y, "yaw": yaw}, {"x": float(gx), "y": float(gy)})
         self._step = 0
         self._ended: str | None = None
         self._sim_time = 0.0
         self._prev_pose = self._pose()
         self._new_episode = True
         self._hold_until = 0.0
+        for listener in self._listeners:
+            listener(None, 0.0, info)
 
     # --- rendering -------------------------------------------------------------------------
 
