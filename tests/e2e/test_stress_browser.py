@@ -1,0 +1,115 @@
+"""The stress map in real headless Chromium: chosen in the page, painted on the floor, repainted
+after an obstacle moves (the floor it left shows the new map's colours)."""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Iterator
+from io import BytesIO
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+from playwright.sync_api import Browser, Page
+
+from lab.server import StressMap
+from lab.sim import World
+from lab.ui.app import SHIPPED_POLICY, LabApp
+from tests.e2e.browser import CHROMIUM, open_lab, project, settle, wait_until
+from tests.ui.helpers import make_server
+
+pytestmark = [
+    pytest.mark.e2e,
+    pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium"),
+]
+log = logging.getLogger(__name__)
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LabApp]:
+    """The lab on cluttered with the shipped policy and the thesis start/goal, paused."""
+    server = make_server()
+    app = LabApp(
+        server,
+        World.preset("cluttered"),
+        runs_dir=tmp_path_factory.mktemp("lab") / "runs",
+        shipped_policy=Path(SHIPPED_POLICY),
+    )
+    app.doc.set_random_start_goal(False)
+    app.start(play=False)
+    yield app
+    app.close()
+    server.stop()
+
+
+def top_down(page: Page, client) -> None:
+    """Look straight down on the arena (the map's cells then project simply)."""
+    client.camera.up_direction = (0.0, 1.0, 0.0)
+    client.camera.position = (0.0, 0.0, 6.5)
+    client.camera.look_at = (0.0, 0.0, 0.0)
+    wait_until(lambda: abs(client.camera.position[2] - 6.5) < 1e-3, 10, "the camera")
+    settle(page)
+
+
+def pixels(page: Page) -> np.ndarray:
+    png = page.locator("canvas").first.screenshot(timeout=90_000)
+    return np.asarray(Image.open(BytesIO(png)).convert("RGB")).astype(int)
+
+
+def map_coloured(patch: np.ndarray) -> bool:
+    """Most of a pixel patch [k, k, 3] is green (goal), red (collision) or amber (timeout) —
+    not floor white, not obstacle blue-grey (the map is lit, so colours come out darker)."""
+    r, g, b = patch.reshape(-1, 3).T
+    return bool(np.mean((g - b > 25) | (r - b > 80)) > 0.5)
+
+
+def test_the_stress_map_appears_and_changes_after_an_obstacle_moves(
+    browser: Browser, lab: LabApp
+) -> None:
+    page, client = open_lab(browser, lab.server)
+    page.get_by_role("tab", name="Stress").click()
+    page.get_by_label("Map").first.click()
+    page.get_by_role("option", name="Starts → goal").click()
+    wait_until(lambda: lab.stress.maps_drawn >= 1, 60, "the first map")
+    first = lab.stress.map
+    assert first is not None and lab.stress.mode.value == "Starts → goal"
+    wait_until(lambda: "Success" in page.inner_text("body"), 20, "the success rate in the page")
+    top_down(page, client)
+
+    # A free cell far from everything shows the map's colour in the page.
+    circles = [(i, o) for i, o in enumerate(lab.doc.data["obstacles"]) if o["kind"] == "circle"]
+    ob_index, ob = max(circles, key=lambda c: c[1]["radius"])
+    image = pixels(page)
+    cam = client.camera
+    scale = np.array([image.shape[1] / cam.image_width, image.shape[0] / cam.image_height])
+
+    def at(x: float, y: float) -> np.ndarray:
+        u, v = (np.asarray(project(client, (x, y, 0.0))) * scale).astype(int)
+        return image[v - 2 : v + 3, u - 2 : u + 3]
+
+    goal_cells = np.argwhere(first.outcome[..., 0] == StressMap.CODES["goal"])
+    iy, ix = goal_cells[len(goal_cells) // 2]
+    # a wedge's middle, clear of the cell seams
+    dx = (first.xs[1] - first.xs[0]) * 0.3
+    assert map_coloured(at(float(first.xs[ix]) + dx, float(first.ys[iy]))), "no map in the page"
+    old = (float(ob["x"]), float(ob["y"]))
+    assert not map_coloured(at(*old)), "the obstacle's floor should be bare (it stands there)"
+
+    # Move that obstacle into a far corner: the map is recomputed by itself, and the floor it
+    # left is painted in the page.
+    target = (float(first.xs[2]), float(first.ys[-3]))
+    moved_at = time.monotonic()
+    lab.doc.place(f"obstacle:{ob_index}", *target, 0.0)
+    wait_until(lambda: lab.stress.maps_drawn >= 2, 30, "the map after the move")
+    log.info("map repainted %.2f s after the edit", lab.stress.computed_at - moved_at)
+    second = lab.stress.map
+    assert not np.array_equal(first.outcome, second.outcome)
+
+    def painted_where_it_was() -> bool:
+        nonlocal image
+        image = pixels(page)
+        return map_coloured(at(*old))
+
+    wait_until(painted_where_it_was, 30, "the vacated floor to show the new map in the page")
