@@ -8,6 +8,7 @@ from lab.server.checkpoint import StochasticPolicy, checkpoint_config, load_chec
 from lab.server.config import ConfigError, ExperimentConfig, load_config
 from lab.server.evaluate import SPIN_TURNS, EvalResult, evaluate
 from lab.server.export import export_onnx
+from lab.server.fan import Fan, sampling_policy, trajectory_fan
 from lab.server.jobs import Job, JobManager
 from lab.server.metrics_io import MetricTail
 from lab.server.plotting import plot_runs
@@ -21,6 +22,7 @@ __all__ = [
     "ConfigError",
     "EvalResult",
     "ExperimentConfig",
+    "Fan",
     "GridSpec",
     "Job",
     "JobManager",
@@ -47,8 +49,10 @@ __all__ = [
     "load_policy",
     "plot_runs",
     "rollouts",
+    "sampling_policy",
     "sanitize_name",
     "stress_map",
     "train_config",
     "train_run",
+    "trajectory_fan",
 ]

@@ -37,6 +37,7 @@ from lab.server import JobManager, Run, list_runs
 from lab.sim import World
 from lab.ui.checkpoints import CheckpointPanel
 from lab.ui.editor import Editor
+from lab.ui.fan_panel import FanPanel
 from lab.ui.playback import Frame, Player
 from lab.ui.playback_panel import PlaybackPanel
 from lab.ui.plots import Curves
@@ -108,6 +109,7 @@ class LabApp:
             self.stress = StressPanel(
                 server, self.player, self.doc, busy=lambda: self.editor.armed is not None
             )
+            self.fan = FanPanel(server, self.player, self.doc, checkpoint=lambda: self.policy.path)
         with tabs.add_tab("Train", viser.Icon.BARBELL):
             self.training = TrainingPanel(
                 server, self.jobs, self.doc, self.runs_dir, on_select=self.select_run
@@ -137,6 +139,7 @@ class LabApp:
         if self._poller is not None:
             self._poller.join(timeout=5.0)
         self.stress.close()
+        self.fan.close()
         self.player.close()
         self.jobs.shutdown()
 
@@ -212,6 +215,7 @@ class LabApp:
         self.policy.poll()
         self.playback.poll()
         self.stress.poll()
+        self.fan.poll()
 
 
 def serve(
