@@ -11,11 +11,13 @@ lab/ui/bounds.py; the start and the goal keep the robot that drives now inside);
 world refuses (the start dragged where that robot would touch an obstacle) is skipped, and
 reported if the drag ends there; on release the gizmo snaps to where the item really is.
 "Add circle / box / wall" arms a placement: the next click on the floor inside the walls puts
-one there (a click outside is refused, and the next click tries again). The size fields edit
-the selected obstacle; a value that would make the world invalid (a negative radius, a moving
-obstacle grown through a wall) is reported naming the field and changes nothing, and so does
-one that leaves the driving robot no room at a fixed start or goal (an obstacle grown over the
-start): the world checks every edit (lab/ui/world_doc.py). "Preset" names the preset the world
+one there (a click outside is refused, and the next click tries again); a click on an obstacle
+selects it instead of placing one inside it, and "Cancel add" (or Esc) disarms. The number
+fields (lab/ui/item_fields.py: x, y, yaw, a wall's length, sizes) edit the selection; a value
+that would make the world invalid (a negative radius, a fixed obstacle grown through the outer
+wall) is reported naming the field and changes nothing, and so does one that leaves the driving
+robot no room at a fixed start or goal (an obstacle grown over the start): the world checks
+every edit (lab/ui/world_doc.py). "Preset" names the preset the world
 is (the one the lab opened on, or the last one chosen) until it is edited or replaced by a file;
 then it reads "custom", and choosing a preset brings that preset back.
 
@@ -35,14 +37,16 @@ import viser
 
 from lab.sim import World
 from lab.ui.bounds import clamp_obstacle, clamp_robot, half_sizes, inside
+from lab.ui.item_fields import ItemFields
+from lab.ui.keys import bind_keys
 from lab.ui.notify import guarded, notify
+from lab.ui.picking import obstacle_hit
 from lab.ui.scene import SceneView
 from lab.ui.shapes import floor_point, obstacle_pose, quaternion_yaw, yaw_quaternion
 from lab.ui.world_doc import WorldDoc
 
 log = logging.getLogger(__name__)
 
-SIZE_FIELDS = ("radius", "width", "height", "thickness")
 ADD_KINDS = {"Add circle": "circle", "Add box": "box", "Add wall": "segment"}
 #: What the Preset dropdown shows while the world is none of the presets (a file, an edit).
 CUSTOM = "custom"
@@ -111,13 +115,13 @@ class Editor:
                 )
         with gui.add_folder("Edit"):
             self.add_buttons = gui.add_button_group("Add at click", tuple(ADD_KINDS))
+            self.cancel_add_button = gui.add_button("Cancel add", visible=False)
             self.selection_md = gui.add_markdown("Nothing selected: click an obstacle.")
-            self.size_inputs = {
-                name: gui.add_number(name.capitalize() + " (m)", 0.1, step=0.01, visible=False)
-                for name in SIZE_FIELDS
-            }
+            self.fields = ItemFields(server, self._doc, self._robot_radius)
+            self.size_inputs = self.fields.size_inputs
             self.delete_button = gui.add_button("Delete selected", color="red", disabled=True)
             self.undo_button = gui.add_button("Undo", icon=viser.Icon.ARROW_BACK_UP)
+            bind_keys(gui, {"Escape": "Cancel add"})
 
         self.preset.on_update(guarded(server, "Preset")(self._on_preset))
         self.random_start_goal.on_update(guarded(server, "Random start/goal")(self._on_random))
@@ -126,10 +130,9 @@ class Editor:
         self.download_button.on_click(guarded(server, "Download world")(self._on_download))
         self.upload_button.on_upload(guarded(server, "Upload world")(self._on_upload))
         self.add_buttons.on_click(guarded(server, "Add obstacle")(self._on_add))
+        self.cancel_add_button.on_click(lambda _: self.cancel_add())
         self.delete_button.on_click(guarded(server, "Delete")(self._on_delete))
         self.undo_button.on_click(guarded(server, "Undo")(self._on_undo))
-        for name, handle in self.size_inputs.items():
-            handle.on_update(guarded(server, f"Size: {name}")(self._size_handler(name)))
 
     def _on_preset(self, _: Any) -> None:
         if self._syncing or self.preset.value == CUSTOM:
@@ -169,7 +172,14 @@ class Editor:
 
     def _on_add(self, _: Any) -> None:
         self.armed = ADD_KINDS[self.add_buttons.value]
-        self.selection_md.content = f"Click the floor to place a {self.armed}."
+        self.cancel_add_button.visible = True
+        self.selection_md.content = f"Click the floor to place a {self.armed} (Esc cancels)."
+
+    def cancel_add(self) -> None:
+        """Disarm a pending "Add" (the "Cancel add" button, Esc): the next click selects."""
+        self.armed = None
+        self.cancel_add_button.visible = False
+        self._refresh_selection()
 
     def _on_delete(self, _: Any) -> None:
         if self.selected is not None and self.selected.startswith("obstacle:"):
@@ -182,25 +192,6 @@ class Editor:
             raise ValueError("Undo: nothing to undo")
         if self.selected is not None and self._doc.item(self.selected) is None:
             self.select(None)
-
-    def _size_handler(self, name: str) -> Any:
-        def on_size(_: Any) -> None:
-            if self._syncing or self.selected is None:
-                return
-            value = float(self.size_inputs[name].value)
-            try:
-                self._doc.set_field(self.selected, name, value)
-            except ValueError as err:
-                field = f"obstacles[{self.selected.partition(':')[2]}].{name}"
-                if field in str(err):
-                    raise
-                # A whole-world rule broke (a moving obstacle must fit inside the walls):
-                # say which field the user changed, and why the world refused it.
-                raise ValueError(f"{field}: {value:g} is not allowed: {err}") from err
-            finally:
-                self._refresh_selection()  # on a bad value, show the value still in force
-
-        return on_size
 
     def _sync_random_checkbox(self, data: dict[str, Any]) -> None:
         """Tick "Random start/goal" exactly when world ``data`` has neither start nor goal
@@ -239,9 +230,11 @@ class Editor:
         return self._gizmo
 
     def pick(self, key: str) -> None:
-        """A scene item was clicked: select it (the scene's ``on_pick``)."""
-        if self.armed is None:
-            self.select(key)
+        """A scene item was clicked: select it (the scene's ``on_pick``), also while an "Add"
+        is armed (it is cancelled: the click meant the item, not the floor inside it)."""
+        if self.armed is not None:
+            self.cancel_add()
+        self.select(key)
 
     def select(self, key: str | None) -> None:
         """Select ``key`` ("obstacle:<i>", "start", "goal") or nothing, and move the gizmo."""
@@ -342,15 +335,7 @@ class Editor:
     def _refresh_selection(self) -> None:
         key = self.selected
         item = self._doc.item(key) if key is not None else None
-        self._syncing = True
-        try:
-            for name, handle in self.size_inputs.items():
-                shown = item is not None and key not in ("start", "goal") and name in item
-                handle.visible = shown
-                if shown:
-                    handle.value = round(float(item[name]), 4)
-        finally:
-            self._syncing = False
+        self.fields.show(key if item is not None else None)
         self.delete_button.disabled = item is None or key in ("start", "goal")
         if item is None:
             self.selection_md.content = "Nothing selected: click an obstacle."
@@ -377,11 +362,16 @@ class Editor:
     def _on_scene_click(self, event: viser.SceneClickEvent) -> None:
         if self.armed is None:
             return
-        hit = floor_point(np.asarray(event.ray_origin), np.asarray(event.ray_direction))
+        origin, direction = np.asarray(event.ray_origin), np.asarray(event.ray_direction)
+        on = obstacle_hit(self._doc.data, origin, direction)
+        if on is not None:  # it meant that obstacle, not the floor inside it
+            self.pick(f"obstacle:{on}")
+            return
+        hit = floor_point(origin, direction)
         if hit is None:
             return
         self.add_at(self.armed, *hit)  # outside the walls it raises: the next click tries again
-        self.armed = None
+        self.cancel_add()
 
     def add_at(self, kind: str, x: float, y: float) -> str:
         """Add an obstacle of ``kind`` at (x, y) and select it (what a floor click does); a

@@ -1,5 +1,6 @@
-"""The stress map in real headless Chromium: chosen in the page, painted on the floor, repainted
-after an obstacle moves (the floor it left shows the new map's colours)."""
+"""The lab's tools in real headless Chromium: the stress map (chosen in the page, painted on the
+floor, repainted after an obstacle moves: the floor it left shows the new map's colours), Esc
+cancelling an armed "Add"."""
 
 from __future__ import annotations
 
@@ -65,10 +66,24 @@ def map_coloured(patch: np.ndarray) -> bool:
     return bool(np.mean((g - b > 25) | (r - b > 80)) > 0.5)
 
 
-def test_the_stress_map_appears_and_changes_after_an_obstacle_moves(
-    browser: Browser, lab: LabApp
-) -> None:
-    page, client = open_lab(browser, lab.server)
+@pytest.fixture(scope="module")
+def tab(browser: Browser, lab: LabApp):
+    return open_lab(browser, lab.server)
+
+
+def test_esc_cancels_an_armed_add(lab: LabApp, tab) -> None:
+    page, _ = tab
+    page.get_by_role("tab", name="Edit").click()
+    page.get_by_role("button", name="Add circle").click()
+    wait_until(lambda: lab.editor.armed == "circle", 10, "the Add to arm")
+    wait_until(lambda: page.get_by_role("button", name="Cancel add").is_visible(), 10, "Cancel")
+    page.keyboard.press("Escape")
+    wait_until(lambda: lab.editor.armed is None, 10, "Esc to cancel the Add")
+    assert not lab.editor.cancel_add_button.visible
+
+
+def test_the_stress_map_appears_and_changes_after_an_obstacle_moves(lab: LabApp, tab) -> None:
+    page, client = tab
     page.get_by_role("tab", name="Stress").click()
     page.get_by_label("Map").first.click()
     page.get_by_role("option", name="Starts → goal").click()
