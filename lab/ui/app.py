@@ -38,6 +38,7 @@ from lab.sim import World
 from lab.ui.checkpoints import CheckpointPanel
 from lab.ui.editor import Editor
 from lab.ui.fan_panel import FanPanel
+from lab.ui.inspector import InspectorPanel
 from lab.ui.playback import Frame, Player
 from lab.ui.playback_panel import PlaybackPanel
 from lab.ui.plots import Curves
@@ -97,6 +98,7 @@ class LabApp:
         with tabs.add_tab("Play", viser.Icon.ROBOT):
             self.policy = CheckpointPanel(server, self.player, self.doc, shipped_policy)
             self.playback = PlaybackPanel(server, self.player, self.view)
+            self.inspector = InspectorPanel(server, self.player)
         with tabs.add_tab("Edit", viser.Icon.EDIT):
             self.editor = Editor(
                 server,
@@ -140,6 +142,7 @@ class LabApp:
             self._poller.join(timeout=5.0)
         self.stress.close()
         self.fan.close()
+        self.inspector.close()
         self.player.close()
         self.jobs.shutdown()
 
@@ -215,6 +218,7 @@ class LabApp:
         self.policy.poll()
         self.playback.poll()
         self.stress.poll()
+        self.inspector.poll()
         self.fan.poll()
 
 

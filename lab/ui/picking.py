@@ -31,14 +31,20 @@ def inside_polygon(x: float, y: float, vertices: list[tuple[float, float]]) -> b
     return bool(np.count_nonzero(crosses & (x < at)) % 2)
 
 
+def inside_obstacle(x: float, y: float, ob: dict[str, Any]) -> bool:
+    """Whether floor point (x, y) lies inside obstacle dict ``ob``'s footprint."""
+    if ob["kind"] == "circle":
+        return (x - ob["x"]) ** 2 + (y - ob["y"]) ** 2 <= ob["radius"] ** 2
+    return inside_polygon(x, y, obstacle_from_dict(ob, "obstacle").vertices())
+
+
 def obstacle_hit(world: dict[str, Any], origin: np.ndarray, direction: np.ndarray) -> int | None:
     """The index of the first obstacle the click ray (origin, direction) enters, or None."""
     if direction[2] >= -1e-9:
         return None
-    shapes = [obstacle_from_dict(ob, "obstacle").vertices() for ob in world["obstacles"]]
     for z in np.linspace(OBSTACLE_HEIGHT, 0.0, SAMPLES):
         x, y, _ = origin + (z - origin[2]) / direction[2] * direction
-        for i, vertices in enumerate(shapes):
-            if inside_polygon(float(x), float(y), vertices):
+        for i, ob in enumerate(world["obstacles"]):
+            if inside_obstacle(float(x), float(y), ob):
                 return i
     return None

@@ -246,8 +246,11 @@ class Player:
         return self._script is not None
 
     def watch(self, listener: StepListener) -> None:
-        """Call ``listener`` with every step and every new episode (`StepListener`)."""
-        self._listeners.append(listener)
+        """Call ``listener`` with every step and every new episode (`StepListener`), starting
+        now with the episode playing (as if it began where the robot is)."""
+        with self._lock:
+            self._listeners.append(listener)
+            listener(None, 0.0, self._info)
 
     @property
     def env_kwargs(self) -> dict[str, Any]:

@@ -1,6 +1,6 @@
 """The lab's tools in real headless Chromium: the stress map (chosen in the page, painted on the
 floor, repainted after an obstacle moves: the floor it left shows the new map's colours), Esc
-cancelling an armed "Add"."""
+cancelling an armed "Add", the last episode downloaded as a GIF."""
 
 from __future__ import annotations
 
@@ -128,3 +128,25 @@ def test_the_stress_map_appears_and_changes_after_an_obstacle_moves(lab: LabApp,
         return map_coloured(at(*old))
 
     wait_until(painted_where_it_was, 30, "the vacated floor to show the new map in the page")
+
+
+def test_the_last_episode_downloads_as_a_gif(lab: LabApp, tab) -> None:
+    page, _ = tab
+    lab.player.reset_episode()
+    for _ in range(600):  # finish one episode (paused lab: step it)
+        lab.player.step_once()
+        if lab.inspector.log.last is not None:
+            break
+    ep = lab.inspector.log.last
+    assert ep is not None
+    page.get_by_role("tab", name="Play").click()
+    page.get_by_text("Episode inspector").click()  # the folder opens
+    button = page.get_by_role("button", name="Download last episode (GIF)")
+    wait_until(button.is_enabled, 10, "the Download button to be enabled")
+    with page.expect_download(timeout=60_000) as info:
+        button.click()
+    download = info.value
+    assert download.suggested_filename == f"episode-{ep.outcome}-{ep.steps}steps.gif"
+    data = Path(download.path()).read_bytes()
+    assert data[:6] == b"GIF89a"
+    assert Image.open(BytesIO(data)).n_frames == ep.steps + 1
