@@ -32,7 +32,7 @@ from typing import Any, ClassVar, Literal, Protocol
 
 import numpy as np
 
-from lab.sim import NavEnv, NavVecEnv, World, WorldError
+from lab.sim import NavEnv, NavVecEnv, World, WorldError, free_points
 
 #: Outcome codes in a map's ``outcome`` array.
 BLOCKED, GOAL, COLLISION, TIMEOUT = 0, 1, 2, 3
@@ -230,20 +230,17 @@ def free_cells(
     as_start: bool,
 ) -> np.ndarray:
     """bool [K]: whether lab.sim starts an episode with each point [K, 2] as the start (or the
-    goal, ``as_start`` False) and ``other`` as the goal (or the start). Raises the
-    ``WorldError`` of ``other`` itself when no episode can use it."""
-    probe = NavEnv(world=world, **_kwargs(env_kwargs))
-    fixed_key, cell_key = ("goal", "start") if as_start else ("start", "goal")
-    ok = np.zeros(len(points), dtype=np.bool_)
-    for k, (x, y) in enumerate(points):
-        cell = {"x": float(x), "y": float(y)} | ({"yaw": 0.0} if as_start else {})
-        try:
-            probe.reset(seed=0, options={cell_key: cell, fixed_key: dict(other)})
-            ok[k] = True
-        except WorldError as err:
-            if str(err).startswith(fixed_key):
-                raise
-    return ok
+    goal, ``as_start`` False) and ``other`` as the goal (or the start): where the robot of
+    ``env_kwargs`` fits (``lab.sim.free_points``). Raises the ``WorldError`` of ``other``
+    itself when no episode can use it."""
+    radius = NavEnv(world=world, **_kwargs(env_kwargs)).unwrapped.robot.radius
+    x, y = float(other["x"]), float(other["y"])
+    if not free_points(world, np.array([[x, y]]), radius)[0]:
+        raise WorldError(
+            f"{'goal' if as_start else 'start'}: ({x:g}, {y:g}) is outside the arena or puts "
+            f"the robot (radius {radius:g} m) in collision"
+        )
+    return free_points(world, points, radius)
 
 
 def stress_map(

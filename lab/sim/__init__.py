@@ -8,6 +8,7 @@ truncations as ``info["outcome"] == "timeout"``.
 from gymnasium.envs.registration import WrapperSpec, register, registry
 
 from lab.sim.env import NavEnv
+from lab.sim.episodes import free_points
 from lab.sim.lidar import LidarSpec
 from lab.sim.planning import shortest_path_length
 from lab.sim.rewards import REWARD_PRESETS, REWARD_TERMS, RewardSpec
@@ -58,6 +59,7 @@ __all__ = [
     "World",
     "WorldError",
     "extent",
+    "free_points",
     "obstacle_from_dict",
     "shortest_path_length",
 ]

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from lab.sim.geometry import Geometry
+from lab.sim.geometry import Geometry, compile_world
 from lab.sim.kernels import clearance_points, first_free
 from lab.sim.shapes import Point, Pose, WorldError
 from lab.sim.world import World
@@ -90,6 +90,17 @@ def check_placement(geom: Geometry, x: float, y: float, radius: float, field: st
             f"{field}: ({x:g}, {y:g}) puts the robot (radius {radius:g} m) in "
             f"collision (clearance {clear:.3f} m)"
         )
+
+
+def free_points(world: World, points: np.ndarray, radius: float) -> np.ndarray:
+    """bool [K]: where a robot of ``radius`` may stand at each point [K, 2] of ``world`` (inside
+    the arena, touching no obstacle — moving ones where they start — nor wall): exactly the
+    places ``reset`` accepts as a given start or goal, tested in one compiled call."""
+    pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+    inside = (np.abs(pts[:, 0]) <= world.arena.width / 2) & (
+        np.abs(pts[:, 1]) <= world.arena.height / 2
+    )
+    return inside & (clearance(compile_world(world), pts) > radius)
 
 
 def _given(value: Any, cls: type[Pose] | type[Point], field: str) -> Any:

@@ -140,7 +140,7 @@ class StressPanel:
         player: Player,
         doc: WorldDoc,
         busy: Callable[[], bool] = lambda: False,
-        debounce_s: float = 0.25,
+        debounce_s: float = 0.15,
     ) -> None:
         self._server = server
         self._player = player

@@ -123,3 +123,23 @@ def test_active_mask_freezes_the_others_and_per_env_starts() -> None:
         other.step(np.zeros((2, 2)), active=np.ones(2, bool))
     with pytest.raises(ValueError, match=r"options.start: a list must hold 2 entries, got 1"):
         venv.reset(options={"start": starts[:1]})
+
+
+def test_free_points_are_exactly_the_starts_reset_accepts() -> None:
+    from lab.sim import World, WorldError, free_points
+
+    world = World.preset("moving")  # circles, boxes, segments, a polygon, movers
+    rng = np.random.default_rng(3)
+    points = rng.uniform(-2.0, 2.0, (200, 2))  # some outside the 3.7 × 3.85 arena
+    free = free_points(world, points, 0.105)
+    env = NavEnv(world=world, shortest_path=False)
+    accepted = []
+    for x, y in points:
+        try:
+            env.reset(seed=0, options={"start": {"x": x, "y": y, "yaw": 0.0}, "goal": None})
+            accepted.append(True)
+        except WorldError as err:
+            assert str(err).startswith("start")
+            accepted.append(False)
+    assert free.tolist() == accepted
+    assert 20 < free.sum() < 190
