@@ -12,6 +12,7 @@ fan is recomputed in the background whenever the world, the policy or the start/
 from __future__ import annotations
 
 import logging
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,6 +25,7 @@ from lab.server import Fan, LatestOnly, StressMap, sampling_policy, trajectory_f
 from lab.sim import World
 from lab.ui.notify import guarded
 from lab.ui.playback import Player
+from lab.ui.stress_panel import set_if_changed
 from lab.ui.world_doc import WorldDoc
 
 log = logging.getLogger(__name__)
@@ -110,6 +112,7 @@ class FanPanel:
         self.fan: Fan | None = None
         self.fans_drawn = 0
         self._lines: viser.LineSegmentsHandle | None = None
+        self._lock = threading.Lock()  # refresh runs on GUI, world-change and poller threads
         gui = server.gui
         with gui.add_folder("Trajectory fan"):
             self.show = gui.add_checkbox("Show fan", False)
@@ -162,21 +165,26 @@ class FanPanel:
     def refresh(self) -> None:
         """Recompute when anything the fan depends on changed (the app also calls this at its
         poll rate, which catches a new policy or a new episode's start)."""
+        with self._lock:
+            self._refresh()
+
+    def _refresh(self) -> None:
         stochastic = self.mode.value == "Stochastic"
-        self.jitter_m.disabled = self.jitter_deg.disabled = stochastic
+        set_if_changed(self.jitter_m, "disabled", stochastic)
+        set_if_changed(self.jitter_deg, "disabled", stochastic)
         request = self.request()
-        if request is None:
-            self._requested = None
-            self._worker.cancel()
-            self._draw(None)
-            self.status_md.content = "" if not self.show.value else "No policy is driving."
+        if request is None or (request.stochastic and request.path is None):
+            if self._requested is not None or self.fan is not None:
+                self._requested = None
+                self._worker.cancel()
+                self._draw(None)
+            if request is not None:
+                why = "Stochastic needs a checkpoint driving (not a script)."
+            else:
+                why = "" if not self.show.value else "No policy is driving."
+            set_if_changed(self.status_md, "content", why)
             return
         if request.same_as(self._requested):
-            return
-        if request.stochastic and request.path is None:
-            self._requested = None
-            self._draw(None)
-            self.status_md.content = "Stochastic needs a checkpoint driving (not a script)."
             return
         self._requested = request
         self.status_md.content = "Computing…"

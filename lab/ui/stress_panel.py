@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -54,6 +55,12 @@ LEGEND = (
     "<span style='color:#d73027'>■</span> collision · "
     "<span style='color:#f5aa1e'>■</span> timeout · bare: the robot does not fit"
 )
+
+
+def set_if_changed(handle: Any, attr: str, value: Any) -> None:
+    """Assign a GUI prop only when it changes (each assignment is a message to every tab)."""
+    if getattr(handle, attr) != value:
+        setattr(handle, attr, value)
 
 
 def cell_colors(m: StressMap) -> np.ndarray:
@@ -152,6 +159,7 @@ class StressPanel:
         self.maps_drawn = 0
         self._image: viser.ImageHandle | None = None
         self._frozen: tuple[World, World] | None = None  # (episode layout, its fixed copy)
+        self._lock = threading.Lock()  # refresh runs on GUI, world-change and poller threads
         gui = server.gui
         with gui.add_folder("Stress map"):
             self.mode = gui.add_dropdown("Map", tuple(MODES), initial_value="Off")
@@ -211,17 +219,24 @@ class StressPanel:
     def refresh(self) -> None:
         """Recompute when anything the map depends on changed (the app calls this at its poll
         rate too, which catches a new policy or a new episode's goal)."""
+        with self._lock:
+            self._refresh()
+
+    def _refresh(self) -> None:
         request = self.request()
-        self.headings.disabled = MODES[self.mode.value] != "start"
+        set_if_changed(self.headings, "disabled", MODES[self.mode.value] != "start")
         if request is None:
-            self._requested = None
-            self._worker.cancel()
-            self._show(None)
+            if self._requested is not None or self.map is not None:
+                self._requested = None
+                self._worker.cancel()
+                self._show(None)
             off = MODES[self.mode.value] is None
-            self.status_md.content = (
+            set_if_changed(
+                self.status_md,
+                "content",
                 "Off: choose a map to see where the policy fails."
                 if off
-                else "No policy is driving: load one to map it."
+                else "No policy is driving: load one to map it.",
             )
             return
         if request.same_as(self._requested):
