@@ -35,7 +35,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from lab.sim import ROBOTS, NavEnv, World, WorldError
+from lab.sim import NavEnv, World, WorldError
+from lab.ui.robot_fit import started_env
 from lab.ui.shapes import obstacle_pose
 
 log = logging.getLogger(__name__)
@@ -75,32 +76,6 @@ class Frame:
     world: dict[str, Any] | None = None  # a procedural world's fresh layout, on new_episode
     obstacle_poses: list[tuple[float, float, float]] | None = None  # moving obstacles
     counts: dict[str, int] = field(default_factory=dict)
-
-
-def started_env(
-    world: World, env_kwargs: dict[str, Any], seed: int
-) -> tuple[NavEnv, np.ndarray, dict[str, Any]]:
-    """A NavEnv of ``env_kwargs`` in ``world``, reset with ``seed`` (its first observation and
-    info): proof that its robot can start an episode there. Where lab.sim refuses, the
-    ``WorldError`` is told the way the lab's user needs it: its message (which names the start
-    or goal and the radius) goes on with which robot does not fit and what to do about it."""
-    env = NavEnv(world=world, **env_kwargs)
-    try:
-        obs, info = env.reset(seed=seed)
-    except WorldError as err:
-        radius = env.unwrapped.robot.radius
-        robot = env_kwargs.get("robot")
-        if not isinstance(robot, str):  # NavEnv's default robot, or a RobotSpec: name it by size
-            robot = next((n for n, spec in ROBOTS.items() if spec.radius == radius), "")
-        who = f"the {robot} robot" if robot else "the robot"
-        place = str(err).partition(":")[0]  # "start", "goal", "world"...
-        todo = (
-            f"move the {place} or turn on random start/goal"
-            if place in ("start", "goal")
-            else "make room in the world"
-        )
-        raise WorldError(f"{err}; {who} (radius {radius:g} m) does not fit there: {todo}") from err
-    return env, obs, info
 
 
 class Player:
