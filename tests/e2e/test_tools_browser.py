@@ -129,6 +129,16 @@ def test_the_stress_map_appears_and_changes_after_an_obstacle_moves(lab: LabApp,
 
     wait_until(painted_where_it_was, 30, "the vacated floor to show the new map in the page")
 
+    # A click on a cell in the page replays that cell's episode in the player.
+    iy, ix = np.argwhere(second.outcome[..., 0] == StressMap.CODES["goal"])[-1]
+    x, y = float(second.xs[ix]) + dx, float(second.ys[iy])  # heading 0's wedge (+x side)
+    page.mouse.click(*(np.asarray(project(client, (x, y, 0.0))) * scale))
+    wait_until(lambda: lab.player.replaying, 20, "the click to replay the cell's episode")
+    start, goal = second.episode(int(ix), int(iy), 0)
+    assert lab.player.episode[0] == pytest.approx(start)
+    assert lab.player.episode[1] == pytest.approx(goal)
+    lab.player.pause()
+
 
 def test_the_last_episode_downloads_as_a_gif(lab: LabApp, tab) -> None:
     page, _ = tab
