@@ -5,7 +5,8 @@ while "Show charts" is ticked and the episode changed): v and ω over time; each
 the reward counts it (weight × term) and the step reward; the return so far; and a polar plot of
 the current LiDAR scan (robot frame, 0° ahead, counter-clockwise). "Download last episode (GIF)"
 sends the last finished episode (lab/ui/episode_gif.py) to the tab that asked, as a real browser
-download (viser's ``send_file_download``).
+download (viser's ``send_file_download``). GIF, not MP4: an MP4 encoder would need ffmpeg
+(imageio-ffmpeg), which the lab does not depend on; Pillow writes GIFs.
 """
 
 from __future__ import annotations

@@ -17,6 +17,10 @@ a second later while playback goes on; a newer edit cancels a computation under 
 
 Clicking a cell replays its episode in the player, exactly (the map keeps every episode's
 actions), from the wedge clicked; afterwards the policy drives on.
+
+The map drives the policy as the player has it: with "Deterministic" unticked it is one sample
+per start (and its replays repeat that sample). In a world with random start/goal the current
+goal (start) is the episode's, so the map follows each new episode.
 """
 
 from __future__ import annotations
@@ -103,10 +107,14 @@ def summary(m: StressMap) -> str:
     if m.episodes == 0:
         return "No cell where the robot fits: nothing to roll out."
     what = "starts" if m.kind == "start" else "goals"
+    fixed = f"to the goal at ({m.fixed['x']:.2f}, {m.fixed['y']:.2f})"
+    if m.kind == "goal":
+        fixed = f"from the start at ({m.fixed['x']:.2f}, {m.fixed['y']:.2f})"
     heads = f" × {len(m.yaws)} headings" if m.kind == "start" and len(m.yaws) > 1 else ""
     cells = int(np.count_nonzero(m.outcome[..., 0]))
     return (
-        f"**Success {m.success_rate:.0%}** of {m.episodes} episodes ({cells} {what}{heads}) · "
+        f"**Success {m.success_rate:.0%}** of {m.episodes} episodes ({cells} {what}{heads}) "
+        f"{fixed} · "
         f"goal {m.count('goal')} · collision {m.count('collision')} · "
         f"timeout {m.count('timeout')} · {m.wall_s:.1f} s"
     )
