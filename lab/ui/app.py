@@ -10,7 +10,9 @@ the walls, and the world asks it before every edit whether that robot still fits
 start and goal (an edit that leaves it no room is refused, as is a checkpoint whose robot does
 not fit: lab/ui/playback.py). Training runs only in worker processes started by lab.server's
 ``JobManager``; a poller thread here reads progress, metric rows and new checkpoints a few
-times per second (``POLL_HZ``), never per training step.
+times per second (``POLL_HZ``), never per training step. The Stress tab's stress map and
+trajectory fan and the inspector's charts compute in background threads of their own
+(lab.server's ``LatestOnly``: debounced, the newest request wins), so playback stays smooth.
 
 **Several tabs.** viser's scene and GUI are global, and the lab keeps it that way: every tab
 shows the same world, the same selection and gizmo, the same robot and the same panels; an edit,
