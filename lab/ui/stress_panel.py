@@ -48,7 +48,7 @@ log = logging.getLogger(__name__)
 
 MODES = {"Off": None, "Starts → goal": "start", "Goals from start": "goal"}
 PX_PER_CELL = 12
-FLOOR_Z = 0.004  # just above the floor grid, under the start and goal markers
+FLOOR_Z = 0.001  # between the floor grid (z = -0.001) and the start and goal markers
 FAST_GOAL = np.array([0, 105, 40], dtype=np.float32)
 SLOW_GOAL = np.array([190, 238, 170], dtype=np.float32)
 COLORS = {StressMap.CODES["collision"]: (215, 48, 39), StressMap.CODES["timeout"]: (245, 170, 30)}
