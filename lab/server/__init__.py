@@ -3,6 +3,7 @@ metrics and evaluation. The UI, the CLI and `lab tune` use only the names export
 (docs/INTERFACES.md). Knows nothing of viser.
 """
 
+from lab.server.background import LatestOnly
 from lab.server.checkpoint import (
     StochasticPolicy,
     checkpoint_config,
@@ -13,6 +14,7 @@ from lab.server.checkpoint import (
 from lab.server.config import ConfigError, ExperimentConfig, load_config
 from lab.server.evaluate import SPIN_TURNS, EvalResult, evaluate
 from lab.server.export import export_onnx
+from lab.server.fan import Fan, sampling_policy, trajectory_fan
 from lab.server.jobs import Job, JobManager
 from lab.server.metrics_io import MetricTail
 from lab.server.plotting import plot_runs
@@ -25,6 +27,7 @@ from lab.server.policies import (
 )
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
 from lab.server.runs import Run, create_run, create_runs, find_runs, list_runs, sanitize_name
+from lab.server.stress import GridSpec, Rollouts, StressMap, goal_map, rollouts, stress_map
 from lab.server.training import train_config, train_run
 
 __all__ = [
@@ -32,13 +35,18 @@ __all__ = [
     "ConfigError",
     "EvalResult",
     "ExperimentConfig",
+    "Fan",
+    "GridSpec",
     "Job",
     "JobManager",
+    "LatestOnly",
     "MetricTail",
     "Progress",
+    "Rollouts",
     "Run",
     "ShippedPolicy",
     "StochasticPolicy",
+    "StressMap",
     "TrainHooks",
     "TrainResult",
     "TrainingDiverged",
@@ -49,16 +57,21 @@ __all__ = [
     "evaluate",
     "export_onnx",
     "find_runs",
+    "goal_map",
     "list_runs",
     "load_checkpoint",
     "load_config",
     "load_policy",
     "plot_runs",
     "resolve_policy",
+    "rollouts",
+    "sampling_policy",
     "sanitize_name",
     "shipped_policies",
     "shipped_policy",
+    "stress_map",
     "train_config",
     "train_run",
     "trained_world",
+    "trajectory_fan",
 ]

@@ -12,6 +12,7 @@ around it to have its truncations reported as "timeout" too.
 from gymnasium.envs.registration import register, registry
 
 from lab.sim.env import NavEnv, TimeoutOutcome
+from lab.sim.episodes import free_points
 from lab.sim.lidar import LidarSpec
 from lab.sim.observation import GOAL_RANGE, OBS_VERSION, OBS_VERSIONS, ObservationSpec
 from lab.sim.planning import shortest_path_length
@@ -67,6 +68,7 @@ __all__ = [
     "World",
     "WorldError",
     "extent",
+    "free_points",
     "obstacle_from_dict",
     "shortest_path_length",
 ]

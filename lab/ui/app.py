@@ -10,7 +10,9 @@ the walls, and the world asks it before every edit whether that robot still fits
 start and goal (an edit that leaves it no room is refused, as is a checkpoint whose robot does
 not fit: lab/ui/playback.py). Training runs only in worker processes started by lab.server's
 ``JobManager``; a poller thread here reads progress, metric rows and new checkpoints a few
-times per second (``POLL_HZ``), never per training step.
+times per second (``POLL_HZ``), never per training step. The Stress tab's stress map and
+trajectory fan and the inspector's charts compute in background threads of their own
+(lab.server's ``LatestOnly``: debounced, the newest request wins), so playback stays smooth.
 
 **Several tabs.** viser's scene and GUI are global, and the lab keeps it that way: every tab
 shows the same world, the same selection and gizmo, the same robot and the same panels; an edit,
@@ -37,10 +39,13 @@ from lab.server import shipped_policy as shipped_policy_named
 from lab.sim import World
 from lab.ui.checkpoints import CheckpointPanel
 from lab.ui.editor import Editor
+from lab.ui.fan_panel import FanPanel
+from lab.ui.inspector import InspectorPanel
 from lab.ui.playback import Frame, Player
 from lab.ui.playback_panel import PlaybackPanel
 from lab.ui.plots import Curves
 from lab.ui.scene import SceneView
+from lab.ui.stress_panel import StressPanel
 from lab.ui.training_panel import TrainingPanel
 from lab.ui.world_doc import WorldDoc
 
@@ -98,6 +103,7 @@ class LabApp:
         with tabs.add_tab("Play", viser.Icon.ROBOT):
             self.policy = CheckpointPanel(server, self.player, self.doc, shipped_policy)
             self.playback = PlaybackPanel(server, self.player, self.view)
+            self.inspector = InspectorPanel(server, self.player)
         with tabs.add_tab("Edit", viser.Icon.EDIT):
             self.editor = Editor(
                 server,
@@ -106,6 +112,11 @@ class LabApp:
                 worlds_dir=Path("worlds"),
                 robot_radius=lambda: self.player.robot_radius,
             )
+        with tabs.add_tab("Stress", viser.Icon.MAP):
+            self.stress = StressPanel(
+                server, self.player, self.doc, busy=lambda: self.editor.armed is not None
+            )
+            self.fan = FanPanel(server, self.player, self.doc, checkpoint=lambda: self.policy.path)
         with tabs.add_tab("Train", viser.Icon.BARBELL):
             self.training = TrainingPanel(
                 server, self.jobs, self.doc, self.runs_dir, on_select=self.select_run,
@@ -138,6 +149,9 @@ class LabApp:
         self._stop.set()
         if self._poller is not None:
             self._poller.join(timeout=5.0)
+        self.stress.close()
+        self.fan.close()
+        self.inspector.close()
         self.player.close()
         self.jobs.shutdown()
 
@@ -212,6 +226,9 @@ class LabApp:
         self.curves.poll()
         self.policy.poll()
         self.playback.poll()
+        self.stress.poll()
+        self.inspector.poll()
+        self.fan.poll()
 
 
 def serve(
