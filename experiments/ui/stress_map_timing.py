@@ -2,7 +2,7 @@
 
     PYTHONPATH=. .venv/bin/python experiments/ui/stress_map_timing.py [--repeats 5] [--json]
 
-The shipped policy (experiments/policies/default.pt) on `cluttered` with the thesis start/goal:
+The shipped default policy (lab/policies/cluttered.pt) on `cluttered` with the thesis start/goal:
 (1) `lab.server.stress_map` and `goal_map` at the lab's default grid (24 cells a side, square
 cells, 4 headings: 1840 episodes), wall time per call after a warm-up; (2) in a running lab
 (no browser) with the Stress tab's map on, an obstacle moved with `WorldDoc.place` until the new
@@ -22,15 +22,22 @@ from pathlib import Path
 
 import torch
 
-from lab.server import GridSpec, checkpoint_config, goal_map, load_policy, stress_map
+from lab.server import (
+    GridSpec,
+    checkpoint_config,
+    goal_map,
+    load_policy,
+    shipped_policy,
+    stress_map,
+)
 from lab.sim import World
-from lab.ui.app import SHIPPED_POLICY, LabApp
+from lab.ui.app import LabApp
 from tests.ui.helpers import make_server, wait_for
 
 
 def engine(repeats: int) -> dict[str, list[float]]:
-    policy = load_policy(SHIPPED_POLICY)
-    kwargs = checkpoint_config(SHIPPED_POLICY).env_kwargs()
+    policy = load_policy(shipped_policy("default").path)
+    kwargs = checkpoint_config(shipped_policy("default").path).env_kwargs()
     world = World.preset("cluttered")
     grid = GridSpec(nx=24, ny=25, headings=4)
     goal, start = {"x": 1.0, "y": 1.0}, {"x": -1.0, "y": 0.0, "yaw": 0.0}

@@ -15,9 +15,9 @@ import pytest
 from PIL import Image
 from playwright.sync_api import Browser, Page
 
-from lab.server import StressMap
+from lab.server import StressMap, shipped_policy
 from lab.sim import World
-from lab.ui.app import SHIPPED_POLICY, LabApp
+from lab.ui.app import LabApp
 from tests.e2e.browser import CHROMIUM, open_lab, project, settle, wait_until
 from tests.ui.helpers import make_server
 
@@ -36,7 +36,7 @@ def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LabApp]:
         server,
         World.preset("cluttered"),
         runs_dir=tmp_path_factory.mktemp("lab") / "runs",
-        shipped_policy=Path(SHIPPED_POLICY),
+        shipped_policy=shipped_policy("default").path,
     )
     app.doc.set_random_start_goal(False)
     app.start(play=False)

@@ -11,7 +11,7 @@ from lab.server import checkpoint_config, load_policy, sampling_policy, trajecto
 from lab.server.fan import jittered_starts
 from lab.sim import World
 
-SHIPPED = Path(__file__).resolve().parents[2] / "experiments/policies/default.pt"
+SHIPPED = Path(__file__).resolve().parents[2] / "lab/policies/cluttered.pt"
 START = {"x": -1.0, "y": 0.0, "yaw": 0.0}
 GOAL = {"x": 1.0, "y": 1.0}
 

@@ -20,7 +20,7 @@ from lab.server.stress import (
 )
 from lab.sim import NavEnv, World
 
-SHIPPED = Path(__file__).resolve().parents[2] / "experiments/policies/default.pt"
+SHIPPED = Path(__file__).resolve().parents[2] / "lab/policies/cluttered.pt"
 GOAL_XY = {"x": 1.0, "y": 1.0}
 
 

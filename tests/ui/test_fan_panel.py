@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lab.ui.app import SHIPPED_POLICY, LabApp
+from lab.server import shipped_policy
+from lab.ui.app import LabApp
 from lab.ui.fan_panel import PATH_COLORS, fan_segments
 from tests.ui.conftest import running_lab
 from tests.ui.helpers import Seeker, node, wait_for
@@ -16,7 +17,7 @@ from tests.ui.helpers import Seeker, node, wait_for
 
 @pytest.fixture
 def shipped_app(tmp_path: Path) -> Iterator[LabApp]:
-    with running_lab(tmp_path / "runs", SHIPPED_POLICY) as app:
+    with running_lab(tmp_path / "runs", shipped_policy("default").path) as app:
         app.start(play=False)
         app.doc.set_random_start_goal(False)
         yield app

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from lab.server import shipped_policy
 from lab.sim import ROBOTS
-from lab.ui.app import SHIPPED_POLICY, LabApp
+from lab.ui.app import LabApp
 from lab.ui.episode_gif import render_gif
 from lab.ui.inspector import chart_image, describe, scan_image
 from tests.ui.conftest import running_lab
@@ -20,7 +21,7 @@ from tests.ui.helpers import Straight, wait_for
 
 @pytest.fixture
 def shipped_app(tmp_path: Path) -> Iterator[LabApp]:
-    with running_lab(tmp_path / "runs", SHIPPED_POLICY) as app:
+    with running_lab(tmp_path / "runs", shipped_policy("default").path) as app:
         app.doc.set_random_start_goal(False)
         app.start(play=False)
         yield app

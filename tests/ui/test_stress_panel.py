@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lab.server import StressMap
-from lab.ui.app import SHIPPED_POLICY, LabApp
+from lab.server import StressMap, shipped_policy
+from lab.ui.app import LabApp
 from lab.ui.stress_panel import ALPHA, paint, summary, wedge_index
 from tests.ui.conftest import running_lab
 from tests.ui.helpers import node, wait_for
@@ -64,7 +64,7 @@ def test_paint_puts_cells_where_they_are_and_wedges_where_they_face() -> None:
 @pytest.fixture
 def shipped_app(tmp_path: Path) -> Iterator[LabApp]:
     """The lab on cluttered with the shipped policy, paused."""
-    with running_lab(tmp_path / "runs", SHIPPED_POLICY) as app:
+    with running_lab(tmp_path / "runs", shipped_policy("default").path) as app:
         app.start(play=False)
         yield app
 
