@@ -35,10 +35,12 @@ import numpy as np
 import torch
 
 from lab.algos import make_agent
+from lab.server.checkpoint import checkpoint_config
 from lab.server.config import ExperimentConfig
 from lab.server.evaluate import evaluate
+from lab.server.policies import resolve_policy
 from lab.server.recipes import DEFAULT_ALGO, recipe, world_table
-from lab.server.warm_start import warm_start
+from lab.server.warm_start import warm_start, with_source_settings
 
 log = logging.getLogger(__name__)
 
@@ -83,6 +85,8 @@ def learner_config(learner: str, world: str, init_from: str | None = None) -> Ex
     data = cfg.to_dict()
     data["world"] = world_table(world)
     if init_from is not None:
+        source = checkpoint_config(resolve_policy(init_from))
+        data = with_source_settings(data, source)
         data["train"]["init_from"] = init_from
     return ExperimentConfig.from_dict(data)
 

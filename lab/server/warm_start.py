@@ -12,39 +12,41 @@ is a new run, whose own steps count from 0.
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
-from lab.server.checkpoint import load_checkpoint
+from lab.algos import ALGORITHMS
+from lab.server.checkpoint import checkpoint_observation, load_checkpoint
 from lab.server.config import ExperimentConfig
 from lab.server.policies import resolve_policy
 
 
-def observation_spec(cfg: ExperimentConfig) -> dict[str, Any]:
-    """What each observation entry means (and the action scale it feeds back): two configs with
-    the same spec give a policy the same inputs."""
-    if cfg.is_gym:
-        return {"env.id": cfg.env.id}
-    return {
-        "robot.preset": cfg.robot.preset,
-        "robot.allow_reverse": cfg.robot.allow_reverse,
-        "lidar.beams": cfg.lidar.beams,
-        "lidar.fov": round(cfg.lidar.fov, 9),
-        "lidar.range_min": cfg.lidar.range_min,
-        "lidar.range_max": cfg.lidar.range_max,
-        "env.previous_action": cfg.env.previous_action,
-    }
+def _robot(cfg: ExperimentConfig) -> dict[str, Any]:
+    """The robot settings a policy's actions (and its previous action) are scaled by."""
+    return {"robot.preset": cfg.robot.preset, "robot.allow_reverse": cfg.robot.allow_reverse}
 
 
-def check_compatible(source: ExperimentConfig, target: ExperimentConfig, where: str) -> None:
-    """Refuse a source whose algorithm, network sizes or observation spec differ."""
+def _spec_fields(spec: Any) -> dict[str, Any]:
+    """An ObservationSpec as comparable settings (the arena diagonal is only a record)."""
+    if spec is None:
+        return {}
+    fields = {f"observation.{k}": v for k, v in dataclasses.asdict(spec).items()}
+    fields.pop("observation.arena_diagonal", None)
+    fields["observation.beams"] = len(fields.pop("observation.beam_angles"))
+    fields["observation.beam_angles"] = tuple(round(a, 6) for a in spec.beam_angles)
+    return fields
+
+
+def check_compatible(
+    source: ExperimentConfig, source_spec: Any, target: ExperimentConfig, where: str
+) -> None:
+    """Refuse a source whose algorithm, network sizes, robot or observation spec differ."""
     if source.algo.name != target.algo.name:
         raise ValueError(
             f"train.init_from: {where} was trained by {source.algo.name}, this run uses "
             f"{target.algo.name}"
         )
-    from lab.algos import ALGORITHMS
-
     default = ALGORITHMS[target.algo.name].defaults.get("hidden")
     hidden = [tuple(c.algo.hparams.get("hidden", default)) for c in (source, target)]
     if hidden[0] != hidden[1]:
@@ -52,14 +54,41 @@ def check_compatible(source: ExperimentConfig, target: ExperimentConfig, where: 
             f"train.init_from: {where} has hidden layers {list(hidden[0])}, this run "
             f"{list(hidden[1])}"
         )
-    spec, mine = observation_spec(source), observation_spec(target)
-    if spec != mine:
-        diff = {k for k in spec.keys() | mine.keys() if spec.get(k) != mine.get(k)}
-        theirs = ", ".join(f"{k}={spec.get(k)}" for k in sorted(diff))
-        ours = ", ".join(f"{k}={mine.get(k)}" for k in sorted(diff))
+    if source.is_gym or target.is_gym:
+        theirs, mine = {"env.id": source.env.id}, {"env.id": target.env.id}
+    else:
+        theirs = {**_robot(source), **_spec_fields(source_spec)}
+        mine = {**_robot(target), **_spec_fields(target.observation_spec())}
+    diff = sorted(k for k in theirs.keys() | mine.keys() if theirs.get(k) != mine.get(k))
+    if diff:
+        shown = [k for k in diff if k != "observation.beam_angles"] or diff
+        a = ", ".join(f"{k}={theirs.get(k)}" for k in shown)
+        b = ", ".join(f"{k}={mine.get(k)}" for k in shown)
         raise ValueError(
-            f"train.init_from: observation spec differs: {where} has {theirs}; this run has {ours}"
+            f"train.init_from: observation spec differs: {where} has {a}; this run has {b}"
         )
+
+
+OBSERVATION_KEYS = {
+    "robot": None,
+    "lidar": None,
+    "env": ("obs_version", "goal_range", "previous_action"),
+}
+
+
+def with_source_settings(data: dict[str, Any], source: ExperimentConfig) -> dict[str, Any]:
+    """Config tables `data` (TOML layout) with what a run needs to take `source`'s weights:
+    its algorithm table (name and network), robot, LiDAR and observation settings."""
+    src = source.to_dict()
+    out = {**data, "algo": dict(src["algo"])}
+    for table, keys in OBSERVATION_KEYS.items():
+        if keys is None:
+            out[table] = dict(src[table])
+        else:
+            env = dict(out.get(table, {}))
+            env.update({k: src[table][k] for k in keys if k in src[table]})
+            out[table] = env
+    return out
 
 
 def source_of(cfg: ExperimentConfig, runs_dir: str | Path) -> Path:
@@ -74,7 +103,8 @@ def check_init_from(cfg: ExperimentConfig, runs_dir: str | Path) -> dict[str, An
     """The checkpoint `cfg` starts from, refused (ValueError) unless `cfg` can take it."""
     path = source_of(cfg, runs_dir)
     state = load_checkpoint(path)
-    check_compatible(ExperimentConfig.from_dict(state["config"]), cfg, str(path))
+    source = ExperimentConfig.from_dict(state["config"], stored=True)
+    check_compatible(source, checkpoint_observation(path), cfg, str(path))
     return state
 
 

@@ -31,6 +31,7 @@ from lab.algos import ALGORITHMS
 from lab.server import ExperimentConfig, Job, JobManager, Run, list_runs
 from lab.server.checkpoint import checkpoint_config
 from lab.server.recipes import ALGOS, DEFAULT_ALGO, expected_time, recipe_dict
+from lab.server.warm_start import with_source_settings
 from lab.sim import REWARD_PRESETS, REWARD_TERMS
 from lab.ui.notify import guarded, notify
 from lab.ui.world_doc import WorldDoc
@@ -118,6 +119,7 @@ class TrainingPanel:
         self._apply_algo_defaults()
         self.reward.on_update(lambda _: self._apply_preset())
         self.algo.on_update(lambda _: self._apply_algo_defaults())
+        self.start_from.on_update(guarded(server, "Start from")(self._on_start_from))
         self.start_button.on_click(guarded(server, "Start training")(self._on_start))
         self.control.on_click(guarded(server, "Run control")(self._on_control))
         self.runs.on_update(guarded(server, "Runs")(self._on_run_chosen))
@@ -160,10 +162,10 @@ class TrainingPanel:
         data = recipe_dict(self.algo.value)
         source = self._source()
         if source is not None:
-            src = checkpoint_config(source).to_dict()
-            data["algo"] = src["algo"]
-            for table in ("robot", "lidar"):
-                data[table] = src[table]
+            data = with_source_settings(data, checkpoint_config(source))
+        else:
+            env = data.setdefault("env", {})
+            env["previous_action"] = bool(self.previous_action.value)
         algo = data["algo"]["name"]
         hparams = dict(data["algo"])
         lr_key = _hparam_key(algo, "learning_rate", "lr")
@@ -190,22 +192,24 @@ class TrainingPanel:
         weights = {
             t: float(s.value) for t, s in self.weights.items() if s.value != preset.get(t, 0.0)
         }
-        env = dict(data.get("env", {}))
-        env["previous_action"] = (
-            src["env"].get("previous_action", True) if source is not None
-            else bool(self.previous_action.value)
-        )  # fmt: skip
         return ExperimentConfig.from_dict(
             {
                 **data,
                 "name": f"{algo}-{self._doc.world.name}",
                 "world": {"inline": self._doc.data},
-                "env": env,
                 "reward": {"preset": self.reward.value, "weights": weights},
                 "algo": hparams,
                 "train": train,
             }
         )
+
+    def _on_start_from(self, _: Any) -> None:
+        """A policy's weights need its algorithm: the form switches to it (and its recipe)."""
+        source = self._source()
+        if source is not None:
+            algo = checkpoint_config(source).algo.name
+            if algo != self.algo.value:
+                self.algo.value = algo
 
     def _source(self) -> Path | None:
         """The checkpoint "Start from" names (None: scratch); ValueError if there is none."""

@@ -81,7 +81,9 @@ def test_init_from_starts_from_exactly_the_source_weights(tmp_path, tiny_dict, a
 def test_init_from_refuses_a_mismatch_naming_both_specs_before_a_folder_exists(tmp_path, tiny_dict):
     source = train_config(_cfg(tiny_dict), runs_dir=tmp_path).run
     tiny_dict["lidar"] = {"beams": 24}
-    with pytest.raises(ValueError, match=r"lidar.beams=36; this run has lidar.beams=24"):
+    with pytest.raises(
+        ValueError, match=r"observation.beams=36; this run has observation.beams=24"
+    ):
         create_run(_cfg(tiny_dict, init_from=source.id), runs_dir=tmp_path, name="other")
     assert not (tmp_path / "other").exists()
     tiny_dict.pop("lidar")

@@ -166,12 +166,13 @@ def test_stop_at_success_and_start_from_reach_the_config(tmp_path: Path) -> None
         t.stop_at.value = 0.8
         assert t.build_config().train.stop_at_success == 0.8
         t.start_from.value = "shipped policy"
-        cfg = t.build_config()
         source = checkpoint_config(shipped)
+        assert t.algo.value == source.algo.name  # the form follows the policy's algorithm
+        cfg = t.build_config()
         assert cfg.train.init_from == str(shipped)
         assert cfg.algo.name == source.algo.name  # its weights need its algorithm and network
         assert cfg.algo.hparams["hidden"] == source.algo.hparams["hidden"]
-        assert cfg.lidar == source.lidar
+        assert cfg.lidar == source.lidar and cfg.observation_spec() == source.observation_spec()
         t.start_from.value = "selected checkpoint"  # what drives on the Play tab: shipped
         assert t.build_config().train.init_from == str(app.policy.path) == str(shipped)
         t.start_from.value = "shipped policy"
