@@ -105,7 +105,8 @@ def _add_tune(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--objective",
         help="metric: success_rate (default; mean_return for a Gymnasium env), spl, "
-        "mean_return, collision_rate, timeout_rate",
+        "mean_return, collision_rate, timeout_rate, time_to_success (training seconds to "
+        "train.stop_at_success, default 0.9)",
     )
     p.add_argument("--startup-trials", type=int, default=5, help="random trials before TPE/pruning")
     p.add_argument("--runs-dir", default="runs", help="where trial run folders go")
