@@ -3,7 +3,8 @@
 Each subcommand is a pair of functions: ``_add_<name>(subparsers)`` declares its arguments and
 ``_run_<name>(args)`` calls into the package. Errors the user can fix (bad paths, bad configs,
 bad flags) are raised as ``ValueError``/``FileNotFoundError`` by the engine and printed as one
-clear line with exit code 2, never as a bare traceback.
+clear line with exit code 2, never as a bare traceback; so is any other ``OSError`` (a full disk
+during training: the run's status says "failed", the message says why).
 
 `lab train` and `lab tune` treat SIGTERM (``kill``, a scheduler's stop) like Ctrl-C
 (:mod:`lab.server.signals`): the run is marked "interrupted" with its metric files flushed (a
@@ -229,6 +230,8 @@ def _add_serve(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=8080, help="port (default 8080; next free if taken)")
     p.add_argument("--world", default="cluttered", help="preset name or world JSON file")
     p.add_argument("--runs", default="runs", help="runs folder (default runs/)")
+    p.add_argument("--token", help="token the browser must present (default: a random one "
+                   "off loopback, none on it); the printed URL carries it")  # fmt: skip
 
 
 def _run_serve(args: argparse.Namespace) -> int:
@@ -240,6 +243,7 @@ def _run_serve(args: argparse.Namespace) -> int:
         args.world,
         args.runs,
         announce=lambda url: print(f"Mapless Lab: open {url}  (Ctrl-C stops)", flush=True),
+        token=args.token,
     )
     return 0
 
@@ -297,7 +301,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     _, run = COMMANDS[args.command]
     try:
         return run(args)
-    except (ValueError, FileNotFoundError, NotADirectoryError, PermissionError) as err:
+    except (ValueError, OSError) as err:  # OSError: a missing file, a full disk, a refused port
         print(f"lab {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as stop:

@@ -36,7 +36,7 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
         raise FileNotFoundError(f"checkpoint not found: {path}")
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError) as err:
+    except Exception as err:  # any bytes at all: an unpickler fails in many ways (IndexError...)
         raise ValueError(_load_error(path, err)) from None
     if not isinstance(state, dict) or any(k not in state for k in _REQUIRED):
         raise ValueError(f"{path}: not a Mapless Lab checkpoint (missing keys)")
@@ -51,6 +51,8 @@ def _load_error(path: Path, err: Exception) -> str:
     """One line for a failed load. A file that needs more than the weights-only unpickler (a
     pickled object whose loading would call some function) is refused as such, naming what it
     asked for, instead of passing on torch's advice to retry with weights_only=False."""
+    if not isinstance(err, pickle.UnpicklingError | RuntimeError | EOFError | ValueError):
+        return f"{path}: not a readable checkpoint (not a torch checkpoint file)"
     lines = [line.strip() for line in str(err).splitlines() if line.strip()]
     if not lines:
         return f"{path}: not a readable checkpoint ({type(err).__name__})"

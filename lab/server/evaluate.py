@@ -102,11 +102,11 @@ def resolve_worlds(worlds: Any) -> list:
             files = sorted(Path(item).glob("*.json"))
             if not files:
                 raise FileNotFoundError(f"no world files (*.json) in folder {item}")
-            out.extend(World.from_json(f) for f in files)
+            out.extend(_world_file(f) for f in files)
         elif isinstance(item, str | Path) and (str(item).endswith(".json") or Path(item).exists()):
             if not Path(item).is_file():
                 raise FileNotFoundError(f"world file not found: {item}")
-            out.append(World.from_json(Path(item)))
+            out.append(_world_file(Path(item)))
         elif isinstance(item, str):
             if item not in World.presets():
                 raise ValueError(
@@ -119,6 +119,16 @@ def resolve_worlds(worlds: Any) -> list:
     if not out:
         raise ValueError("no evaluation worlds given")
     return out
+
+
+def _world_file(path: Path):
+    """The world in JSON file ``path``; its error names the file (one of a folder's many)."""
+    from lab.sim import World, WorldError
+
+    try:
+        return World.from_json(path)
+    except WorldError as err:
+        raise WorldError(f"{path}: {err}") from None
 
 
 class _SpinTracker:

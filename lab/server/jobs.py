@@ -26,6 +26,7 @@ from typing import Any
 
 from lab.server.config import ExperimentConfig
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged
+from lab.server.run_lock import RunLocked, hold_run_lock
 from lab.server.runs import Run, create_run, create_runs
 
 log = logging.getLogger(__name__)
@@ -112,6 +113,8 @@ def _worker(run_path: str, resume: bool, q: Any, pause: Any, stop: Any, parent: 
                                 "wall_s": res.wall_s}))  # fmt: skip
     except TrainingDiverged as err:
         q.put(("diverged", run_id, str(err)))
+    except RunLocked as err:  # another process trains it: its status is that process's to write
+        q.put(("failed", run_id, str(err)))
     except BaseException:
         text = traceback.format_exc()
         Run(run_path).write_status(status="failed", error=text)
@@ -160,6 +163,8 @@ class JobManager:
         return self._launch(run, resume=True)
 
     def _launch(self, run: Run, resume: bool) -> Job:
+        with hold_run_lock(run.path):  # refuse at once a run another process trains (RunLocked)
+            pass
         pause, stop = self._ctx.Event(), self._ctx.Event()
         proc = self._ctx.Process(
             target=_worker,

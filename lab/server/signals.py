@@ -38,3 +38,43 @@ def sigterm_interrupts() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+#: prctl option asking Linux to signal this process when its parent thread exits.
+_PR_SET_PDEATHSIG = 1
+#: How often the portable watchdog checks that the parent is still there (s).
+WATCHDOG_S = 1.0
+
+
+def exit_with_parent(parent_pid: int) -> None:
+    """Send this process a SIGTERM when process ``parent_pid`` (its parent) dies, however it
+    dies (kill -9 included), so a worker never outlives the command that started it: under
+    `sigterm_interrupts` it then stops as on ``kill`` (a tuning trial failed, its run
+    "interrupted", the trial re-queued by the study's usual path).
+
+    Linux: ``prctl(PR_SET_PDEATHSIG, SIGTERM)``, checked once against a parent that died before
+    the call. Elsewhere (or if prctl fails): a daemon thread that polls ``os.getppid()`` every
+    `WATCHDOG_S` seconds (an orphan is re-parented, so its parent pid changes)."""
+    import ctypes
+    import ctypes.util
+    import os
+    import sys
+
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+            if libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) == 0:
+                if os.getppid() != parent_pid:  # the parent died before prctl took hold
+                    os.kill(os.getpid(), signal.SIGTERM)
+                return
+        except OSError:
+            pass
+
+    def watch() -> None:
+        import time
+
+        while os.getppid() == parent_pid:
+            time.sleep(WATCHDOG_S)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="lab-parent-watchdog", daemon=True).start()

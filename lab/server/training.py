@@ -17,7 +17,6 @@ agent refills its buffer from scratch, which changes — but does not break — 
 from __future__ import annotations
 
 import logging
-import os
 import time
 from pathlib import Path
 from typing import Any
@@ -31,7 +30,8 @@ from lab.server.fsio import atomic_copy, remove_temp_files
 from lab.server.metrics_io import EVAL_COLUMNS, CsvLog, eval_rank, truncate_after
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
 from lab.server.recorder import Recorder
-from lab.server.runs import LIVE_STATUSES, Run, create_run
+from lab.server.run_lock import hold_run_lock
+from lab.server.runs import Run, create_run
 
 log = logging.getLogger(__name__)
 
@@ -64,9 +64,6 @@ class _Trainer:
     def setup(self, resume: bool) -> None:
         from lab.algos import make_agent
 
-        owner = self.run.status()
-        if owner.get("status") in LIVE_STATUSES and owner.get("pid") != os.getpid():
-            raise ValueError(f"run {self.run.id} is being trained by process {owner.get('pid')}")
         ckpt = self._latest_state() if resume else None
         if not resume and (self.run.checkpoints() or self.run.episodes().shape[0]):
             raise ValueError(f"run {self.run.id} already has progress; resume it instead")
@@ -319,12 +316,15 @@ def train_run(
     """Train `run` in this process until its budget, a stop, or on_eval returning False.
 
     resume=True continues from the latest checkpoint (or starts over when there is none).
-    Raises TrainingDiverged on a NaN/inf loss (the run's status becomes "diverged").
+    Raises TrainingDiverged on a NaN/inf loss (the run's status becomes "diverged"), and
+    RunLocked (a ValueError), before reading or writing anything, when another process is
+    training the run (lab.server.run_lock).
     """
     run = run if isinstance(run, Run) else Run(run)
-    trainer = _Trainer(run, hooks or TrainHooks())
-    trainer.setup(resume)
-    return trainer.train()
+    with hold_run_lock(run.path):
+        trainer = _Trainer(run, hooks or TrainHooks())
+        trainer.setup(resume)
+        return trainer.train()
 
 
 def train_config(

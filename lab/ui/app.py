@@ -35,6 +35,7 @@ import viser
 import lab
 from lab.server import JobManager, Run, list_runs
 from lab.sim import World
+from lab.ui.access import lab_server, make_guard
 from lab.ui.checkpoints import CheckpointPanel
 from lab.ui.editor import Editor
 from lab.ui.playback import Frame, Player
@@ -213,13 +214,28 @@ def serve(
     world: str = "cluttered",
     runs_dir: str | Path = "runs",
     announce: Callable[[str], None] | None = None,
+    token: str | None = None,
 ) -> None:
-    """Run the lab until Ctrl-C (or SIGTERM), then stop playback and every worker cleanly."""
+    """Run the lab until Ctrl-C (or SIGTERM), then stop playback and every worker cleanly.
+    Off loopback it needs a token (``token``, else a random one; lab/ui/access.py): the
+    announced URL carries it, and a warning says who can reach the lab."""
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+        raise ValueError(f"port: must be an integer in 0..65535 (0: any free port), got {port}")
     start_world = load_world(world)
-    server = viser.ViserServer(host=host, port=port, label="Mapless Lab", verbose=False)
+    guard = make_guard(host, token)
+    server = lab_server(host, port, guard, label="Mapless Lab", verbose=False)
     app = LabApp(server, start_world, runs_dir=runs_dir)
     app.start()
     url = f"http://{host}:{server.get_port()}"
+    if guard.token is not None:
+        url += f"/?token={guard.token}"
+    if not guard.loopback:
+        log.warning(
+            "Mapless Lab listens on %s, beyond this machine: whoever has the token can train, "
+            "write under %s and worlds/ (use --host 127.0.0.1 to keep it local)",
+            host,
+            runs_dir,
+        )
     log.info("Mapless Lab at %s", url)
     if announce is not None:
         announce(url)

@@ -15,12 +15,16 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from typing import Any
+from urllib.parse import urlsplit
 
 import msgspec
 import viser
 import zstandard
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
+
+#: `WireClient`'s default Origin: the lab's own address, what its page sends.
+SAME_ORIGIN = "same origin"
 
 #: A browser's first message: where its camera is (viser counts the page connected from it).
 CAMERA = {
@@ -49,10 +53,19 @@ class WireClient:
     """One page's worth of lab state, read from the websocket; `set` and `click` act like a
     user (a GUI update message, exactly what the browser sends)."""
 
-    def __init__(self, url: str) -> None:
+    def __init__(self, url: str, origin: str | None = SAME_ORIGIN) -> None:
+        """Connect to the lab at ``url`` (``http://host:port``, with ``/?token=...`` when it
+        needs one) sending ``origin`` as the Origin header: by default the lab's own, as its
+        page would; None sends none."""
         ws_url = url.replace("http://", "ws://", 1)
+        if origin == SAME_ORIGIN:
+            parts = urlsplit(url)
+            origin = f"{parts.scheme}://{parts.netloc}"
         self._ws: ClientConnection = connect(
-            ws_url, subprotocols=[f"viser-v{viser.__version__}"], max_size=None
+            ws_url,
+            subprotocols=[f"viser-v{viser.__version__}"],
+            max_size=None,
+            origin=origin,
         )
         self.gui: dict[str, dict[str, Any]] = {}  # uuid -> type, props, value
         self.positions: dict[str, tuple[float, ...]] = {}  # scene node name -> latest position

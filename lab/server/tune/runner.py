@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing as mp
+import os
 import signal
 import sys
 import time
@@ -29,7 +30,7 @@ from pathlib import Path
 import optuna
 from optuna.storages import RDBStorage
 
-from lab.server.signals import Terminated, sigterm_interrupts
+from lab.server.signals import Terminated, exit_with_parent, sigterm_interrupts
 from lab.server.tune.experiment import TuneExperiment, load_experiment
 from lab.server.tune.objective import (
     TrialObjective,
@@ -225,7 +226,11 @@ def _run_workers(
     ctx = mp.get_context("spawn")
     level = logging.getLogger().level
     workers = [
-        ctx.Process(target=_worker_main, args=(settings, command, i, level), name=f"lab-tune-{i}")
+        ctx.Process(
+            target=_worker_main,
+            args=(settings, command, i, level, os.getpid()),
+            name=f"lab-tune-{i}",
+        )
         for i in range(settings.jobs)
     ]
     for w in workers:
@@ -260,13 +265,17 @@ def _run_workers(
         log.warning("worker(s) %s exited abnormally", ", ".join(crashed))
 
 
-def _worker_main(settings: TuneSettings, command: _Command, index: int, log_level: int) -> None:
+def _worker_main(
+    settings: TuneSettings, command: _Command, index: int, log_level: int, parent: int
+) -> None:
     """Entry point of a worker process: logging like the parent's, Optuna's per-trial
-    messages left to the parent's progress reports."""
+    messages left to the parent's progress reports. The worker stops (its trial failed, as on
+    SIGTERM) when its parent dies, even by kill -9: it never trains on as an orphan."""
     logging.basicConfig(level=log_level, format="%(levelname)s %(name)s: %(message)s")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
         with sigterm_interrupts():
+            exit_with_parent(parent)
             run_worker(settings, command, index)
     except KeyboardInterrupt as stop:  # the trial is failed and its run interrupted by now
         sys.exit(128 + signal.SIGTERM if isinstance(stop, Terminated) else 130)

@@ -168,7 +168,10 @@ def open_study(
 
 def load_study(name: str, storage: str) -> optuna.Study:
     """Load an existing study (for reports); a missing one is a ValueError listing the
-    studies that the storage does hold."""
+    studies that the storage does hold. A SQLite file that does not exist is not created."""
+    sqlite_file = storage.startswith("sqlite:///") and storage != "sqlite:///:memory:"
+    if sqlite_file and not Path(storage.removeprefix("sqlite:///")).is_file():
+        raise ValueError(f"--study {name!r}: no such study ({storage}: no such file)")
     store = make_storage(storage)
     names = optuna.get_all_study_names(store)
     if name not in names:
