@@ -17,6 +17,16 @@ Format version 1 (presets, files, the UI editor and eval sets all use it)::
 ``start``/``goal`` may be omitted or null: each episode then samples them. ``procedural: true``
 (the ``random`` preset) asks the env for a fresh seeded layout every episode; its ``obstacles``
 are one example layout.
+
+Limits, checked by validation (a `WorldError` names the limit): each arena side at most
+`MAX_ARENA_SIDE` m; at most `MAX_OBSTACLES` obstacles with at most `MAX_VERTICES` vertices in
+all (a box 4, a wall 2 — 4 when thick —, a polygon its points, a circle `CIRCLE_VERTICES`);
+every obstacle within `MAX_REACH` m of the origin on each axis and overlapping the arena;
+speeds at most `MAX_SPEED` m/s; the start and the goal apart. They bound what a world can cost:
+the distance field is at most (20 m / 5 cm)² = 160,000 cells, and the shortest-path planner
+(lab/sim/planning.py) at most a few thousand nodes — its worst valid world, 22 boxes and a
+walled-in goal it must give up on on a 20 m arena, plans in about 1 s and 0.2 GB
+(tests/sim/test_world_limits.py holds it to its bound). The presets use a fraction of this.
 """
 
 from __future__ import annotations
@@ -43,6 +53,12 @@ from lab.sim.shapes import (
 )
 
 FORMAT_VERSION = 1
+MAX_ARENA_SIDE = 20.0  # m, the arena's width and height
+MAX_OBSTACLES = 50
+MAX_VERTICES = 96  # all obstacles together
+CIRCLE_VERTICES = 4  # what a circle counts towards MAX_VERTICES (the planner rings it)
+MAX_REACH = 20.0  # m: every obstacle within |x|, |y| <= MAX_REACH
+MAX_SPEED = 5.0  # m/s, a moving obstacle's speed
 _PRESETS = ("empty", "cluttered", "escape", "random", "moving")
 _ALLOWED_KEYS = {"version", "name", "arena", "obstacles", "start", "goal", "procedural"}
 
@@ -62,7 +78,9 @@ class World:
         self.validate()
 
     def validate(self) -> None:
-        """Check what a shape cannot check alone: start, goal and movers inside the arena."""
+        """Check what a shape cannot check alone: the limits (module docstring), start, goal and
+        movers inside the arena, every obstacle overlapping it, start and goal apart."""
+        self._check_limits()
         if self.start is not None and not self.arena.contains(self.start.x, self.start.y):
             raise WorldError(
                 f"start: ({self.start.x:g}, {self.start.y:g}) is outside the arena "
@@ -73,16 +91,55 @@ class World:
                 f"goal: ({self.goal.x:g}, {self.goal.y:g}) is outside the arena "
                 f"(|x| <= {self.arena.width / 2:g}, |y| <= {self.arena.height / 2:g})"
             )
+        if (
+            self.start is not None
+            and self.goal is not None
+            and math.hypot(self.goal.x - self.start.x, self.goal.y - self.start.y) < 1e-6
+        ):
+            raise WorldError(
+                f"goal: must differ from the start (both at ({self.goal.x:g}, {self.goal.y:g}))"
+            )
         hw, hh = self.arena.width / 2, self.arena.height / 2
         for i, ob in enumerate(self.obstacles):
+            x0, y0, x1, y1 = extent(ob)
+            if x0 >= hw or x1 <= -hw or y0 >= hh or y1 <= -hh:
+                raise WorldError(
+                    f"obstacles[{i}]: lies entirely outside the arena "
+                    f"(|x| <= {hw:g}, |y| <= {hh:g})"
+                )
             if ob.velocity is None:
                 continue
-            x0, y0, x1, y1 = extent(ob)
             if x0 < -hw or x1 > hw or y0 < -hh or y1 > hh:
                 raise WorldError(
                     f"obstacles[{i}]: a moving obstacle must start fully inside "
                     f"the arena (|x| <= {hw:g}, |y| <= {hh:g})"
                 )
+
+    def _check_limits(self) -> None:
+        for key in ("width", "height"):
+            side = getattr(self.arena, key)
+            if side > MAX_ARENA_SIDE:
+                raise WorldError(f"arena.{key}: must be <= {MAX_ARENA_SIDE:g} m, got {side:g}")
+        _check_count(len(self.obstacles))
+        total = 0
+        for i, ob in enumerate(self.obstacles):
+            total += CIRCLE_VERTICES if isinstance(ob, Circle) else len(ob.vertices())
+            x0, y0, x1, y1 = extent(ob)
+            if min(x0, y0) < -MAX_REACH or max(x1, y1) > MAX_REACH:
+                raise WorldError(
+                    f"obstacles[{i}]: must lie within |x|, |y| <= {MAX_REACH:g} m "
+                    f"(reaches {max(-x0, -y0, x1, y1):g})"
+                )
+            if ob.velocity is not None and math.hypot(*ob.velocity) > MAX_SPEED:
+                raise WorldError(
+                    f"obstacles[{i}].velocity: speed must be <= {MAX_SPEED:g} m/s, "
+                    f"got {math.hypot(*ob.velocity):g}"
+                )
+        if total > MAX_VERTICES:
+            raise WorldError(
+                f"obstacles: at most {MAX_VERTICES} vertices in all (a box 4, a wall 2 or 4, "
+                f"a circle {CIRCLE_VERTICES}, a polygon its points), got {total}"
+            )
 
     @property
     def moving(self) -> bool:
@@ -105,6 +162,7 @@ class World:
         obstacles = d.get("obstacles", [])
         if not isinstance(obstacles, list):
             raise WorldError("obstacles: must be a list")
+        _check_count(len(obstacles))  # before parsing them: a huge list costs nothing
         name = d.get("name", "world")
         if not isinstance(name, str):
             raise WorldError(f"name: must be a string, got {name!r}")
@@ -178,6 +236,11 @@ class World:
     def regenerate(self, rng: np.random.Generator) -> World:
         """A copy with a fresh random layout of circles and boxes (for procedural worlds)."""
         return replace(self, obstacles=random_layout(self.arena, rng))
+
+
+def _check_count(n: int) -> None:
+    if n > MAX_OBSTACLES:
+        raise WorldError(f"obstacles: at most {MAX_OBSTACLES} obstacles, got {n}")
 
 
 def random_layout(arena: Arena, rng: np.random.Generator, gap: float = 0.45) -> list[Obstacle]:

@@ -7,7 +7,7 @@ from importlib import resources
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from lab.sim import Arena, Box, Circle, Point, Polygon, Pose, Segment, World, WorldError
@@ -65,6 +65,7 @@ obstacle = st.one_of(
     goal=st.none() | st.builds(Point, coord, coord),
 )
 def test_json_round_trip(obstacles: list, start: Pose | None, goal: Point | None) -> None:
+    assume(start is None or goal is None or (start.x, start.y) != (goal.x, goal.y))  # refused
     world = World(Arena(3.7, 3.85), obstacles, start, goal, name="w")
     assert World.from_json(world.to_json()) == world
     assert World.from_dict(json.loads(json.dumps(world.to_dict()))) == world
