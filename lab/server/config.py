@@ -44,6 +44,7 @@ from lab.server.gym_env import (
 )
 from lab.server.hparam_checks import check_hparam
 from lab.server.toml_io import dumps_toml
+from lab.server.trainable import check_schedule
 
 
 def read_toml(path: Path) -> dict[str, Any]:
@@ -87,6 +88,7 @@ class ExperimentConfig(Section):
             cfg._resolve_paths(Path(base_dir) if base_dir is not None else Path.cwd())
             cfg._check_against_sim()
         cfg._check_against_algos()
+        check_schedule(cfg)  # a combination under which no update would ever run
         return cfg
 
     @classmethod

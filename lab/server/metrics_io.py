@@ -4,13 +4,21 @@ and incremental reading.
 Writers buffer rows and append them, formatted by pandas, in one `write` at flush points (never
 per training step). Readers only consume complete lines: a row being written stays invisible.
 A resume drops rows past the checkpoint with an atomic rewrite (`truncate_after`).
+
+Readers validate every row against `RULES` (type and range per known column; any other column,
+a logged loss, must be a number or empty; ``outcome`` one of `OUTCOMES`) and skip a row that
+breaks one — a junk line appended by hand, a torn edit — with a warning naming the file, the
+column and the value, so that no reader (``lab runs``, the UI's curves, best.pt's ranking)
+reports a success rate of 3.0.
 """
 
 from __future__ import annotations
 
 import io
+import logging
 import math
 import os
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +39,29 @@ EVAL_JSON_KEYS = (
 )
 EVAL_COLUMNS = ["step", *EVAL_JSON_KEYS, "spins"]
 TRAIN_BASE_COLUMNS = ["step", "time_s", "steps_per_s"]
+
+log = logging.getLogger(__name__)
+
+_INF = math.inf
+#: column -> (integer, low, high, required): the values a metric file may hold. Rates and the
+#: navigation metrics may be empty (NaN: a Gymnasium env has none).
+RULES: dict[str, tuple[bool, float, float, bool]] = {
+    "step": (True, 0, _INF, True),
+    "env": (True, 0, _INF, True),
+    "return": (False, -_INF, _INF, True),
+    "length": (True, 0, _INF, True),
+    "episodes": (True, 1, _INF, True),
+    "success_rate": (False, 0.0, 1.0, False),
+    "collision_rate": (False, 0.0, 1.0, False),
+    "timeout_rate": (False, 0.0, 1.0, False),
+    "spl": (False, 0.0, 1.0, False),
+    "mean_return": (False, -_INF, _INF, True),
+    "mean_time_to_goal_s": (False, 0.0, _INF, False),
+    "spins": (True, 0, _INF, False),
+    "time_s": (False, 0.0, _INF, True),
+    "steps_per_s": (False, 0.0, _INF, True),
+}
+OUTCOMES = ("goal", "collision", "timeout", "terminated")
 
 
 def eval_rank(row: dict[str, Any]) -> tuple[float, float]:
@@ -166,8 +197,46 @@ class MetricTail:
             self._columns = self._header.decode().rstrip("\n").split(",")
         if not chunk:
             return pd.DataFrame(columns=self._columns)
-        return pd.read_csv(io.BytesIO(self._header + chunk))
+        return valid_rows(self.path, self._header + chunk)
 
     def _restart(self) -> None:
         self.rewound = True
         self._header, self._offset, self._inode = None, 0, None
+
+
+def valid_rows(path: Path, data: bytes) -> pd.DataFrame:
+    """The rows of CSV ``data`` (header first) that keep `RULES`, numeric columns as numbers;
+    the others are skipped with one warning naming ``path``, the first bad column and value."""
+    with warnings.catch_warnings(record=True) as caught:  # a line with too many fields
+        warnings.simplefilter("always", pd.errors.ParserWarning)
+        frame = pd.read_csv(io.BytesIO(data), dtype=str, keep_default_na=False, on_bad_lines="warn")
+    long_lines = [str(w.message).strip() for w in caught if w.category is pd.errors.ParserWarning]
+    bad = [line.splitlines()[0] for line in long_lines]
+    keep = pd.Series(True, index=frame.index)
+    out: dict[str, pd.Series] = {}
+    for col in frame.columns:
+        text = frame[col].str.strip()
+        if col == "outcome":
+            ok = text.isin(OUTCOMES)
+            out[col] = text
+        else:
+            values = pd.to_numeric(text, errors="coerce")
+            integer, low, high, required = RULES.get(col, (False, -_INF, _INF, False))
+            empty = text == ""
+            ok = values.notna() & (values >= low) & (values <= high)
+            if integer:
+                ok &= values == values.round()
+            if not required:
+                ok |= empty
+            out[col] = values
+        for i in frame.index[keep & ~ok][:1]:
+            bad.append(f"{col} = {frame[col][i]!r}")
+        keep &= ok
+    if bad:
+        skipped = int((~keep).sum()) + len(long_lines)
+        log.warning("%s: skipped %d malformed row(s) (first: %s)", path, skipped, bad[0])
+    result = pd.DataFrame(out, columns=list(frame.columns))[keep].reset_index(drop=True)
+    for col, (integer, *_rest) in RULES.items():
+        if integer and col in result and result[col].notna().all():
+            result[col] = result[col].astype("int64")
+    return result

@@ -28,6 +28,7 @@ from lab.server.metrics_io import (
     eval_rank,
     read_table,
 )
+from lab.server.trainable import check_memory
 
 TABLES = {"episodes": EPISODE_COLUMNS, "evals": EVAL_COLUMNS, "train": TRAIN_BASE_COLUMNS}
 LIVE_STATUSES = ("starting", "running", "paused", "stopping")
@@ -168,7 +169,9 @@ def create_run(
     runs_dir: str | Path = "runs",
     group: str | None = None,
 ) -> Run:
-    """Make a fresh run folder for `config` (seed = config.train.seed) and write its metadata."""
+    """Make a fresh run folder for `config` (seed = config.train.seed) and write its metadata;
+    a config whose agent would not fit in this machine's memory is refused first."""
+    check_memory(config)
     runs_dir = Path(runs_dir)
     runs_dir.mkdir(parents=True, exist_ok=True)
     base = sanitize_name(name or config.name or time.strftime("run-%Y%m%d-%H%M%S"))

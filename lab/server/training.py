@@ -267,6 +267,14 @@ class _Trainer:
 
     # -- driver -------------------------------------------------------------------------------
 
+    def _flush_after_error(self) -> None:
+        """Flush the metric rows after a failure; one that fails again (a full disk) is logged,
+        so that it neither hides the first error nor keeps the status from being written."""
+        try:
+            self.recorder.flush()
+        except OSError as err:
+            log.warning("%s: could not flush the metric files: %s", self.run.id, err)
+
     def train(self) -> TrainResult:
         tc = self.tc
         t0 = time.monotonic()
@@ -283,15 +291,15 @@ class _Trainer:
             self.recorder.maybe_log(step)
             self.recorder.flush()
         except TrainingDiverged as err:
-            self.recorder.flush()
+            self._flush_after_error()
             self.run.write_status(status="diverged", step=err.step, error=str(err))
             raise
         except KeyboardInterrupt:
-            self.recorder.flush()
+            self._flush_after_error()
             self.run.write_status(status="interrupted")
             raise
         except Exception as err:
-            self.recorder.flush()
+            self._flush_after_error()
             self.run.write_status(status="failed", error=f"{type(err).__name__}: {err}")
             raise
         finally:

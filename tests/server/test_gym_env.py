@@ -126,9 +126,9 @@ def load_round_trip(cfg: ExperimentConfig) -> ExperimentConfig:
 
 def test_a_navigation_config_switches_to_a_gym_env_with_one_override():
     """Its tables were defaults, not given, so `--set env.id=...` does not trip over them."""
-    nav = ExperimentConfig.from_dict({"train": {"total_steps": 500}})
+    nav = ExperimentConfig.from_dict({"train": {"total_steps": 20_000}})
     gym = nav.with_overrides({"env.id": "Pendulum-v1"})
-    assert gym.is_gym and gym.train.total_steps == 500
+    assert gym.is_gym and gym.train.total_steps == 20_000
     assert sorted(gym.to_dict()) == ["algo", "env", "train"]
     with pytest.raises(ConfigError, match=r"^world: applies to the navigation env only"):
         ExperimentConfig.from_dict({"world": {"preset": "empty"}}).with_overrides(

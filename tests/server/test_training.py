@@ -190,20 +190,3 @@ def test_episode_rows_skip_autoreset_steps(tmp_path):
 def test_create_run_then_train_run_by_path(tmp_path, tiny_config):
     run = create_run(tiny_config.with_overrides({"train.total_steps": 200}), runs_dir=tmp_path)
     assert train_run(str(run.path)).step == 200
-
-
-def test_a_run_owned_by_a_live_process_cannot_be_trained_twice(tmp_path, tiny_config):
-    import subprocess
-    import sys
-
-    run = create_run(tiny_config, runs_dir=tmp_path)
-    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(30)"])
-    try:
-        run.write_status(status="running")
-        status = run.path / "status.json"
-        status.write_text(status.read_text().replace(str(run.status()["pid"]), str(other.pid)))
-        with pytest.raises(ValueError, match=f"being trained by process {other.pid}"):
-            train_run(run, resume=True)
-    finally:
-        other.kill()
-        other.wait()

@@ -16,7 +16,8 @@ from lab.sim import World, WorldError
 from lab.sim.world import MAX_ARENA_SIDE, MAX_OBSTACLES, MAX_VERTICES
 
 #: The bound the worst valid world must keep (one planner call, one distance field), on this
-#: 2-core machine shared by several test runs: generous against the 0.5 s and 180 MB (mostly numba) it takes here.
+#: 2-core machine shared by several test runs: generous against the 0.5 s and 180 MB (mostly
+#: numba) it takes here.
 PLAN_BOUND_S = 10.0
 MEMORY_BOUND_MB = 400
 
