@@ -78,7 +78,10 @@ class LabApp:
         runs_dir: Path | str = "runs",
         shipped_policy: Path = SHIPPED_POLICY,
         jobs: JobManager | None = None,
+        worlds_dir: Path | str | None = None,
     ) -> None:
+        """``worlds_dir``: where the editor saves and loads world files (default: ``worlds/``
+        next to the runs folder)."""
         self.server = server
         self.runs_dir = Path(runs_dir)
         server.gui.configure_theme(show_share_button=False, brand_color=(30, 90, 230))
@@ -101,7 +104,7 @@ class LabApp:
                 server,
                 self.doc,
                 self.view,
-                worlds_dir=Path("worlds"),
+                worlds_dir=Path(worlds_dir) if worlds_dir else self.runs_dir.parent / "worlds",
                 robot_radius=lambda: self.player.robot_radius,
             )
         with tabs.add_tab("Train", viser.Icon.BARBELL):

@@ -17,7 +17,11 @@ obstacle grown through a wall) is reported naming the field and changes nothing,
 one that leaves the driving robot no room at a fixed start or goal (an obstacle grown over the
 start): the world checks every edit (lab/ui/world_doc.py). "Preset" names the preset the world
 is (the one the lab opened on, or the last one chosen) until it is edited or replaced by a file;
-then it reads "custom", and choosing a preset brings that preset back.
+then it reads "custom", and choosing a preset brings that preset back. Files: "Save to file" and
+"Load from file" take a name in the lab's worlds folder, nothing else (lab/ui/world_files.py),
+and Save replaces a file only with "Overwrite" ticked; "Download JSON" is a browser download
+named as "Preset" reads (a file's world keeps its name); "Upload JSON" takes at most 1 MB, and
+a refused upload changes nothing and shows only its error.
 
 Selection and the gizmo are shared by all tabs, like the world itself (see lab/ui/app.py).
 """
@@ -38,7 +42,10 @@ from lab.ui.bounds import clamp_obstacle, clamp_robot, half_sizes, inside
 from lab.ui.notify import guarded, notify
 from lab.ui.scene import SceneView
 from lab.ui.shapes import floor_point, obstacle_pose, quaternion_yaw, yaw_quaternion
+from lab.ui.uploads import UploadToasts
 from lab.ui.world_doc import WorldDoc
+from lab.ui.world_files import NAME, parse_world, save_world
+from lab.ui.world_files import load_world as load_world_file
 
 log = logging.getLogger(__name__)
 
@@ -101,14 +108,20 @@ class Editor:
         with gui.add_folder("World"):
             self.preset = gui.add_dropdown("Preset", World.presets())
             self.random_start_goal = gui.add_checkbox("Random start/goal", False)
-            self.file = gui.add_text("File", str(self._worlds_dir / "my_world.json"))
+            self.file = gui.add_text(
+                "File", "my_world.json", hint=f"a world name in {self._worlds_dir}/"
+            )
             with gui.add_folder("File actions", expand_by_default=False):
                 self.save_button = gui.add_button("Save to file", icon=viser.Icon.DEVICE_FLOPPY)
+                self.overwrite = gui.add_checkbox(
+                    "Overwrite", False, hint="let Save replace a file of that name"
+                )
                 self.load_button = gui.add_button("Load from file", icon=viser.Icon.FOLDER_OPEN)
                 self.download_button = gui.add_button("Download JSON", icon=viser.Icon.DOWNLOAD)
                 self.upload_button = gui.add_upload_button(
                     "Upload JSON", icon=viser.Icon.UPLOAD, mime_type="application/json"
                 )
+                self._upload_toasts = UploadToasts(server, self.upload_button)
         with gui.add_folder("Edit"):
             self.add_buttons = gui.add_button_group("Add at click", tuple(ADD_KINDS))
             self.selection_md = gui.add_markdown("Nothing selected: click an obstacle.")
@@ -147,25 +160,41 @@ class Editor:
             raise
 
     def _on_save(self, event: Any) -> None:
-        path = Path(self.file.value).expanduser()
-        if path.suffix != ".json":
-            raise ValueError(f"File: must end in .json, got {path.name!r}")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self._doc.world.save(path)
+        """Save under a name in the worlds folder (lab/ui/world_files.py), replacing a file
+        only with "Overwrite" ticked (unticked again after each save that used it)."""
+        path = save_world(
+            self._worlds_dir, self.file.value, self._doc.world, overwrite=self.overwrite.value
+        )
+        self.overwrite.value = False
         notify(self._server, "World saved", str(path), client=event.client)
 
     def _on_load(self, _: Any) -> None:
+        world = load_world_file(self._worlds_dir, self.file.value)
+        self._doc.load(world)
         self.select(None)
-        self._doc.load(World.from_json(Path(self.file.value).expanduser()))
 
     def _on_download(self, event: Any) -> None:
+        """A real browser download (no toast link) of the world on screen, named after the
+        preset it is, or "custom" once edited (the name the Preset box shows)."""
         target = event.client if event.client is not None else self._server
-        name = (self._doc.world.name or "world") + ".json"
-        target.send_file_download(name, self._doc.world.to_json().encode())
+        data = self._doc.data
+        stem = preset_of(data)
+        own = str(data.get("name") or "")
+        if stem == CUSTOM and own not in World.presets() and NAME.match(f"{own}.json"):
+            stem = own  # a world from a file keeps its own name
+        world = World.from_dict({**data, "name": stem})
+        target.send_file_download(f"{stem}.json", world.to_json().encode(), save_immediately=True)
 
-    def _on_upload(self, _: Any) -> None:
+    def _on_upload(self, event: Any) -> None:
+        """Load the uploaded world; a refused one changes nothing (the selection stays) and
+        shows only its error (UploadToasts takes the browser's own "uploaded" toast away)."""
+        upload = self.upload_button.value
+        try:
+            self._doc.load(parse_world(upload.content, upload.name))
+        except ValueError:
+            self._upload_toasts.hide(getattr(event, "client", None))
+            raise
         self.select(None)
-        self._doc.load(World.from_json(self.upload_button.value.content.decode()))
 
     def _on_add(self, _: Any) -> None:
         self.armed = ADD_KINDS[self.add_buttons.value]

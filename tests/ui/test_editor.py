@@ -81,20 +81,17 @@ def test_presets_random_start_goal_and_files(
     app.editor.random_start_goal.value = False
     assert app.doc.data["start"] == fixed
 
-    path = tmp_path / "w.json"
-    app.editor.file.value = str(path)
+    path = tmp_path / "worlds" / "w.json"  # the worlds folder next to the runs folder
+    app.editor.file.value = "w"
     app.editor.save_button.value = True
-    assert json.loads(path.read_text())["name"] == "escape"
+    assert json.loads(path.read_text())["name"] == "w"
     app.editor.preset.value = "empty"
     app.editor.load_button.value = True
-    assert app.player.env.world.name == "escape"
+    assert app.player.env.world.name == "w" and app.doc.data["obstacles"]
 
-    app.editor.file.value = str(tmp_path / "nope.json")
+    app.editor.file.value = "nope.json"
     app.editor.load_button.value = True
-    assert "not found" in notes[-1][1] and app.player.env.world.name == "escape"
-    app.editor.file.value = str(tmp_path / "w.txt")
-    app.editor.save_button.value = True
-    assert "File: must end in .json" in notes[-1][1]
+    assert "no world nope.json" in notes[-1][1] and app.player.env.world.name == "w"
 
 
 def test_the_preset_dropdown_names_the_world_on_screen(tmp_path: Path) -> None:

@@ -53,10 +53,11 @@ class WireClient:
     """One page's worth of lab state, read from the websocket; `set` and `click` act like a
     user (a GUI update message, exactly what the browser sends)."""
 
-    def __init__(self, url: str, origin: str | None = SAME_ORIGIN) -> None:
+    def __init__(self, url: str, origin: str | None = SAME_ORIGIN, record: bool = False) -> None:
         """Connect to the lab at ``url`` (``http://host:port``, with ``/?token=...`` when it
         needs one) sending ``origin`` as the Origin header: by default the lab's own, as its
-        page would; None sends none."""
+        page would; None sends none. ``record`` keeps every message received, with the time
+        it arrived, in `messages`."""
         ws_url = url.replace("http://", "ws://", 1)
         if origin == SAME_ORIGIN:
             parts = urlsplit(url)
@@ -69,6 +70,7 @@ class WireClient:
         )
         self.gui: dict[str, dict[str, Any]] = {}  # uuid -> type, props, value
         self.positions: dict[str, tuple[float, ...]] = {}  # scene node name -> latest position
+        self.messages: list[tuple[float, dict[str, Any]]] | None = [] if record else None
         self.send(CAMERA)  # viser registers a page (and runs its handlers) from its first camera
 
     def __enter__(self) -> WireClient:
@@ -92,7 +94,10 @@ class WireClient:
                 return
             except ConnectionClosed:
                 return
+            arrived = time.monotonic()
             for message in decode(frame):
+                if self.messages is not None:
+                    self.messages.append((arrived, message))
                 self._apply(message)
 
     def wait_for(self, predicate: Callable[[], object], timeout: float, what: str) -> None:
