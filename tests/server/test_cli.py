@@ -156,7 +156,9 @@ def test_plot_prints_the_file_it_wrote_when_the_output_has_no_suffix(trained, tm
 def test_user_errors_are_one_line_with_exit_code_2(argv, message, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "bad.toml").write_text("[train]\nnum_envs = 0\n")
-    (tmp_path / "good.toml").write_text("[train]\ntotal_steps = 10\n")
+    (tmp_path / "good.toml").write_text(
+        "[algo]\nlearning_starts = 5\nbatch_size = 5\n[train]\ntotal_steps = 10\n"
+    )
     assert main([*argv, "--runs-dir", "runs"] if argv[0] in ("train", "plot") else argv) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and "Traceback" not in err

@@ -253,7 +253,7 @@ def test_training_on_a_terminating_env_labels_its_episodes_terminated(tmp_path):
     cfg = ExperimentConfig.from_dict(
         {
             "env": {"id": "InvertedPendulum-v5"},
-            "algo": {"name": "sac", "hidden": [16, 16], "learning_starts": 1000},
+            "algo": {"name": "sac", "hidden": [16, 16], "learning_starts": 99, "batch_size": 16},
             "train": {"total_steps": 100, "num_envs": 2, "eval_episodes": 1},
         }
     )

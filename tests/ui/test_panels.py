@@ -17,7 +17,7 @@ def test_start_a_tiny_run_from_the_form(app: LabApp) -> None:
     """Every field of the form reaches the started run's config.toml."""
     t = app.training
     t.algo.value = "td3"
-    t.total_steps.value = 400
+    t.total_steps.value = 12_000  # past TD3's 10k warm-up: a budget that can train (it is stopped)
     t.num_envs.value = 1
     t.reward.value = "thesis"
     assert t.weights["progress"].value == 30.0 and t.weights["time"].value == 0.0  # its weights
@@ -30,7 +30,7 @@ def test_start_a_tiny_run_from_the_form(app: LabApp) -> None:
     jobs = app.jobs.jobs()
     assert len(jobs) == 1 and t.selected_run_id == jobs[0].id
     cfg = Run(jobs[0].run.path).config  # read back from the run folder
-    assert cfg.algo.name == "td3" and cfg.train.total_steps == 400 and cfg.train.num_envs == 1
+    assert cfg.algo.name == "td3" and cfg.train.total_steps == 12_000 and cfg.train.num_envs == 1
     assert cfg.reward.preset == "thesis"
     assert cfg.reward.weights == {"progress": 12.5, "proximity": -0.3}  # only what was changed
     assert cfg.algo.hparams == {"learning_rate": 1e-3, "batch_size": 64}
@@ -46,7 +46,7 @@ def test_start_a_tiny_run_from_the_form(app: LabApp) -> None:
 def test_a_run_started_without_the_previous_action_records_it(app: LabApp) -> None:
     t = app.training
     t.algo.value = "td3"
-    t.total_steps.value = 400
+    t.total_steps.value = 12_000
     t.num_envs.value = 1
     t.previous_action.value = False
     t.start_button.value = True

@@ -117,7 +117,7 @@ def test_resume_continues_an_interrupted_run_from_an_earlier_session(
 def test_a_crashed_worker_is_reported_once_with_its_reason(
     app: LabApp, notes: list[tuple[str, str]]
 ) -> None:
-    job = start_td3(app, 400)
+    job = start_td3(app, 100_000)
     os.kill(job.process.pid, signal.SIGKILL)
     wait_for(lambda: app.jobs.get(job.id).status == "failed", 30, "the job to fail")
     app.training.poll()

@@ -77,5 +77,20 @@ def default_search_table(algo: str, reward: bool = True) -> dict[str, dict[str, 
 
 
 def default_search_space(config: ExperimentConfig) -> SearchSpace:
-    """The default space for the config's algorithm (and env: reward weights for navigation)."""
-    return SearchSpace.from_table(default_search_table(config.algo.name, reward=not config.is_gym))
+    """The default space for the config's algorithm (and env: reward weights for navigation),
+    without the choices its budget cannot train (lab.server.trainable): a warm-up or an
+    off-policy batch of ``train.total_steps`` or more; a key left with no choice is not searched
+    (the config's own value stays)."""
+    table = default_search_table(config.algo.name, reward=not config.is_gym)
+    total = config.train.total_steps
+    fits = {"algo.learning_starts": lambda v: v < total, "algo.batch_size": lambda v: v <= total}
+    if config.algo.name == "ppo":
+        fits = {"algo.n_steps": lambda v: v * config.train.num_envs <= total}
+    for key, ok in fits.items():
+        if key in table:
+            choices = [c for c in table[key]["choices"] if ok(c)]
+            if choices:
+                table[key] = {**table[key], "choices": choices}
+            else:
+                del table[key]
+    return SearchSpace.from_table(table)

@@ -14,14 +14,15 @@ from lab.cli import main
 from lab.server import Run
 from lab.server.tune import SearchSpaceError, default_search_table, load_experiment
 
-# No [search] table: SAC's default space. Its learning_starts (>= 1000) exceed the budget, so
-# the trials only act randomly and evaluate: fast whatever network they draw.
+# No [search] table: SAC's default space, less the warm-ups (>= 1000) the budget cannot train
+# (lab.server.tune.defaults): the trials act randomly for 300 steps, then learn for 100.
 PENDULUM = """
 name = "pend"
 [env]
 id = "Pendulum-v1"
 [algo]
 name = "sac"
+learning_starts = 300
 [train]
 total_steps = 400
 eval_every = 200
@@ -43,7 +44,8 @@ def test_two_trials_on_pendulum_maximise_mean_return_by_default(tmp_path: Path, 
     assert study.direction == StudyDirection.MAXIMIZE
     assert [t.state for t in study.trials] == [TrialState.COMPLETE] * 2
     searched = set(study.user_attrs["search_space"])
-    assert searched == set(default_search_table("sac", reward=False))
+    # the default space less learning_starts, none of whose choices (>= 1000) fits 400 steps
+    assert searched == set(default_search_table("sac", reward=False)) - {"algo.learning_starts"}
     assert not any(key.startswith("reward.") for key in searched)
     for t in study.trials:
         evals = Run(t.user_attrs["run_dir"]).evals()
