@@ -34,6 +34,11 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     train.add_argument(
         "--steps", type=int, default=1000, help="timed steps per case (default 1000)"
     )
+    serve = which.add_parser("serve", help="the lab's playback rate and control latency "
+                             "with N pages connected while a run trains")  # fmt: skip
+    serve.add_argument("--clients", type=int, default=8, help="pages to connect (default 8)")
+    serve.add_argument("--seconds", type=float, default=20.0, help="time measured (default 20)")
+    serve.add_argument("--json", action="store_true", help="print JSON instead of a summary")
 
 
 def _run_bench(args: argparse.Namespace) -> int:
@@ -48,6 +53,12 @@ def _run_bench(args: argparse.Namespace) -> int:
 
         rows = run_train_benchmark(steps=args.steps)
         print(json.dumps(rows, indent=2) if args.json else format_table(rows))
+        return 0
+    if args.bench == "serve":
+        from lab.ui.bench_serve import format_table, run_serve_benchmark
+
+        result = run_serve_benchmark(clients=args.clients, seconds=args.seconds)
+        print(json.dumps(result, indent=2) if args.json else format_table(result))
         return 0
     raise ValueError(f"unknown benchmark {args.bench!r}")
 

@@ -1,10 +1,7 @@
 """A bare viser client over the websocket: a lab page without a browser, for tests that reach
 the lab only from outside (``lab serve`` in a subprocess) or that send what a page sends.
 
-It speaks viser 1.1's wire format. A server frame is [8-byte msgpack size][8-byte compressed
-size][zstd-compressed msgpack][binary buffers]: the msgpack holds {"messages": [...]}, each a
-message's fields plus its "type" (numpy arrays are placeholders pointing into the buffers,
-which this client does not need). A client message is one plain msgpack dict of the same shape.
+It speaks viser 1.1's wire format (lab/ui/wire_protocol.py).
 The client keeps what a page would show: every GUI element's props (with "value", and a
 markdown's text in "_markdown", updated as they change) and the latest position of every scene
 node.
@@ -15,38 +12,15 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from typing import Any
-from urllib.parse import urlsplit
 
-import msgspec
 import viser
-import zstandard
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import ClientConnection, connect
 
+from lab.ui.wire_protocol import CAMERA, decode, encode, open_page
+
 #: `WireClient`'s default Origin: the lab's own address, what its page sends.
 SAME_ORIGIN = "same origin"
-
-#: A browser's first message: where its camera is (viser counts the page connected from it).
-CAMERA = {
-    "type": "ViewerCameraMessage",
-    "wxyz": (1.0, 0.0, 0.0, 0.0),
-    "position": (0.5, -2.9, 3.9),
-    "fov": 1.0,
-    "near": 0.01,
-    "far": 100.0,
-    "image_height": 600,
-    "image_width": 960,
-    "look_at": (0.5, -0.15, 0.0),
-    "up_direction": (0.0, 0.0, 1.0),
-}
-
-
-def decode(frame: bytes) -> list[dict[str, Any]]:
-    """The messages of one server frame."""
-    size = int.from_bytes(frame[0:8], "little")
-    compressed = int.from_bytes(frame[8:16], "little")
-    inner = zstandard.ZstdDecompressor().decompress(frame[16 : 16 + compressed], size)
-    return msgspec.msgpack.decode(inner)["messages"]
 
 
 class WireClient:
@@ -58,16 +32,11 @@ class WireClient:
         needs one) sending ``origin`` as the Origin header: by default the lab's own, as its
         page would; None sends none. ``record`` keeps every message received, with the time
         it arrived, in `messages`."""
-        ws_url = url.replace("http://", "ws://", 1)
         if origin == SAME_ORIGIN:
-            parts = urlsplit(url)
-            origin = f"{parts.scheme}://{parts.netloc}"
-        self._ws: ClientConnection = connect(
-            ws_url,
-            subprotocols=[f"viser-v{viser.__version__}"],
-            max_size=None,
-            origin=origin,
-        )
+            self._ws: ClientConnection = open_page(url)
+        else:
+            self._ws = connect(url.replace("http://", "ws://", 1), origin=origin, max_size=None,
+                               subprotocols=[f"viser-v{viser.__version__}"])  # fmt: skip
         self.gui: dict[str, dict[str, Any]] = {}  # uuid -> type, props, value
         self.positions: dict[str, tuple[float, ...]] = {}  # scene node name -> latest position
         self.messages: list[tuple[float, dict[str, Any]]] | None = [] if record else None
@@ -141,7 +110,7 @@ class WireClient:
 
     def send(self, message: dict[str, Any]) -> None:
         """Send one client message (its fields and its "type")."""
-        self._ws.send(msgspec.msgpack.encode(message))
+        self._ws.send(encode(message))
 
     def set(self, label: str, value: Any) -> None:
         """Give the input labelled ``label`` a new value, as a user would."""
