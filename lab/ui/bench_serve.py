@@ -256,7 +256,7 @@ def _run_status(runs: Path) -> dict[str, Any]:
 def _trained_step(runs: Path) -> int:
     """The last step the benchmark run wrote to its metric files (episodes.csv, train.csv)."""
     last = 0
-    for table in runs.glob("*/[et][pr]*.csv"):
+    for table in (t for name in ("episodes", "train") for t in runs.glob(f"*/{name}.csv")):
         lines = table.read_text().splitlines()
         for line in reversed(lines[1:]):
             head = line.split(",", 1)[0]
