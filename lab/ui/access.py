@@ -44,6 +44,7 @@ import viser
 log = logging.getLogger(__name__)
 
 _PATCH_LOCK = threading.Lock()
+COOKIE = "mapless_lab_token"  # + "_<port>"
 _DEFAULT_PORTS = {"http": 80, "https": 443, "ws": 80, "wss": 443}
 
 
@@ -75,10 +76,6 @@ class Guard:
     loopback: bool  # the lab listens on loopback only
     token: str | None = None  # None: no token needed (loopback without --token)
 
-    @property
-    def cookie_name(self) -> str:
-        return "mapless_lab_token"
-
     def origin_error(self, origin: str | None, host: str | None) -> str | None:
         """Why a WebSocket with these ``Origin`` and ``Host`` headers is refused (None: it
         is the lab's own page)."""
@@ -96,7 +93,7 @@ class Guard:
             return f"Host {host!r} is not a loopback name, and the lab listens on loopback"
         return None
 
-    def token_of(self, request: Any) -> str | None:
+    def token_of(self, request: Any, cookie_name: str) -> str | None:
         """The token a request carries, in its query or in the lab's cookie."""
         query = parse_qs(urlsplit(request.path).query).get("token")
         if query:
@@ -104,13 +101,13 @@ class Guard:
         cookie = SimpleCookie()
         with contextlib.suppress(Exception):
             cookie.load(request.headers.get("Cookie", ""))
-        morsel = cookie.get(self.cookie_name)
+        morsel = cookie.get(cookie_name)
         return morsel.value if morsel is not None else None
 
-    def check(self, connection: Any, request: Any) -> Any:
+    def check(self, connection: Any, request: Any, cookie_name: str) -> Any:
         """A 403 response for a request that may not reach viser, else None (let it in)."""
         if self.token is not None:
-            given = self.token_of(request)
+            given = self.token_of(request, cookie_name)
             if given is None or not hmac.compare_digest(given.encode(), self.token.encode()):
                 return connection.respond(
                     http.HTTPStatus.FORBIDDEN,
@@ -126,16 +123,20 @@ class Guard:
 
     def wrap(self, viser_handler: Callable[..., Any] | None) -> Callable[..., Any]:
         """``process_request`` for websockets: this guard, then viser's own handler (whose
-        page response gets the token cookie when the request brought the token in its query)."""
+        page response gets the token cookie when the request brought the token in its query).
+        The cookie is named after the port the page uses (its Host header): browsers share
+        cookies across the ports of one host, and two labs there must not overwrite each other's."""
 
         def process_request(connection: Any, request: Any) -> Any:
-            refused = self.check(connection, request)
+            _, port = _host_port(request.headers.get("Host", ""), "http")
+            cookie_name = f"{COOKIE}_{port}"
+            refused = self.check(connection, request, cookie_name)
             if refused is not None:
                 return refused
             response = viser_handler(connection, request) if viser_handler else None
             if response is not None and self.token is not None and "token=" in request.path:
                 response.headers["Set-Cookie"] = (
-                    f"{self.cookie_name}={self.token}; Path=/; HttpOnly; SameSite=Strict"
+                    f"{cookie_name}={self.token}; Path=/; HttpOnly; SameSite=Strict"
                 )
             return response
 

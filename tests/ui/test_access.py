@@ -93,7 +93,8 @@ def test_a_token_is_needed_on_every_request_and_the_page_sets_its_cookie() -> No
         assert _refused(f"{base}/?token=wrong", base) == 403
         with urllib.request.urlopen(f"{base}/?token=s3cret") as page:
             cookie = page.headers["Set-Cookie"]
-        assert cookie.startswith("mapless_lab_token=s3cret;") and "HttpOnly" in cookie
+        port = server.get_port()
+        assert cookie.startswith(f"mapless_lab_token_{port}=s3cret;") and "HttpOnly" in cookie
         with WireClient(f"{base}/?token=s3cret"):  # the token in the query
             pass
         ws = connect(base.replace("http", "ws"), origin=base, subprotocols=SUBPROTOCOL,
