@@ -25,7 +25,7 @@ every obstacle within `MAX_REACH` m of the origin on each axis and overlapping t
 speeds at most `MAX_SPEED` m/s; the start and the goal apart. They bound what a world can cost:
 the distance field is at most (20 m / 5 cm)² = 160,000 cells, and the shortest-path planner
 (lab/sim/planning.py) at most a few thousand nodes — its worst valid world, 22 boxes and a
-walled-in goal it must give up on on a 20 m arena, plans in about 1 s and 0.2 GB
+walled-in goal it must give up on on a 20 m arena, plans in under 1 s and ~120 MB
 (tests/sim/test_world_limits.py holds it to its bound). The presets use a fraction of this.
 """
 

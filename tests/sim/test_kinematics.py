@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from lab.sim import ROBOTS, NavEnv, RobotSpec
 from lab.sim.robot import unicycle, wrap_angle
 
-EMPTY_BIG = {"arena": {"width": 40.0, "height": 40.0}, "obstacles": []}
+EMPTY_BIG = {"arena": {"width": 20.0, "height": 20.0}, "obstacles": []}  # the largest allowed
 
 
 @settings(max_examples=200, deadline=None, derandomize=True)
@@ -46,7 +46,7 @@ def test_straight_and_near_straight_lines() -> None:
 def test_env_follows_the_closed_form_over_many_steps(robot: str, action: tuple) -> None:
     env = NavEnv(EMPTY_BIG, robot=robot, max_episode_steps=None)
     env.reset(
-        seed=0, options={"start": {"x": 0.0, "y": 0.0, "yaw": 0.3}, "goal": {"x": 15.0, "y": 15.0}}
+        seed=0, options={"start": {"x": 0.0, "y": 0.0, "yaw": 0.3}, "goal": {"x": 8.0, "y": 8.0}}
     )
     spec = ROBOTS[robot]
     v, w = spec.velocities(np.array(action, dtype=np.float32))  # what the env receives

@@ -102,7 +102,8 @@ def random_world(rng: np.random.Generator) -> World:
                     )
                 )
             )
-    return World(Arena(rng.uniform(2.5, 4.5), rng.uniform(2.5, 4.5)), obstacles)
+    # wide enough that every obstacle (centre within ±1.6 m, reach 0.5 m) overlaps the arena
+    return World(Arena(rng.uniform(4.2, 5.0), rng.uniform(4.2, 5.0)), obstacles)
 
 
 @settings(max_examples=60, deadline=None, derandomize=True)

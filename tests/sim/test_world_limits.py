@@ -15,11 +15,11 @@ import pytest
 from lab.sim import World, WorldError
 from lab.sim.world import MAX_ARENA_SIDE, MAX_OBSTACLES, MAX_VERTICES
 
-#: The bound the worst valid world must keep (one planner call, one distance field), on this
-#: 2-core machine shared by several test runs: generous against the 0.5 s and 180 MB (mostly
-#: numba) it takes here.
+#: The bound the worst valid world must keep (one planner call, one distance field, after the
+#: kernels are compiled), on this 2-core machine shared by several test runs: generous against
+#: the ~0.5 s and the few MB it takes here.
 PLAN_BOUND_S = 10.0
-MEMORY_BOUND_MB = 400
+MEMORY_BOUND_MB = 200
 
 
 def _world(arena: float = 4.0, obstacles: list | None = None, **extra) -> dict:
@@ -97,22 +97,27 @@ def worst_valid_world() -> dict:
 
 
 PROBE = """
-import json, resource, sys, time
+import json, resource, sys, time, tracemalloc
 from lab.sim import World
 from lab.sim.geometry import compile_world
 from lab.sim.geodesic import goal_distance_field
 from lab.sim.planning import shortest_path_length
 world = World.from_dict(json.loads(sys.argv[1]))
-shortest_path_length(World.preset("cluttered"), (-1.0, 0.0), (1.0, 1.0), 0.1)  # compile first
+small = World.preset("cluttered")  # compile the kernels first: their cost is not the world's
+shortest_path_length(small, (-1.0, 0.0), (1.0, 1.0), 0.1)
+goal_distance_field(compile_world(small, static_only=True), (1.0, 1.0), 0.1)
+rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+tracemalloc.start()
 t = time.perf_counter()
 length = shortest_path_length(world, world.start, world.goal, 0.105)
 plan = time.perf_counter() - t
 t = time.perf_counter()
 field = goal_distance_field(compile_world(world, static_only=True), (0.0, 0.0), 0.105)
 build = time.perf_counter() - t
+peak = tracemalloc.get_traced_memory()[1] / 2**20
 rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 print(json.dumps({"length": length, "plan_s": plan, "field_s": build, "cells": field.size,
-                  "rss_mb": rss}))
+                  "peak_mb": peak, "rss_growth_mb": rss - rss0}))
 """
 
 
@@ -127,4 +132,4 @@ def test_the_worst_valid_world_costs_a_bounded_time_and_memory() -> None:
     assert got["plan_s"] < PLAN_BOUND_S, got
     assert got["field_s"] < PLAN_BOUND_S, got
     assert got["cells"] <= (MAX_ARENA_SIDE / 0.05) ** 2
-    assert got["rss_mb"] < MEMORY_BOUND_MB, got
+    assert got["peak_mb"] < MEMORY_BOUND_MB and got["rss_growth_mb"] < MEMORY_BOUND_MB, got
