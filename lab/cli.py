@@ -3,7 +3,8 @@
 Each subcommand is a pair of functions: ``_add_<name>(subparsers)`` declares its arguments and
 ``_run_<name>(args)`` calls into the package. Errors the user can fix (bad paths, bad configs,
 bad flags) are raised as ``ValueError``/``FileNotFoundError`` by the engine and printed as one
-clear line with exit code 2, never as a bare traceback.
+clear line with exit code 2, never as a bare traceback; so is any other ``OSError`` (a full disk
+during training: the run's status says "failed", the message says why).
 
 `lab train` and `lab tune` treat SIGTERM (``kill``, a scheduler's stop) like Ctrl-C
 (:mod:`lab.server.signals`): the run is marked "interrupted" with its metric files flushed (a
@@ -54,6 +55,11 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     learn.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
     learn.add_argument("--plot", help="also write the success-vs-seconds plot to this PNG")
     learn.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    serve = which.add_parser("serve", help="the lab's playback rate and control latency "
+                             "with N pages connected while a run trains")  # fmt: skip
+    serve.add_argument("--clients", type=int, default=8, help="pages to connect (default 8)")
+    serve.add_argument("--seconds", type=float, default=20.0, help="time measured (default 20)")
+    serve.add_argument("--json", action="store_true", help="print JSON instead of a summary")
 
 
 def _run_bench(args: argparse.Namespace) -> int:
@@ -79,6 +85,12 @@ def _run_bench(args: argparse.Namespace) -> int:
         )  # fmt: skip
         if args.plot:
             plot_learning(result, args.plot)
+        print(json.dumps(result, indent=2) if args.json else format_table(result))
+        return 0
+    if args.bench == "serve":
+        from lab.ui.bench_serve import format_table, run_serve_benchmark
+
+        result = run_serve_benchmark(clients=args.clients, seconds=args.seconds)
         print(json.dumps(result, indent=2) if args.json else format_table(result))
         return 0
     raise ValueError(f"unknown benchmark {args.bench!r}")
@@ -303,6 +315,8 @@ def _add_serve(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=8080, help="port (default 8080; next free if taken)")
     p.add_argument("--world", default="cluttered", help="preset name or world JSON file")
     p.add_argument("--runs", default="runs", help="runs folder (default runs/)")
+    p.add_argument("--token", help="token the browser must present (default: a random one "
+                   "off loopback, none on it); the printed URL carries it")  # fmt: skip
 
 
 def _run_serve(args: argparse.Namespace) -> int:
@@ -314,6 +328,7 @@ def _run_serve(args: argparse.Namespace) -> int:
         args.world,
         args.runs,
         announce=lambda url: print(f"Mapless Lab: open {url}  (Ctrl-C stops)", flush=True),
+        token=args.token,
     )
     return 0
 
@@ -375,7 +390,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     _, run = COMMANDS[args.command]
     try:
         return run(args)
-    except (ValueError, FileNotFoundError, NotADirectoryError, PermissionError) as err:
+    except (ValueError, OSError) as err:  # OSError: a missing file, a full disk, a refused port
         print(f"lab {args.command}: error: {err}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as stop:

@@ -46,6 +46,7 @@ from lab.server.gym_env import (
 )
 from lab.server.hparam_checks import check_hparam
 from lab.server.toml_io import dumps_toml
+from lab.server.trainable import check_schedule
 
 
 def read_toml(path: Path) -> dict[str, Any]:
@@ -96,7 +97,7 @@ class ExperimentConfig(Section):
             cfg._resolve_paths(Path(base_dir) if base_dir is not None else Path.cwd())
             cfg._check_against_sim()
         cfg._check_against_algos()
-        cfg._check_schedule()
+        check_schedule(cfg)  # a combination under which no update would ever run
         return cfg
 
     @classmethod
@@ -311,14 +312,6 @@ class ExperimentConfig(Section):
             raise ConfigError(
                 f"{nav[0]}: applies to the navigation env only, not to "
                 f"env.id = {self.env.id!r} (remove it)"
-            )
-
-    def _check_schedule(self) -> None:
-        tc = self.train
-        if tc.stop_at_success is not None and tc.eval_episodes == 0:
-            raise ConfigError(
-                "train.stop_at_success: needs evaluations to stop on (train.eval_episodes >= 1, "
-                "got 0)"
             )
 
     def _check_against_algos(self) -> None:

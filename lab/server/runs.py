@@ -28,6 +28,7 @@ from lab.server.metrics_io import (
     eval_rank,
     read_table,
 )
+from lab.server.trainable import check_memory
 
 TABLES = {"episodes": EPISODE_COLUMNS, "evals": EVAL_COLUMNS, "train": TRAIN_BASE_COLUMNS}
 LIVE_STATUSES = ("starting", "running", "paused", "stopping")
@@ -170,9 +171,11 @@ def create_run(
 ) -> Run:
     """Make a fresh run folder for `config` (seed = config.train.seed) and write its metadata.
 
-    A `train.device` this machine lacks fails first, leaving no folder behind, and so does a
-    `train.init_from` that names no checkpoint, or one the config cannot start from."""
+    Refused first, leaving no folder behind: a `train.device` this machine lacks, an agent
+    that would not fit in this machine's memory, and a `train.init_from` that names no
+    checkpoint or one the config cannot start from."""
     train_device(config.train.device)
+    check_memory(config)
     runs_dir = Path(runs_dir)
     if config.train.init_from is not None:
         # Imported here: lab.server.warm_start resolves the source with lab.server.policies,

@@ -22,7 +22,6 @@ agent refills its buffer from scratch, which changes — but does not break — 
 from __future__ import annotations
 
 import logging
-import os
 import time
 from pathlib import Path
 from typing import Any
@@ -36,7 +35,8 @@ from lab.server.fsio import atomic_copy, remove_temp_files
 from lab.server.metrics_io import EVAL_COLUMNS, CsvLog, eval_rank, truncate_after
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
 from lab.server.recorder import Recorder
-from lab.server.runs import LIVE_STATUSES, Run, create_run
+from lab.server.run_lock import hold_run_lock
+from lab.server.runs import Run, create_run
 from lab.server.warm_start import warm_start
 
 log = logging.getLogger(__name__)
@@ -72,9 +72,6 @@ class _Trainer:
     def setup(self, resume: bool) -> None:
         from lab.algos import make_agent
 
-        owner = self.run.status()
-        if owner.get("status") in LIVE_STATUSES and owner.get("pid") != os.getpid():
-            raise ValueError(f"run {self.run.id} is being trained by process {owner.get('pid')}")
         self.device = train_device(self.tc.device)  # a missing GPU fails before anything else
         ckpt = self._latest_state() if resume else None
         if not resume and (self.run.checkpoints() or self.run.episodes().shape[0]):
@@ -292,6 +289,14 @@ class _Trainer:
 
     # -- driver -------------------------------------------------------------------------------
 
+    def _flush_after_error(self) -> None:
+        """Flush the metric rows after a failure; one that fails again (a full disk) is logged,
+        so that it neither hides the first error nor keeps the status from being written."""
+        try:
+            self.recorder.flush()
+        except OSError as err:
+            log.warning("%s: could not flush the metric files: %s", self.run.id, err)
+
     def train(self) -> TrainResult:
         tc = self.tc
         t0 = time.monotonic()
@@ -308,15 +313,15 @@ class _Trainer:
             self.recorder.maybe_log(step)
             self.recorder.flush()
         except TrainingDiverged as err:
-            self.recorder.flush()
+            self._flush_after_error()
             self.run.write_status(status="diverged", step=err.step, error=str(err))
             raise
         except KeyboardInterrupt:
-            self.recorder.flush()
+            self._flush_after_error()
             self.run.write_status(status="interrupted")
             raise
         except Exception as err:
-            self.recorder.flush()
+            self._flush_after_error()
             self.run.write_status(status="failed", error=f"{type(err).__name__}: {err}")
             raise
         finally:
@@ -342,12 +347,15 @@ def train_run(
     """Train `run` in this process until its budget, a stop, or on_eval returning False.
 
     resume=True continues from the latest checkpoint (or starts over when there is none).
-    Raises TrainingDiverged on a NaN/inf loss (the run's status becomes "diverged").
+    Raises TrainingDiverged on a NaN/inf loss (the run's status becomes "diverged"), and
+    RunLocked (a ValueError), before reading or writing anything, when another process is
+    training the run (lab.server.run_lock).
     """
     run = run if isinstance(run, Run) else Run(run)
-    trainer = _Trainer(run, hooks or TrainHooks())
-    trainer.setup(resume)
-    return trainer.train()
+    with hold_run_lock(run.path):
+        trainer = _Trainer(run, hooks or TrainHooks())
+        trainer.setup(resume)
+        return trainer.train()
 
 
 def train_config(

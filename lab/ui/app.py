@@ -37,6 +37,7 @@ import viser
 from lab.server import JobManager, Run, list_runs
 from lab.server import shipped_policy as shipped_policy_named
 from lab.sim import World
+from lab.ui.access import lab_server, make_guard
 from lab.ui.checkpoints import CheckpointPanel
 from lab.ui.editor import Editor
 from lab.ui.fan_panel import FanPanel
@@ -81,9 +82,12 @@ class LabApp:
         runs_dir: Path | str = "runs",
         shipped_policy: Path | None = None,
         jobs: JobManager | None = None,
+        worlds_dir: Path | str | None = None,
     ) -> None:
         """``shipped_policy``: the file that drives when no run is shown (default: the
-        package's default shipped policy, ``lab.server.shipped_policy("default")``)."""
+        package's default shipped policy, ``lab.server.shipped_policy("default")``);
+        ``worlds_dir``: where the editor saves and loads world files (default: ``worlds/``
+        next to the runs folder)."""
         if shipped_policy is None:
             shipped_policy = shipped_policy_named("default").path
         self.server = server
@@ -109,7 +113,7 @@ class LabApp:
                 server,
                 self.doc,
                 self.view,
-                worlds_dir=Path("worlds"),
+                worlds_dir=Path(worlds_dir) if worlds_dir else self.runs_dir.parent / "worlds",
                 robot_radius=lambda: self.player.robot_radius,
             )
         with tabs.add_tab("Stress", viser.Icon.MAP):
@@ -237,18 +241,33 @@ def serve(
     world: str = "cluttered",
     runs_dir: str | Path = "runs",
     announce: Callable[[str], None] | None = None,
+    token: str | None = None,
 ) -> None:
     """Run the lab until Ctrl-C (or SIGTERM), then stop playback and every worker cleanly.
 
     The default shipped policy is resolved before anything starts: a lab without it (an
     install that lost its package data) fails here, saying what is missing and how to get
-    it, instead of opening with nothing driving."""
+    it, instead of opening with nothing driving. Off loopback it needs a token (``token``,
+    else a random one; lab/ui/access.py): the announced URL carries it, and a warning says
+    who can reach the lab."""
+    if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
+        raise ValueError(f"port: must be an integer in 0..65535 (0: any free port), got {port}")
     start_world = load_world(world)
     shipped = shipped_policy_named("default").path
-    server = viser.ViserServer(host=host, port=port, label="Mapless Lab", verbose=False)
+    guard = make_guard(host, token)
+    server = lab_server(host, port, guard, label="Mapless Lab", verbose=False)
     app = LabApp(server, start_world, runs_dir=runs_dir, shipped_policy=shipped)
     app.start()
     url = f"http://{host}:{server.get_port()}"
+    if guard.token is not None:
+        url += f"/?token={guard.token}"
+    if not guard.loopback:
+        log.warning(
+            "Mapless Lab listens on %s, beyond this machine: whoever has the token can train, "
+            "write under %s and worlds/ (use --host 127.0.0.1 to keep it local)",
+            host,
+            runs_dir,
+        )
     log.info("Mapless Lab at %s", url)
     if announce is not None:
         announce(url)

@@ -126,9 +126,9 @@ def load_round_trip(cfg: ExperimentConfig) -> ExperimentConfig:
 
 def test_a_navigation_config_switches_to_a_gym_env_with_one_override():
     """Its tables were defaults, not given, so `--set env.id=...` does not trip over them."""
-    nav = ExperimentConfig.from_dict({"train": {"total_steps": 500}})
+    nav = ExperimentConfig.from_dict({"train": {"total_steps": 20_000}})
     gym = nav.with_overrides({"env.id": "Pendulum-v1"})
-    assert gym.is_gym and gym.train.total_steps == 500
+    assert gym.is_gym and gym.train.total_steps == 20_000
     assert sorted(gym.to_dict()) == ["algo", "env", "train"]
     with pytest.raises(ConfigError, match=r"^world: applies to the navigation env only"):
         ExperimentConfig.from_dict({"world": {"preset": "empty"}}).with_overrides(
@@ -253,7 +253,7 @@ def test_training_on_a_terminating_env_labels_its_episodes_terminated(tmp_path):
     cfg = ExperimentConfig.from_dict(
         {
             "env": {"id": "InvertedPendulum-v5"},
-            "algo": {"name": "sac", "hidden": [16, 16], "learning_starts": 1000},
+            "algo": {"name": "sac", "hidden": [16, 16], "learning_starts": 99, "batch_size": 16},
             "train": {"total_steps": 100, "num_envs": 2, "eval_episodes": 1},
         }
     )
