@@ -56,12 +56,13 @@ def test_init_from_starts_from_exactly_the_source_weights(tmp_path, tiny_dict, a
         tiny_dict["algo"] = {"name": "ppo", "hidden": [16, 16], "n_steps": 50, "batch_size": 50}
     source = train_config(_cfg(tiny_dict), runs_dir=tmp_path).run
     src = load_checkpoint(source.best_checkpoint())["agent"]["components"]
-    # One vector step: no gradient update yet (SAC warms up for 100 steps, PPO's rollout is 200),
-    # so the warm run's only checkpoint holds the weights it started from.
-    warm_cfg = _cfg(tiny_dict, init_from=source.id, total_steps=1, eval_episodes=0, seed=7)
-    warm = train_config(warm_cfg, runs_dir=tmp_path)
-    assert warm.step == 4
-    got = load_checkpoint(warm.run.latest_checkpoint())["agent"]["components"]
+    # The checkpoint after the first vector step comes before any gradient update (SAC warms
+    # up for 100 steps, PPO's first rollout ends at 200), so it holds the weights it started from.
+    short = {"total_steps": 200, "checkpoint_every": 4, "eval_episodes": 0, "seed": 7}
+    warm = train_config(_cfg(tiny_dict, init_from=source.id, **short), runs_dir=tmp_path)
+    (first, path), *_ = warm.run.checkpoints()
+    assert first == 4
+    got = load_checkpoint(path)["agent"]["components"]
     nets = ["model"] if algo == "ppo" else ["actor", "critic", "critic_target", "temperature"]
     for name in nets:
         assert src[name].keys() == got[name].keys()
@@ -71,9 +72,8 @@ def test_init_from_starts_from_exactly_the_source_weights(tmp_path, tiny_dict, a
         assert got["obs_rms"]["count"] == pytest.approx(src["obs_rms"]["count"] + 4)
     optim = "optim" if algo == "ppo" else "critic_optim"
     assert got[optim]["state"] == {}, "the optimiser starts afresh"
-    fresh = train_config(_cfg(tiny_dict, init_from=None, total_steps=1, eval_episodes=0, seed=7),
-                         runs_dir=tmp_path).run  # fmt: skip
-    other = load_checkpoint(fresh.latest_checkpoint())["agent"]["components"]
+    fresh = train_config(_cfg(tiny_dict, init_from=None, **short), runs_dir=tmp_path).run
+    other = load_checkpoint(fresh.checkpoints()[0][1])["agent"]["components"]
     key = next(iter(src[nets[0]]))
     assert not torch.equal(other[nets[0]][key], src[nets[0]][key]), "scratch differs"
 
