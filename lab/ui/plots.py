@@ -18,6 +18,14 @@ on two returns clips every later one); and that autoscale skips only null, which
 Float64Array viser sends cannot hold, not the NaN of a column with gaps. So the return plot
 always gets a fixed y range round its values (`y_range`), in round steps so that it changes,
 and the page rebuilds the chart, only now and then; the success plot's is 0..1.
+
+The x axis is never autoscaled either: both plots run over 0..the longest shown run's
+total steps (`x_range`). viser 1.1's chart keeps a zoomed x axis across data pushes by storing
+the visible x range relative to the data's extent; a chart built with no data (a run started
+in the lab, before its first episode ends) has an extent of +inf..-inf, stores NaN for good,
+and draws nothing for the whole run with a nonsense axis ("-261 ... -259") in every open tab.
+A fixed range turns that autoscale off (viser's client skips it for a scale that is not
+auto) and still lets the user drag to zoom and double-click to reset.
 """
 
 from __future__ import annotations
@@ -102,6 +110,22 @@ def y_range(columns: Sequence[np.ndarray]) -> tuple[float, float] | None:
     return math.floor((lo - pad) / step) * step, math.ceil((hi + pad) / step) * step
 
 
+def x_range(runs: Sequence[Run], x: np.ndarray) -> tuple[float, float]:
+    """The x axis of both plots: from step 0 to the longest of ``runs``' total steps, or
+    further where a row lies beyond (0..1 when there is nothing), so a live run's curve grows
+    from left to right on an axis that stays put."""
+    total = max((float(r.config.train.total_steps) for r in runs), default=1.0)
+    last = float(np.nanmax(x)) if len(x) else 0.0
+    return 0.0, max(total, last, 1.0)
+
+
+def _scales(x: tuple[float, float], y: tuple[float, float] | None) -> dict[str, up.Scale]:
+    scales = {"x": up.Scale(time=False, range=x)}
+    if y is not None:
+        scales["y"] = up.Scale(range=y)
+    return scales
+
+
 def _rgb(color: tuple[int, int, int], alpha: float = 1.0) -> str:
     return f"rgba({color[0]},{color[1]},{color[2]},{alpha})"
 
@@ -160,6 +184,7 @@ class Curves:
         self.compare: dict[str, viser.GuiCheckboxHandle] = {}  # run id -> its checkbox
         self._runs: dict[str, Run] = {}
         self._shown: _Curves | None = None
+        self._shown_run: Run | None = None
         self._compared: dict[str, _Curves] = {}  # ticked run id -> its curves, in tick order
         gui = server.gui
         with gui.add_folder("Curves"):
@@ -168,14 +193,14 @@ class Curves:
                 data=(np.zeros(0),) * 3,
                 series=self._return_series(),
                 title="Episodic return",
-                scales={"x": up.Scale(time=False)},
+                scales=_scales((0.0, 1.0), None),
                 aspect=1.6,
             )
             self.success_plot = gui.add_uplot(
                 data=(np.zeros(0),) * 2,
                 series=self._success_series(),
                 title="Evaluation success rate",
-                scales={"x": up.Scale(time=False), "y": up.Scale(range=(0.0, 1.0))},
+                scales=_scales((0.0, 1.0), (0.0, 1.0)),
                 aspect=1.6,
             )
 
@@ -216,6 +241,7 @@ class Curves:
         """Follow ``run`` from its first row (None: only the compared runs)."""
         with self._lock:
             self._shown = _Curves.of(run) if run is not None else None
+            self._shown_run = run
             self.poll(force=True)
 
     def set_compared(self, run_id: str, on: bool) -> None:
@@ -243,21 +269,32 @@ class Curves:
                 if curves is not None:
                     ret, ok = curves.update()
                     changed_ret, changed_ok = changed_ret | ret, changed_ok | ok
-            if changed_ret:
-                self._send_returns(self._return_data())
-            if changed_ok:
-                self.success_plot.data = self._success_data()
+            ret = self._return_data() if changed_ret else self.return_plot.data
+            ok = self._success_data() if changed_ok else self.success_plot.data
+            runs = [r for r in (self._shown_run, *self._compared_runs()) if r is not None]
+            x = x_range(runs, np.concatenate([ret[0], ok[0]]))  # one x axis for both
+            with self._server.atomic():
+                self._send(self.return_plot, ret if changed_ret else None, x, y_range(ret[1:]))
+                self._send(self.success_plot, ok if changed_ok else None, x, (0.0, 1.0))
 
-    def _send_returns(self, data: tuple[np.ndarray, ...]) -> None:
-        """Send the return plot's data, and its y range when that changed (`y_range`)."""
-        scales = {"x": up.Scale(time=False)}
-        rng = y_range(data[1:])
-        if rng is not None:
-            scales["y"] = up.Scale(range=rng)
-        with self._server.atomic():
-            if self.return_plot.scales != scales:
-                self.return_plot.scales = scales
-            self.return_plot.data = data
+    def _compared_runs(self) -> list[Run]:
+        return [self._runs[r] for r in self._compared if r in self._runs]
+
+    @staticmethod
+    def _send(
+        plot: viser.GuiUplotHandle,
+        data: tuple[np.ndarray, ...] | None,
+        x: tuple[float, float],
+        y: tuple[float, float] | None,
+    ) -> None:
+        """Send a plot's new ``data`` (None: unchanged), and its axes' ranges (module
+        docstring: both pinned; y None before there are values) when they changed, which
+        rebuilds the chart in the page, so only then."""
+        scales = _scales(x, y)
+        if plot.scales != scales:
+            plot.scales = scales
+        if data is not None:
+            plot.data = data
 
     # --- series and data, one column per series ----------------------------------------
 

@@ -11,14 +11,20 @@ import logging
 import math
 import re
 import time
+from io import BytesIO
 
+import numpy as np
 import pytest
-from playwright.sync_api import Page
+from PIL import Image
+from playwright.sync_api import Browser, Page
+from playwright.sync_api import Error as PlaywrightError
 
 from lab.ui.app import LabApp
+from lab.ui.plots import RETURN_COLOR
 from tests.e2e.browser import (
     CHROMIUM,
     canvas_is_rendered,
+    open_lab,
     project,
     settle,
     wait_until,
@@ -37,26 +43,35 @@ def test_the_canvas_renders_the_lab(tab) -> None:
     assert canvas_is_rendered(png)
 
 
-def test_start_in_the_page_trains_and_the_return_plot_receives_points(lab: LabApp, tab) -> None:
+def test_start_in_the_page_draws_live_curves_in_every_tab(
+    browser: Browser, lab: LabApp, tab
+) -> None:
+    """Start with nothing ticked under "Compare with": the return and success charts draw the
+    live run, in the tab that started it and in one opened before Start (a chart built before
+    any data once stored a NaN x range in the page and drew nothing for the whole run)."""
     page, _ = tab
+    other, _ = open_lab(browser, lab.server)
     t = lab.training
     t.algo.value = "td3"
     t.total_steps.value = 20_000  # checkpoints every 2000 steps; training all module long
     t.num_envs.value = 2
-    page.get_by_role("tab", name="Train").click()
+    for p in (page, other):
+        p.get_by_role("tab", name="Train").click()
     page.get_by_role("button", name="Start", exact=True).click()
     wait_until(lambda: lab.jobs.jobs(), 10, "the job to start")
-    wait_until(lambda: lab.curves.points > 0, 90, "episode returns in the plot")
+    wait_until(lambda: lab.curves.points >= 3, 90, "episode returns in the plot")
     x = lab.curves.return_plot.data[0]  # what the page was sent
     assert len(x) > 0 and (x > 0).all() and (x <= 20_000).all()
-    assert page.locator(".uplot").count() == 2  # both charts are in the page
-    wait_until(lambda: charts(page) == [2, 3], 30, "both charts drawn")
-    settle(page)
-    assert y_ranges_hold_the_data(page)
+    for p in (page, other):
+        assert p.locator(".uplot").count() == 2  # both charts are in the page
+        wait_until(lambda p=p: charts(p) == [2, 3], 30, "both charts built")
+        wait_until(lambda p=p: axes_hold_the_data(p), 30, "the charts' axes to hold the data")
+        wait_until(lambda p=p: drawn(p, RETURN_COLOR) > 50, 30, "the return curve drawn")
+    other.context.close()
     lab.curves.compare[t.selected_run_id].value = True  # an overlay: columns with gaps
     wait_until(lambda: charts(page) == [3, 4], 30, "the charts with the compared run")
     settle(page)
-    assert y_ranges_hold_the_data(page)
+    assert axes_hold_the_data(page)
 
 
 def charts(page: Page) -> list[int]:
@@ -69,23 +84,40 @@ def charts(page: Page) -> list[int]:
     )
 
 
-def y_ranges_hold_the_data(page: Page) -> bool:
-    """Whether every chart's y axis has a finite range that holds all its finite values (the
-    page never rescales a chart when data arrives: an autoscaled one keeps the range of its
-    first data, none at all when it had none)."""
+def axes_hold_the_data(page: Page) -> bool:
+    """Whether every chart has finite x and y ranges that hold all its finite points (the
+    page never rescales a chart when data arrives: an autoscaled axis keeps the range of its
+    first data, none at all — NaN — when it had none)."""
     charts = page.evaluate(
-        "Object.values(window.__viserTestpoints?.uplots ?? {}).map(t => ["
-        "t.chart.scales.y.min, t.chart.scales.y.max,"
-        "t.chart.data.slice(1).flatMap(c => Array.from(c)).filter(Number.isFinite)])"
+        "Object.values(window.__viserTestpoints?.uplots ?? {}).map(t => {"
+        "  const s = t.chart.scales, d = t.chart.data;"
+        "  const xs = Array.from(d[0] ?? []), ys = [];"
+        "  d.slice(1).forEach(c => Array.from(c).forEach((v, i) => {"
+        "    if (Number.isFinite(v)) ys.push([xs[i], v]); }));"
+        "  return [s.x.min, s.x.max, s.y.min, s.y.max, ys]; })"
     )
-    return all(
-        isinstance(lo, int | float)
-        and isinstance(hi, int | float)
-        and math.isfinite(lo)
-        and math.isfinite(hi)
-        and all(lo <= v <= hi for v in values)
-        for lo, hi, values in charts
+
+    def finite(*values: object) -> bool:
+        return all(isinstance(v, int | float) and math.isfinite(v) for v in values)
+
+    return bool(charts) and all(
+        finite(x0, x1, y0, y1) and all(x0 <= x <= x1 and y0 <= y <= y1 for x, y in points)
+        for x0, x1, y0, y1, points in charts
     )
+
+
+def drawn(page: Page, color: tuple[int, int, int], chart: int = 0) -> int:
+    """How many pixels of chart ``chart``'s plot canvas (0: the return plot) are drawn in
+    ``color`` (within a small tolerance): what the user sees, not what the page was sent.
+    0 when the chart was rebuilt (a new y range) while it was being taken: ask again."""
+    canvas = page.locator(".uplot canvas").nth(chart)
+    try:
+        canvas.scroll_into_view_if_needed(timeout=10_000)
+        png = canvas.screenshot(timeout=30_000)
+    except PlaywrightError:
+        return 0
+    pixels = np.asarray(Image.open(BytesIO(png)).convert("RGB"), dtype=np.int16).reshape(-1, 3)
+    return int((np.abs(pixels - np.asarray(color)).max(axis=1) < 40).sum())
 
 
 def step_latencies(lab: LabApp, page: Page, n: int) -> list[float]:

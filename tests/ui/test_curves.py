@@ -59,6 +59,9 @@ def test_the_selected_runs_returns_and_success_rates(three) -> None:
     assert app.curves.points == len(episodes) > 0
     lo, hi = app.curves.return_plot.scales["y"]["range"]  # pinned: the page never rescales
     assert lo <= episodes["return"].min() and episodes["return"].max() <= hi
+    total = base.config.train.total_steps  # x too: from 0 to the run's end, as it grows
+    assert app.curves.return_plot.scales["x"]["range"] == (0.0, total)
+    assert app.curves.success_plot.scales["x"]["range"] == (0.0, total)
     steps, raw = column(app, "return_plot", "return")
     assert np.array_equal(steps, episodes["step"]) and np.array_equal(raw, episodes["return"])
     assert np.allclose(column(app, "return_plot", "smoothed")[1], ema(raw))
@@ -91,6 +94,9 @@ def test_several_runs_overlay_each_over_its_whole_range(three) -> None:
     finite = np.concatenate(app.curves.return_plot.data[1:])
     finite = finite[~np.isnan(finite)]
     assert lo < finite.min() and finite.max() < hi
+    last = max(long.episodes()["step"].max(), long.evals()["step"].max())  # past its config's
+    for plot in (app.curves.return_plot, app.curves.success_plot):  # x pinned, one for both
+        assert plot.scales["x"]["range"] == (0.0, last)
 
     app.curves.compare[long.id].value = False
     labels = [s["label"] for s in app.curves.success_plot.series]
