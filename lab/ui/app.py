@@ -182,7 +182,12 @@ class LabApp:
                 for i, pose in enumerate(frame.obstacle_poses):
                     view.move_obstacle(i, *pose)
             view.draw_robot(
-                frame.pose, frame.radius, frame.ranges, frame.beam_angles, frame.range_limits
+                frame.pose,
+                frame.radius,
+                frame.ranges,
+                frame.beam_angles,
+                frame.range_limits,
+                frame.scan_pose,
             )
             view.trail_add(x, y)
             if frame.outcome is not None:

@@ -52,8 +52,8 @@ class ActsOnObs(Protocol):
 class Frame:
     """What the view shows for one frame."""
 
-    pose: tuple[float, float, float]
-    ranges: np.ndarray
+    pose: tuple[float, float, float]  # where the robot is drawn (between two steps' poses)
+    ranges: np.ndarray  # the last step's LiDAR scan, taken at scan_pose
     beam_angles: np.ndarray
     radius: float
     range_limits: tuple[float, float]
@@ -66,6 +66,7 @@ class Frame:
     world: dict[str, Any] | None = None  # a procedural world's fresh layout, on new_episode
     obstacle_poses: list[tuple[float, float, float]] | None = None  # moving obstacles
     counts: dict[str, int] = field(default_factory=dict)
+    scan_pose: tuple[float, float, float] | None = None  # the step's pose (None: pose)
 
 
 def started_env(
@@ -345,6 +346,7 @@ class Player:
             outcome=self._ended if alpha == 1.0 else None,
             counts=dict(self.counts),
             goal_radius=float(self._env_kwargs.get("goal_radius", 0.3)),
+            scan_pose=(x1, y1, a1),
         )
         world = env.world
         if self._new_episode:

@@ -1,10 +1,15 @@
 """The 3D view: arena, floor grid, obstacles, start/goal markers, robot, LiDAR rays, trail, label.
 
 `SceneView` owns every scene node the lab draws, under fixed names (``/world/...`` for what the
-editor changes, ``/robot/...`` for what playback moves). It draws from world-format dicts (see
-lab/ui/shapes.py), so it needs no sim objects. Obstacles, start and goal are clickable; a click
-calls ``on_pick`` with the picked item's key (``"obstacle:<i>"``, ``"start"``, ``"goal"``), which
-the editor turns into a selection.
+editor changes, ``/robot/...`` and ``/rays`` for what playback moves). It draws from world-format
+dicts (see lab/ui/shapes.py), so it needs no sim objects. Obstacles, start and goal are
+clickable; a click calls ``on_pick`` with the picked item's key (``"obstacle:<i>"``,
+``"start"``, ``"goal"``), which the editor turns into a selection.
+
+The LiDAR rays are one line-segments node in the world frame, not a child of the robot: a
+frame drawn between two steps places the robot between their poses, and a ray fixed to it
+would swing its hit point up to a metre past a wall; drawn from the robot to the points the
+scan really hit (`ray_segments`) they start at the robot and end on the walls in every frame.
 
 Nodes are updated in place where possible: moving an obstacle changes its node's pose, and only a
 changed shape (a new size) re-sends its mesh. The caller batches a frame's updates with
@@ -56,13 +61,25 @@ def ray_colors(ranges: np.ndarray, range_min: float, range_max: float) -> np.nda
     return np.repeat(rgb[:, None, :], 2, axis=1).astype(np.uint8)
 
 
-def ray_points(ranges: np.ndarray, beam_angles: np.ndarray) -> np.ndarray:
-    """Beam segments [n, 2, 3] in the robot frame, from its centre to each hit point."""
-    n = len(ranges)
-    pts = np.zeros((n, 2, 3), dtype=np.float32)
+def ray_segments(
+    origin: tuple[float, float],
+    scan_pose: tuple[float, float, float],
+    ranges: np.ndarray,
+    beam_angles: np.ndarray,
+) -> np.ndarray:
+    """Beam segments [n, 2, 3] in the world frame, from ``origin`` (where the robot is drawn)
+    to each beam's hit point as measured from ``scan_pose`` (x, y, yaw: where the robot stood
+    when it took the scan). A frame drawn between two steps shows the robot part of the way
+    from one pose to the next, but its scan is the last step's: the hit points stay where the
+    beams really hit, on the walls and obstacles, and every ray still starts at the robot."""
+    x, y, yaw = scan_pose
+    angles = np.asarray(beam_angles, dtype=np.float64) + yaw
+    ranges = np.asarray(ranges, dtype=np.float64)
+    pts = np.empty((len(ranges), 2, 3), dtype=np.float32)
     pts[:, :, 2] = LIDAR_HEIGHT
-    pts[:, 1, 0] = ranges * np.cos(beam_angles)
-    pts[:, 1, 1] = ranges * np.sin(beam_angles)
+    pts[:, 0, 0], pts[:, 0, 1] = origin
+    pts[:, 1, 0] = x + ranges * np.cos(angles)
+    pts[:, 1, 1] = y + ranges * np.sin(angles)
     return pts
 
 
@@ -210,8 +227,11 @@ class SceneView:
         ranges: np.ndarray | None = None,
         beam_angles: np.ndarray | None = None,
         range_limits: tuple[float, float] = (0.12, 3.5),
+        scan_pose: tuple[float, float, float] | None = None,
     ) -> None:
-        """Place the robot at ``pose`` (x, y, yaw) and redraw its rays from ``ranges`` (m)."""
+        """Place the robot at ``pose`` (x, y, yaw) and draw its rays from ``ranges`` (m), the
+        scan taken at ``scan_pose`` (default ``pose``), as `ray_segments`: called inside the
+        frame's ``server.atomic()``, robot and rays reach the page together and agree."""
         if radius != self._robot_radius:
             self._robot_radius = radius
             body = trimesh.creation.cylinder(radius=radius, height=0.1, sections=40)
@@ -236,11 +256,11 @@ class SceneView:
         self._robot.position = (x, y, 0.0)
         self._robot.wxyz = yaw_quaternion(yaw)
         if ranges is not None and beam_angles is not None:
-            points = ray_points(np.asarray(ranges), np.asarray(beam_angles))
+            points = ray_segments((x, y), scan_pose or pose, ranges, beam_angles)
             colors = ray_colors(ranges, *range_limits)
             if self._rays is None or len(self._rays.points) != len(points):
                 self._rays = self._scene.add_line_segments(
-                    "/robot/rays",
+                    "/rays",
                     points,
                     colors,
                     thickness=1.5,

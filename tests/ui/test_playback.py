@@ -8,12 +8,13 @@ import threading
 import time
 from collections.abc import Iterator
 
+import numpy as np
 import pytest
 
 from lab.sim import World
 from lab.ui.app import LabApp
 from lab.ui.playback import Frame, Player
-from tests.ui.helpers import Seeker, Straight
+from tests.ui.helpers import Seeker, Straight, node
 
 
 def test_view_updates_at_20_hz_or_more_while_playing_each_frame_in_one_batch(
@@ -63,6 +64,53 @@ def test_view_updates_at_20_hz_or_more_while_playing_each_frame_in_one_batch(
     assert all(block is not None for _, block in robot), "a frame drawn outside server.atomic()"
     assert [block for _, block in robot] == trail, "a frame's robot and trail in two batches"
     assert len({block for _, block in robot}) == len(robot), "two frames in one batch"
+
+
+class Circler:
+    """Full speed on a tight left turn: the robot moves and turns in every step."""
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return np.array([1.0, 1.0], dtype=np.float32)
+
+
+def test_every_frame_draws_the_rays_from_the_robot_to_where_the_scan_hit(app: LabApp) -> None:
+    """Frames between two steps draw the robot part of the way to its next pose: its rays
+    must still start at the robot as drawn and end where the last step's beams hit (inside
+    the walls), in the same batch, at 1x and at 10x (several steps per frame)."""
+    gaps: list[float] = []  # how far each frame's robot is drawn from its scan's pose
+    errors: list[tuple[float, float, float]] = []  # (from the robot, from the hit, past a wall)
+    render = app.player._render
+    env = app.player.env.unwrapped
+    half = np.array([env.world.arena.width, env.world.arena.height]) / 2
+
+    def checking(frame: Frame) -> None:  # runs on the playback thread, which holds its lock
+        render(frame)
+        rays = node(app, "/rays").points
+        robot = node(app, "/robot").position
+        x, y, yaw = env.pose  # the step whose scan this frame shows
+        ranges = np.asarray(app.player._info["ranges"], dtype=np.float64)
+        angles = np.asarray(env.beam_angles) + yaw
+        hits = np.stack([x + ranges * np.cos(angles), y + ranges * np.sin(angles)], axis=1)
+        errors.append(
+            (
+                float(np.abs(rays[:, 0, :2] - robot[:2]).max()),
+                float(np.abs(rays[:, 1, :2] - hits).max()),
+                float((np.abs(rays[:, 1, :2]) - half).max()),
+            )
+        )
+        gaps.append(float(np.hypot(frame.pose[0] - x, frame.pose[1] - y)))
+
+    app.player._render = checking
+    app.player.set_policy(Circler(), "circler")
+    app.start()
+    for speed in (1.0, 10.0):
+        app.player.set_speed(speed)
+        time.sleep(1.5)
+    app.player.pause()
+    time.sleep(0.2)
+    assert len(errors) > 30 and max(gaps) > 0.005  # frames between steps among them
+    from_robot, from_hit, past_wall = np.max(errors, axis=0)
+    assert from_robot < 1e-5 and from_hit < 1e-4 and past_wall < 1e-3, errors
 
 
 def test_a_policy_that_drives_into_a_wall_is_counted_as_a_collision() -> None:

@@ -59,12 +59,12 @@ def test_the_robot_its_heading_start_goal_and_rays_coloured_by_range(app: LabApp
     assert goal.visible and tuple(goal.position[:2]) == pytest.approx((gx, gy), abs=1e-5)
     assert node(app, "/world/start").visible  # cluttered samples it: where this episode began
 
-    rays = node(app, "/robot/rays")
+    rays = node(app, "/rays")
     beams = len(app.player.env.unwrapped.beam_angles)
     assert rays.points.shape == (beams, 2, 3)  # one segment per beam, all of them
     lengths = np.linalg.norm(rays.points[:, 1, :2] - rays.points[:, 0, :2], axis=1)
     assert lengths.max() - lengths.min() > 0.5  # near walls and obstacles, and far ones
-    assert np.array_equal(rays.colors, ray_colors(lengths, 0.12, 3.5))
+    assert np.abs(rays.colors.astype(int) - ray_colors(lengths, 0.12, 3.5)).max() <= 1
     near, far = rays.colors[lengths.argmin(), 0], rays.colors[lengths.argmax(), 0]
     assert near[0] > far[0] and near[1] < far[1]  # red when near, green when far
 
@@ -72,17 +72,17 @@ def test_the_robot_its_heading_start_goal_and_rays_coloured_by_range(app: LabApp
     app.player.set_policy(Seeker(), "seeker")
     for _ in range(10):
         app.player.step_once()
-    assert not np.allclose(node(app, "/robot/rays").points, scan)  # each frame's own scan
+    assert not np.allclose(node(app, "/rays").points, scan)  # each frame's own scan
 
 
 def test_the_rays_toggle_hides_and_shows_the_beams(app: LabApp) -> None:
     app.player.step_once()
     app.playback.rays.value = False
-    assert not node(app, "/robot/rays").visible
+    assert not node(app, "/rays").visible
     app.player.step_once()  # a new frame keeps them hidden
-    assert not node(app, "/robot/rays").visible
+    assert not node(app, "/rays").visible
     app.playback.rays.value = True
-    assert node(app, "/robot/rays").visible
+    assert node(app, "/rays").visible
 
 
 def test_the_trail_follows_the_episode_fading_and_restarts_with_the_next(app: LabApp) -> None:
