@@ -3,7 +3,9 @@
 The slider runs over the selected run's step checkpoints (oldest to newest), one position per
 checkpoint; its tick marks name the training step of up to `MAX_MARKS` of them ("20k", "40k"),
 evenly spread, the first and the newest always, and follow the run as checkpoints appear.
-"Latest" and "Best" jump to the newest one and to ``best.pt``. Whatever is chosen is loaded
+"Latest" and "Best" jump to the newest one and to ``best.pt``. "Follow latest" drives each new
+checkpoint as it appears; choosing an older one on the slider (or "Best") unticks it, so the
+user's choice is not undone by the next checkpoint. Whatever is chosen is loaded
 through lab.server (``load_policy``, weights-only, CPU) and handed to the `Player`, together
 with the env settings it was trained with (``checkpoint_config(path).env_kwargs()``: robot,
 LiDAR, reward), so the robot starts driving with it at once, in the world being edited. With no
@@ -101,6 +103,7 @@ class CheckpointPanel:
         self._driving_run: Run | None = None  # the run self.path belongs to
         self.last_result: dict[str, Any] | None = None  # the last "Evaluate here" rates
         self._syncing = False
+        self._automatic = False  # the lab, not the user, is moving the slider
         gui = server.gui
         with gui.add_folder("Policy"):
             self.driving_md = gui.add_markdown("")
@@ -169,10 +172,15 @@ class CheckpointPanel:
             self._syncing = False
 
     def _move_slider(self, index: int) -> None:
-        if self.slider.value == index:
-            self._on_slider(None)  # same position, new file list: load it anyway
-        else:
-            self.slider.value = index  # fires _on_slider
+        """Move the slider for the lab (follow latest, Latest), not for the user."""
+        self._automatic = True
+        try:
+            if self.slider.value == index:
+                self._on_slider(None)  # same position, new file list: load it anyway
+            else:
+                self.slider.value = index  # fires _on_slider
+        finally:
+            self._automatic = False
 
     def _on_shipped(self, _: Any) -> None:
         if self._syncing or self._run is not None:
@@ -197,12 +205,14 @@ class CheckpointPanel:
             return
         index = int(min(max(self.slider.value, 0), len(self._steps) - 1))
         step, path = self._steps[index]
-        latest = " (latest)" if index == len(self._steps) - 1 else ""
+        is_latest = index == len(self._steps) - 1
         try:
-            self.load(path, f"step {step:,}{latest}")
+            self.load(path, f"step {step:,}" + (" (latest)" if is_latest else ""))
         except Exception:
             self._point_at_driving()  # not loaded: the slider shows what still drives
             raise
+        if not self._automatic and not is_latest and self.follow.value:
+            self.follow.value = False  # the user chose an older one: keep it
 
     def _point_at_driving(self) -> None:
         index = next((i for i, (_, p) in enumerate(self._steps) if p == self.path), None)

@@ -156,9 +156,12 @@ def test_clicks_are_reflected_in_the_page_well_under_a_second_while_training(
     assert sorted(hidden)[len(hidden) // 2] < 1.0, hidden
 
 
-def test_moving_the_checkpoint_slider_changes_the_playing_policy(lab: LabApp, tab) -> None:
-    """With "Follow latest" on, a later checkpoint than the first one drives (so going back to
-    the first must change the policy); then Home on the page's slider makes the first drive."""
+def test_an_older_checkpoint_chosen_on_the_page_survives_the_next_checkpoint(
+    lab: LabApp, tab
+) -> None:
+    """With "Follow latest" on, a later checkpoint than the first drives; Home on the page's
+    slider makes the first drive and unticks "Follow latest" in the page, and the next
+    checkpoint the run writes does not take over."""
     page, _ = tab
     run = lab.jobs.jobs()[0].run
     wait_until(lambda: len(run.checkpoints()) >= 2, 90, "two checkpoints")
@@ -169,12 +172,17 @@ def test_moving_the_checkpoint_slider_changes_the_playing_policy(lab: LabApp, ta
         return name.startswith(f"{run.id}:step_") and name != first
 
     wait_until(a_later_one, 10, "follow latest to drive a later checkpoint")
-    lab.policy.follow.value = False
-    assert lab.player.policy_name != first
+    follow = page.get_by_role("checkbox", name="Follow latest")
+    assert follow.is_checked()
     slider = page.get_by_role("slider").first
     slider.focus()
     page.keyboard.press("Home")
     wait_until(lambda: lab.player.policy_name == first, 10, f"the policy of {first}")
+    wait_until(lambda: not follow.is_checked(), 10, "Follow latest unticked in the page")
+    count = len(run.checkpoints())
+    wait_until(lambda: len(run.checkpoints()) > count, 120, "the next checkpoint")
+    time.sleep(1.0)  # a few polls of the panel
+    assert lab.player.policy_name == first
 
 
 def test_stopping_the_lab_leaves_no_worker_behind(lab: LabApp) -> None:

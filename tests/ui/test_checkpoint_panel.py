@@ -52,6 +52,22 @@ def test_with_follow_latest_off_a_new_checkpoint_does_not_take_over(
     assert driving(app) == "step_1000.pt"
 
 
+def test_choosing_an_older_checkpoint_unticks_follow_latest(growing: tuple[LabApp, Run]) -> None:
+    app, run = growing
+    app.training.runs.value = run.id
+    first = run.checkpoints()[0][1].name
+    assert app.policy.follow.value
+    app.policy.slider.value = 0  # what the page's slider sends
+    assert driving(app) == first and not app.policy.follow.value
+    shutil.copy(run.latest_checkpoint(), run.checkpoint_dir / "step_800.pt")
+    app.policy.poll()
+    assert driving(app) == first  # the user's choice stands
+    app.policy.slider.value = app.policy.slider.max  # the newest by hand: nothing to untick
+    app.policy.follow.value = True
+    app.policy.slider.value = app.policy.slider.max
+    assert app.policy.follow.value
+
+
 @pytest.fixture
 def shipped_app(tmp_path: Path) -> Iterator[LabApp]:
     """The lab on the empty world with the shipped policy driving."""
