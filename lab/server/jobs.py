@@ -118,6 +118,12 @@ def _worker(run_path: str, resume: bool, q: Any, pause: Any, stop: Any, parent: 
         q.put(("failed", run_id, text))
 
 
+def _reap(process: Any) -> None:
+    """Collect a worker that has exited, so it does not stay a zombie process until the lab
+    stops (reading ``exitcode`` waits for it without blocking; None while it runs)."""
+    _ = process.exitcode
+
+
 class JobManager:
     """Starts and controls training workers; see the module docstring. Use as a context manager."""
 
@@ -238,6 +244,8 @@ class JobManager:
             job = self._jobs.get(job_id)
             if job is not None:
                 self._apply(job, kind, payload)
+        for job in self._jobs.values():
+            _reap(job.process)
         for job in dead:
             if job.reported not in TERMINAL:
                 job.reported = "failed"

@@ -1,11 +1,12 @@
 """Which policy drives: the checkpoint slider, latest / best, follow latest, evaluate here.
 
-The slider runs over the selected run's step checkpoints (oldest to newest), one position per
-checkpoint; its tick marks name the training step of up to `MAX_MARKS` of them ("20k", "40k"),
-evenly spread, the first and the newest always, and follow the run as checkpoints appear.
+The "Checkpoint" slider (lab/ui/checkpoint_slider.py) runs over the selected run's step
+checkpoints, its value the training step of the one chosen, its tick marks naming some of
+them ("20k", "40k") and following the run as checkpoints appear.
 "Latest" and "Best" jump to the newest one and to ``best.pt``. "Follow latest" drives each new
 checkpoint as it appears; choosing an older one on the slider (or "Best") unticks it, so the
-user's choice is not undone by the next checkpoint. Whatever is chosen is loaded
+user's choice is not undone by the next checkpoint. "Jump to" (Latest, Best) is hidden and
+Follow latest off while a shipped policy drives (it has one file). Whatever is chosen is loaded
 through lab.server (``load_policy``, weights-only, CPU) and handed to the `Player`, together
 with the env settings it was trained with (``checkpoint_config(path).env_kwargs()``: robot,
 LiDAR, reward), so the robot starts driving with it at once, in the world being edited. With no
@@ -22,7 +23,9 @@ checkpoint was refused, which start or goal, robot and radius, and what to do (m
 or turn on random start/goal).
 
 "Evaluate here" runs N episodes of the chosen checkpoint's deterministic policy in the edited
-world (a background thread; lab.server's ``evaluate``) and reports the outcome rates.
+world (a background thread; lab.server's ``evaluate``) and reports the outcome rates. The
+report belongs to one checkpoint: another policy driving clears it (and drops the result of an
+evaluation still running for the previous one), as it zeroes the playback's outcome counters.
 """
 
 from __future__ import annotations
@@ -33,9 +36,10 @@ from pathlib import Path
 from typing import Any
 
 import viser
-from viser._messages import GuiSliderMark
 
 from lab.server import Run, checkpoint_config, evaluate, load_policy
+from lab.sim import World
+from lab.ui.checkpoint_slider import CheckpointSlider
 from lab.ui.notify import guarded, notify
 from lab.ui.playback import Player
 from lab.ui.world_doc import WorldDoc
@@ -43,30 +47,6 @@ from lab.ui.world_doc import WorldDoc
 log = logging.getLogger(__name__)
 
 MAX_EVAL_EPISODES = 1000
-MAX_MARKS = 6  # tick labels on the checkpoint slider; more would overlap in the panel
-
-
-def step_label(step: int) -> str:
-    """A short tick label for a training step: 600, 2.5k, 20k, 1.2M."""
-    if step < 1000:
-        return str(step)
-    value, suffix = (step / 1e6, "M") if step >= 999_950 else (step / 1e3, "k")
-    return f"{value:.1f}".removesuffix(".0") + suffix
-
-
-def mark_indices(n: int, most: int = MAX_MARKS) -> list[int]:
-    """Up to ``most`` slider positions out of ``n``, evenly spread, first and last included."""
-    if n <= most:
-        return list(range(n))
-    return sorted({round(i * (n - 1) / (most - 1)) for i in range(most)})
-
-
-def set_marks(slider: viser.GuiSliderHandle, marks: list[tuple[int, str]]) -> None:
-    """Replace the slider's (position, label) tick marks in every open tab (none: no marks).
-
-    viser 1.1 takes ``marks`` only in ``add_slider``; afterwards they are the handle's
-    ``_marks`` prop, which syncs to the browser like any other assigned prop."""
-    slider._marks = tuple(GuiSliderMark(float(v), label) for v, label in marks) or None
 
 
 def shipped_names(default: Path) -> tuple[str, ...]:
@@ -77,13 +57,22 @@ def shipped_names(default: Path) -> tuple[str, ...]:
 
 def trained_world(config: Any) -> str:
     """The world a checkpoint was trained on, as its config (`checkpoint_config`) names it:
-    the preset, the world file's stem, or the saved world's own name."""
+    the preset; for a saved world, the preset it is a copy of (same arena and obstacles, so
+    Edit → Preset loads it), with "random start/goal" where the preset's fixed ones were left
+    out; else the world file's stem or the saved world's own name."""
     world = config.world
     if world.preset:
         return world.preset
     if world.path:
         return Path(world.path).stem
-    return str((world.inline or {}).get("name") or "an unnamed world")
+    inline = world.inline or {}
+    for name in World.presets():
+        preset = World.preset(name).to_dict()
+        layout = ("arena", "obstacles", "procedural")
+        if all(preset.get(k) == inline.get(k) for k in layout):
+            same = all(preset.get(k) == inline.get(k) for k in ("start", "goal"))
+            return name if same else f"{name}, random start/goal"
+    return str(inline.get("name") or "an unnamed world")
 
 
 class CheckpointPanel:
@@ -103,27 +92,37 @@ class CheckpointPanel:
         self._driving_run: Run | None = None  # the run self.path belongs to
         self.last_result: dict[str, Any] | None = None  # the last "Evaluate here" rates
         self._syncing = False
-        self._automatic = False  # the lab, not the user, is moving the slider
         gui = server.gui
-        with gui.add_folder("Policy"):
+        folder = gui.add_folder("Policy")
+        with folder:
             self.driving_md = gui.add_markdown("")
             names = shipped_names(shipped)
             self.shipped_choice = gui.add_dropdown(
                 "Shipped", names, initial_value=shipped.stem, disabled=len(names) < 2
             )
-            self.slider = gui.add_slider("Checkpoint", 0, 1, 1, 0, disabled=True)
-            self.jump = gui.add_button_group("Jump to", ("Latest", "Best"))
-            self.follow = gui.add_checkbox("Follow latest", True)
+            self.checkpoint = CheckpointSlider(
+                gui, folder, self._on_slider, guarded(server, "Checkpoint")
+            )
+            self.jump = gui.add_button_group("Jump to", ("Latest", "Best"), visible=False)
+            self.follow = gui.add_checkbox("Follow latest", True, disabled=True)
             self.deterministic = gui.add_checkbox("Deterministic", True)
             self.episodes = gui.add_number("Eval episodes", 20, step=1)
             self.eval_button = gui.add_button("Evaluate here", icon=viser.Icon.CHART_BAR)
             self.eval_md = gui.add_markdown("")
         self.shipped_choice.on_update(guarded(server, "Shipped")(self._on_shipped))
-        self.slider.on_update(guarded(server, "Checkpoint")(self._on_slider))
         self.jump.on_click(guarded(server, "Checkpoint")(self._on_jump))
         self.follow.on_update(guarded(server, "Follow latest")(self._on_follow))
         self.deterministic.on_update(guarded(server, "Deterministic")(lambda _: self._reload()))
         self.eval_button.on_click(guarded(server, "Evaluate")(self._on_evaluate))
+        #: Drive the newest checkpoint for the lab (a refusal is told in every tab).
+        self._drive_newest = guarded(server, "Checkpoint")(
+            lambda _: self._choose(len(self._steps) - 1, by_user=False)
+        )
+
+    @property
+    def slider(self) -> viser.GuiSliderHandle:
+        """The Checkpoint slider's handle as it is now (remade when the checkpoints change)."""
+        return self.checkpoint.handle
 
     # --- choosing --------------------------------------------------------------------------
 
@@ -132,6 +131,9 @@ class CheckpointPanel:
         self._run = run
         self._steps = []
         self.shipped_choice.disabled = run is not None or len(self.shipped_choice.options) < 2
+        no_run = run is None or run.config.is_gym
+        self.jump.visible = not no_run  # (viser's button groups cannot be disabled)
+        self.follow.disabled = no_run
         if run is None:
             self._set_slider_range()
             self._load_shipped(self._shipped)
@@ -159,28 +161,11 @@ class CheckpointPanel:
         self._steps = steps
         self._set_slider_range()
         if steps and (force or (grew and self.follow.value)):
-            self._move_slider(len(steps) - 1)
+            self._drive_newest(None)
 
     def _set_slider_range(self) -> None:
-        n = len(self._steps)
-        self._syncing = True
-        try:
-            self.slider.disabled = n == 0
-            self.slider.max = max(n - 1, 0)
-            set_marks(self.slider, [(i, step_label(self._steps[i][0])) for i in mark_indices(n)])
-        finally:
-            self._syncing = False
-
-    def _move_slider(self, index: int) -> None:
-        """Move the slider for the lab (follow latest, Latest), not for the user."""
-        self._automatic = True
-        try:
-            if self.slider.value == index:
-                self._on_slider(None)  # same position, new file list: load it anyway
-            else:
-                self.slider.value = index  # fires _on_slider
-        finally:
-            self._automatic = False
+        driving = next((step for step, p in self._steps if p == self.path), None)
+        self.checkpoint.set_steps([step for step, _ in self._steps], at=driving)
 
     def _on_shipped(self, _: Any) -> None:
         if self._syncing or self._run is not None:
@@ -200,10 +185,12 @@ class CheckpointPanel:
     def _load_shipped(self, path: Path) -> None:
         self.load(path if path.is_file() else None, path.name)
 
-    def _on_slider(self, _: Any) -> None:
-        if self._syncing or not self._steps:
-            return
-        index = int(min(max(self.slider.value, 0), len(self._steps) - 1))
+    def _on_slider(self, index: int) -> None:
+        self._choose(index, by_user=True)
+
+    def _choose(self, index: int, by_user: bool) -> None:
+        """Drive checkpoint ``index`` and show it on the slider; chosen ``by_user``, an
+        older one than the newest unticks "Follow latest" (else the next one would undo it)."""
         step, path = self._steps[index]
         is_latest = index == len(self._steps) - 1
         try:
@@ -211,24 +198,20 @@ class CheckpointPanel:
         except Exception:
             self._point_at_driving()  # not loaded: the slider shows what still drives
             raise
-        if not self._automatic and not is_latest and self.follow.value:
-            self.follow.value = False  # the user chose an older one: keep it
+        self.checkpoint.point_at(step)
+        if by_user and not is_latest and self.follow.value:
+            self.follow.value = False
 
     def _point_at_driving(self) -> None:
-        index = next((i for i, (_, p) in enumerate(self._steps) if p == self.path), None)
-        if index is None or index == self.slider.value:
-            return
-        self._syncing = True
-        try:
-            self.slider.value = index
-        finally:
-            self._syncing = False
+        step = next((step for step, p in self._steps if p == self.path), None)
+        if step is not None:
+            self.checkpoint.point_at(step)
 
     def _on_follow(self, _: Any) -> None:
         """Ticked: drive the newest checkpoint now, not only from the next one on."""
         latest = len(self._steps) - 1
         if self.follow.value and latest >= 0 and self.path != self._steps[latest][1]:
-            self._move_slider(latest)
+            self._choose(latest, by_user=False)
 
     def _on_jump(self, _: Any) -> None:
         if self._run is None:
@@ -236,7 +219,7 @@ class CheckpointPanel:
         if self.jump.value == "Latest":
             if not self._steps:
                 raise ValueError(f"Jump to: run {self._run.id} has no checkpoints yet")
-            self._move_slider(len(self._steps) - 1)
+            self._choose(len(self._steps) - 1, by_user=False)
             return
         best = self._run.best_checkpoint()
         if best is None:
@@ -258,6 +241,7 @@ class CheckpointPanel:
         source = "shipped policy" if run is None else f"run **{run.id}**"
         if path is None:
             self._player.set_policy(None, "none")
+            self._changed_to(None)
             self.path, self._label, self._driving_run = None, label, run
             if run is None:
                 self.driving_md.content = f"No shipped policy at `{self._shipped}`: train one."
@@ -287,10 +271,18 @@ class CheckpointPanel:
                 "the robot stays put" if self.path is None else f"{self.path.name} keeps driving"
             )
             raise ValueError(f"{path.name} not loaded, {still}: {err}") from err
+        self._changed_to(path)
         self.path, self._label, self._driving_run = path, label, run
         mode = "deterministic" if deterministic else "stochastic"
         shown = label if run else f"{label} (trained on `{trained_world(config)}`)"
         self.driving_md.content = f"Driving: {source} · {shown} · {mode}"
+
+    def _changed_to(self, path: Path | None) -> None:
+        """Another policy drives from now on: what was said about the last one is stale."""
+        if path != self.path:
+            self.eval_md.content = ""
+            self.last_result = None
+            self._player.reset_counts()
 
     # --- evaluating ------------------------------------------------------------------------
 
@@ -315,6 +307,8 @@ class CheckpointPanel:
             log.exception("evaluation failed")
             self.eval_md.content = ""
             notify(self._server, "Evaluate", str(err), client=client, error=True)
+            return
+        if path != self.path:  # another policy drives now: this result is not about it
             return
         self.eval_md.content = (
             f"**{path.name}** here, {res['episodes']} episodes (deterministic): "

@@ -258,11 +258,15 @@ class TrainingPanel:
         total = max(int(p.total_steps), 1)
         self.progress.value = float(min(100.0, 100.0 * p.step / total))
         self.progress.animated = job.status == "running"
-        eta = "–" if p.eta_s is None or job.status not in LIVE else _clock(p.eta_s)
         ret = "–" if p.mean_return is None else f"{p.mean_return:.1f}"
+        # A rate and an ETA only while it trains: a paused worker's rate decays towards 0
+        # and its ETA grows to hours, which says nothing about the run.
+        pace = ""
+        if job.status == "running" and p.status != "paused":
+            eta = "–" if p.eta_s is None else _clock(p.eta_s)
+            pace = f" · {p.steps_per_s:,.0f} steps/s · ETA {eta}"
         self.status_md.content = (
-            f"**{job.id}**: {job.status} · step {p.step:,} / {total:,} · "
-            f"{p.steps_per_s:,.0f} steps/s · ETA {eta} · return {ret}"
+            f"**{job.id}**: {job.status} · step {p.step:,} / {total:,}{pace} · return {ret}"
         )
 
 

@@ -1,4 +1,5 @@
-"""The checkpoint slider's tick marks name checkpoint steps and follow a run as it grows."""
+"""The checkpoint slider: its value is the step, its tick marks name checkpoint steps without
+running into each other, and it follows a run as it grows."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import pytest
 
 from lab.server import Run
 from lab.ui.app import LabApp
-from lab.ui.checkpoints import mark_indices, step_label
+from lab.ui.checkpoint_slider import MAX_MARKS, MIN_MARK_GAP, mark_steps, nearest, step_label
 
 
 def marks(app: LabApp) -> list[tuple[float, str]] | None:
@@ -21,9 +22,10 @@ def test_slider_marks_label_steps_and_follow_new_checkpoints(
     growing: tuple[LabApp, Run],
 ) -> None:
     app, run = growing
-    assert marks(app) is None  # the shipped policy: no checkpoints, no marks
+    assert marks(app) is None and app.policy.slider.disabled  # the shipped policy
     app.training.runs.value = run.id
-    assert marks(app) == [(0, "200"), (1, "300"), (2, "400"), (3, "600")]
+    assert marks(app) == [(200, "200"), (400, "400"), (600, "600")]  # 300: too close to 200
+    assert app.policy.slider.value == 600 and app.policy.slider.max == 600
 
     newest = run.latest_checkpoint()
     for step in range(20_000, 200_001, 20_000):  # training goes on: ten more checkpoints
@@ -31,13 +33,16 @@ def test_slider_marks_label_steps_and_follow_new_checkpoints(
     app.policy.poll()
     steps = [s for s, _ in run.checkpoints()]
     got = marks(app)
-    assert got is not None and 2 <= len(got) <= 6
-    assert got[0] == (0, "200") and got[-1] == (len(steps) - 1, "200k")
-    assert all(label == step_label(steps[int(v)]) for v, label in got)
-    gaps = [b[0] - a[0] for a, b in itertools.pairwise(got)]
-    assert max(gaps) - min(gaps) <= 1  # evenly spread
-    assert app.policy.slider.max == len(steps) - 1
+    assert got is not None and 2 <= len(got) <= MAX_MARKS
+    assert got[0] == (200, "200") and got[-1] == (200_000, "200k")
+    assert all(int(v) in steps and label == step_label(int(v)) for v, label in got)
+    assert all(b[0] - a[0] >= MIN_MARK_GAP * 200_000 for a, b in itertools.pairwise(got))
+    assert app.policy.slider.max == 200_000 and app.policy.slider.value == 200_000
     assert app.player.policy_name.endswith("step_200000.pt")  # "Follow latest" still works
+
+    app.policy.slider.value = 47_000  # let go between two checkpoints: the nearest one
+    assert app.player.policy_name.endswith("step_40000.pt")
+    assert app.policy.slider.value == 40_000
 
 
 @pytest.mark.parametrize(
@@ -56,6 +61,15 @@ def test_step_labels_are_short(step: int, label: str) -> None:
     assert step_label(step) == label
 
 
-def test_mark_indices_keep_first_and_last() -> None:
-    assert mark_indices(0) == [] and mark_indices(1) == [0] and mark_indices(4) == [0, 1, 2, 3]
-    assert mark_indices(14) == [0, 3, 5, 8, 10, 13]
+def test_marks_keep_the_newest_and_their_distance() -> None:
+    assert mark_steps([]) == [] and mark_steps([500]) == [500]
+    assert mark_steps([2000 * k for k in range(1, 11)]) == [2000, 6000, 10000, 16000, 20000]
+    # best.pt evaluations squeezed in next to regular checkpoints: still apart on the slider
+    got = mark_steps([10_000, 12_000, 12_004, 20_000, 30_000, 40_000, 41_000])
+    assert got[-1] == 41_000 and all(b - a >= 0.2 * 41_000 for a, b in itertools.pairwise(got))
+
+
+def test_nearest_takes_the_later_on_a_tie() -> None:
+    assert nearest([200, 300, 400], 0) == 0
+    assert nearest([200, 300, 400], 350) == 2
+    assert nearest([200, 300, 400], 1e9) == 2

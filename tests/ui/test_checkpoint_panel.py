@@ -24,11 +24,11 @@ def test_latest_jumps_back_to_the_newest_checkpoint(run_app: LabApp, tiny_run: R
     app = run_app
     app.training.runs.value = tiny_run.id
     steps = tiny_run.checkpoints()
-    app.policy.slider.value = 0
-    assert driving(app) == steps[0][1].name
+    app.policy.slider.value = 0  # Home: snaps to the first checkpoint
+    assert driving(app) == steps[0][1].name and app.policy.slider.value == steps[0][0]
     app.policy.jump.value = "Latest"
     assert driving(app) == steps[-1][1].name
-    assert app.policy.slider.value == len(steps) - 1
+    assert app.policy.slider.value == steps[-1][0]  # the box shows the step
     assert "(latest)" in app.policy.driving_md.content
 
 
@@ -42,11 +42,11 @@ def test_with_follow_latest_off_a_new_checkpoint_does_not_take_over(
     shutil.copy(newest, run.checkpoint_dir / "step_800.pt")  # training goes on
     app.policy.poll()
     assert driving(app) == newest.name  # still the one that drove
-    assert app.policy.slider.max == len(run.checkpoints()) - 1  # but the slider offers it
-    assert app.policy.slider.value == len(run.checkpoints()) - 2
+    assert app.policy.slider.max == 800  # but the slider offers it
+    assert app.policy.slider.value == int(newest.stem.removeprefix("step_"))
     app.policy.follow.value = True  # ticked again: the newest drives at once
     assert driving(app) == "step_800.pt"
-    assert app.policy.slider.value == len(run.checkpoints()) - 1
+    assert app.policy.slider.value == 800
     shutil.copy(newest, run.checkpoint_dir / "step_1000.pt")
     app.policy.poll()
     assert driving(app) == "step_1000.pt"
@@ -137,3 +137,26 @@ def test_a_gymnasium_run_shows_its_curves_but_never_drives(
     finally:
         app.close()
         server.stop()
+
+
+def test_another_policy_clears_what_was_said_about_the_last_one(
+    run_app: LabApp, tiny_run: Run
+) -> None:
+    """The "Evaluate here" report and the outcome counters belong to the policy that drove;
+    Jump to and Follow latest belong to runs."""
+    app = run_app
+    assert not app.policy.jump.visible and app.policy.follow.disabled  # the shipped policy
+    app.training.runs.value = tiny_run.id
+    assert app.policy.jump.visible and not app.policy.follow.disabled
+    evaluate_here(app, 2)
+    assert app.policy.eval_md.content
+    app.player.counts["goal"] = 3  # (as if three episodes had reached the goal)
+    app.policy.slider.value = 0
+    assert app.policy.eval_md.content == "" and app.policy.last_result is None
+    assert app.player.counts == {"goal": 0, "collision": 0, "timeout": 0}
+    app.policy.deterministic.value = False  # the same checkpoint, sampled: counters go on
+    app.player.counts["goal"] = 1
+    app.policy.deterministic.value = True
+    assert app.player.counts["goal"] == 1
+    app.training.runs.value = app.training.runs.options[0]
+    assert not app.policy.jump.visible and app.policy.follow.disabled

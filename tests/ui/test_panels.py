@@ -81,7 +81,7 @@ def test_checkpoint_slider_changes_the_playing_policy(run_app: LabApp, tiny_run:
     app = run_app
     app.training.runs.value = tiny_run.id
     steps = [s for s, _ in tiny_run.checkpoints()]
-    assert app.policy.slider.max == len(steps) - 1
+    assert app.policy.slider.max == steps[-1]  # the slider runs over the steps
     assert app.player.policy_name.endswith(f"step_{steps[-1]}.pt")  # newest first
     latest = app.player.policy
     app.policy.slider.value = 0
@@ -124,7 +124,7 @@ def test_the_shipped_dropdown_switches_between_the_shipped_policies(
         assert "trained on `cluttered`" in app.policy.driving_md.content
         choice.value = "escape"
         assert app.player.policy_name == "shipped:escape.pt"
-        assert "escape.pt (trained on `escape_random`)" in app.policy.driving_md.content
+        assert "escape.pt (trained on `escape, random start/goal`)" in app.policy.driving_md.content
         app.training.runs.value = tiny_run.id
         assert choice.disabled and app.player.policy_name.startswith(f"{tiny_run.id}:")
         app.training.runs.value = app.training.runs.options[0]  # back to the shipped policy

@@ -103,16 +103,16 @@ def test_loading_a_waffle_checkpoint_at_a_tight_start_keeps_the_previous_one_dri
     assert app.player.policy is policy and app.player.policy_name == driving
     assert app.player.env is env and app.player.robot_radius == ROBOTS["burger"].radius
     assert app.policy.driving_md.content == shown
-    assert app.policy.slider.value == 3  # back on the checkpoint that drives
+    assert app.policy.slider.value == 600  # back on the checkpoint that drives
     app.player.step_once()  # playback is not broken
 
     n = len(notes)
-    app.policy.slider.value = 4  # choosing it by hand is refused the same way
+    app.policy.slider.value = 800  # choosing it by hand is refused the same way
     assert len(notes) == n + 1 and "step_800.pt" in notes[-1][1]
-    assert app.player.policy is policy and app.policy.slider.value == 3
+    assert app.player.policy is policy and app.policy.slider.value == 600
 
     app.editor.random_start_goal.value = True  # one of the two ways out the message names
-    app.policy.slider.value = 4
+    app.policy.slider.value = 800
     assert app.player.policy_name.endswith("step_800.pt")
     assert app.player.robot_radius == ROBOTS["waffle_pi"].radius
     assert len(notes) == n + 1

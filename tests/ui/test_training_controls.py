@@ -54,7 +54,9 @@ def test_pause_resume_stop_and_resume_a_stopped_run(app: LabApp) -> None:
     assert job.status == "paused"
     wait_for(lambda: app.jobs.progress(job.id).status == "paused", 30, "the worker to pause")
     held = app.jobs.progress(job.id).step
-    assert ": paused · step" in progress_line(app)
+    paused = progress_line(app)
+    assert ": paused · step" in paused
+    assert "steps/s" not in paused and "ETA" not in paused  # no decaying rate, no hours ETA
     control(app, "Resume")
     wait_for(lambda: app.jobs.progress(job.id).step > held, 30, "training to go on")
     assert job.status == "running" and ": running · step" in progress_line(app)
@@ -71,6 +73,18 @@ def test_pause_resume_stop_and_resume_a_stopped_run(app: LabApp) -> None:
     control(app, "Stop")
     app.jobs.wait(job.id, timeout=60)
     assert again.status == "stopped"
+
+
+def test_a_run_that_finishes_leaves_no_zombie_worker(app: LabApp) -> None:
+    job = start_td3(app, 200)
+    wait_for(lambda: ": finished · step" in progress_line(app), 120, "the run to finish")
+    pid = job.process.pid
+
+    def reaped() -> bool:  # exited and waited for: no /proc entry (a zombie keeps one)
+        progress_line(app)  # the panel's poll, as the app's poller runs it
+        return not Path(f"/proc/{pid}").exists()
+
+    wait_for(reaped, 30, "the finished worker to be reaped")
 
 
 @pytest.fixture
