@@ -4,7 +4,9 @@
 
 Flows (../shared/ARCHITECTURE.md): the editor changes one `WorldDoc`; every change redraws the
 scene and goes into the playing env between two steps. Playback (`Player`) runs in its own
-thread in this process and renders each frame in one ``server.atomic()`` batch; the editor asks
+thread in this process and renders each frame in one ``server.atomic()`` batch, paced by what
+the open tabs acknowledge (lab/ui/pacing.py: a frame of mere motion is skipped while a tab
+has not drawn the last one); the editor asks
 it which robot drives (its radius), so a dragged start or goal keeps exactly that robot inside
 the walls, and the world asks it before every edit whether that robot still fits at a fixed
 start and goal (an edit that leaves it no room is refused, as is a checkpoint whose robot does
@@ -37,6 +39,7 @@ from lab.server import JobManager, Run, list_runs
 from lab.sim import World
 from lab.ui.checkpoints import CheckpointPanel
 from lab.ui.editor import Editor
+from lab.ui.pacing import FramePacer
 from lab.ui.playback import Frame, Player
 from lab.ui.playback_panel import PlaybackPanel
 from lab.ui.plots import Curves
@@ -86,6 +89,7 @@ class LabApp:
         server.initial_camera.look_at = (0.5, -0.15, 0.0)
         server.initial_camera.up = (0.0, 0.0, 1.0)
 
+        self.pacer = FramePacer(server)
         self.player = Player(world, render=self._render)
         self.doc = WorldDoc(world, check=self.player.check_world)
         self.view = SceneView(server.scene, on_pick=self._on_pick)
@@ -94,7 +98,9 @@ class LabApp:
         tabs = server.gui.add_tab_group()
         with tabs.add_tab("Play", viser.Icon.ROBOT):
             self.policy = CheckpointPanel(server, self.player, self.doc, shipped_policy)
-            self.playback = PlaybackPanel(server, self.player, self.view)
+            self.playback = PlaybackPanel(
+                server, self.player, self.view, drawn_rate=lambda: self.pacer.rate
+            )
         with tabs.add_tab("Edit", viser.Icon.EDIT):
             self.editor = Editor(
                 server,
@@ -132,6 +138,7 @@ class LabApp:
         if self._poller is not None:
             self._poller.join(timeout=5.0)
         self.player.close()
+        self.pacer.close()
         self.jobs.shutdown()
 
     # --- wiring ----------------------------------------------------------------------------
@@ -170,6 +177,10 @@ class LabApp:
     def _render(self, frame: Frame) -> None:
         view = self.view
         x, y, _ = frame.pose
+        plain = not (frame.forced or frame.new_episode or frame.world or frame.outcome)
+        if plain and not self.pacer.ready():  # a tab has not drawn the last frame yet
+            view.trail_add(x, y, send=False)
+            return
         with self.server.atomic():
             if frame.world is not None:
                 view.draw_world(frame.world)
@@ -192,6 +203,7 @@ class LabApp:
             view.trail_add(x, y)
             if frame.outcome is not None:
                 view.show_outcome(OUTCOME_TEXT.get(frame.outcome, frame.outcome), at=(x, y))
+        self.pacer.sent()
 
     def _poll_loop(self) -> None:
         last_refresh = 0.0

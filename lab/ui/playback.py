@@ -67,6 +67,7 @@ class Frame:
     obstacle_poses: list[tuple[float, float, float]] | None = None  # moving obstacles
     counts: dict[str, int] = field(default_factory=dict)
     scan_pose: tuple[float, float, float] | None = None  # the step's pose (None: pose)
+    forced: bool = False  # a user's Step / Reset, or the first frame: drawn whatever the pace
 
 
 def started_env(
@@ -115,7 +116,6 @@ class Player:
         self.playing = False
         self.counts = dict.fromkeys(OUTCOMES, 0)
         self._episode_seed = 0
-        self._frame_times: list[float] = []
         self._stop = threading.Event()
         self._wake = threading.Event()
         self._thread: threading.Thread | None = None
@@ -127,7 +127,7 @@ class Player:
     def start(self) -> None:
         """Draw the current frame and start the playback thread (idempotent)."""
         with self._lock:
-            self._emit(alpha=1.0)
+            self._emit(alpha=1.0, forced=True)
         if self._thread is None:
             self._thread = threading.Thread(target=self._loop, name="lab-playback", daemon=True)
             self._thread.start()
@@ -209,26 +209,18 @@ class Player:
         """Take exactly one env step (for the Step button while paused)."""
         with self._lock:
             self._advance(1)
-            self._emit(alpha=1.0)
+            self._emit(alpha=1.0, forced=True)
 
     def reset_episode(self) -> None:
         """Start a new episode now."""
         with self._lock:
             self._reset_env()
-            self._emit(alpha=1.0)
+            self._emit(alpha=1.0, forced=True)
 
     def reset_counts(self) -> None:
         """Zero the goal / collision / timeout counters."""
         with self._lock:
             self.counts = dict.fromkeys(OUTCOMES, 0)
-
-    @property
-    def frame_rate(self) -> float:
-        """View updates per second over the last ~2 s (0 when not playing)."""
-        times = self._frame_times
-        if len(times) < 2 or time.monotonic() - times[-1] > 0.5:
-            return 0.0
-        return (len(times) - 1) / (times[-1] - times[0])
 
     @property
     def step(self) -> int:
@@ -265,8 +257,6 @@ class Player:
             except Exception:  # a bad edit or policy must not kill playback: log and pause
                 log.exception("playback stopped")
                 self.playing = False
-            self._frame_times.append(time.monotonic())
-            del self._frame_times[: -int(2 * FRAME_HZ)]
             time.sleep(max(0.0, period - (time.monotonic() - now)))
 
     def _tick(self, elapsed: float, now: float) -> None:
@@ -331,7 +321,7 @@ class Player:
         x, y, yaw = self._env.unwrapped.pose
         return float(x), float(y), float(yaw)
 
-    def _emit(self, alpha: float) -> None:
+    def _emit(self, alpha: float, forced: bool = False) -> None:
         env = self._env.unwrapped
         (x0, y0, a0), (x1, y1, a1) = self._prev_pose, self._pose()
         da = math.remainder(a1 - a0, 2 * math.pi)
@@ -347,6 +337,7 @@ class Player:
             counts=dict(self.counts),
             goal_radius=float(self._env_kwargs.get("goal_radius", 0.3)),
             scan_pose=(x1, y1, a1),
+            forced=forced,
         )
         world = env.world
         if self._new_episode:

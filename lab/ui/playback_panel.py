@@ -2,11 +2,13 @@
 
 Thin: each control calls the `Player`. The counters (goal / collision / timeout since the last
 reset) are refreshed by `poll`, which the app calls a few times per second, and show the view's
-measured frame rate next to them.
+frame rate the slowest open tab really draws at (acknowledged frames, lab/ui/pacing.py), not
+the rate the server computes frames at, which hides a page that cannot keep up.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import viser
@@ -19,8 +21,16 @@ from lab.ui.scene import SceneView
 class PlaybackPanel:
     """Transport controls for the `Player` and the outcome counters."""
 
-    def __init__(self, server: viser.ViserServer, player: Player, view: SceneView) -> None:
+    def __init__(
+        self,
+        server: viser.ViserServer,
+        player: Player,
+        view: SceneView,
+        drawn_rate: Callable[[], float] = lambda: 0.0,
+    ) -> None:
+        """``drawn_rate``: frames per second the slowest tab really draws (lab/ui/pacing.py)."""
         self._player = player
+        self._drawn_rate = drawn_rate
         self._view = view
         gui = server.gui
         with gui.add_folder("Playback"):
@@ -61,5 +71,5 @@ class PlaybackPanel:
         self.counts_md.content = (
             f"goal **{c['goal']}** · collision **{c['collision']}** · timeout **{c['timeout']}**"
             f"  \n{state} at {self._player.speed:g}× · episode step {self._player.step}"
-            f" · view {self._player.frame_rate:.0f} Hz"
+            f" · drawn {self._drawn_rate():.0f} fps"
         )

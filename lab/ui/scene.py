@@ -11,15 +11,16 @@ frame drawn between two steps places the robot between their poses, and a ray fi
 would swing its hit point up to a metre past a wall; drawn from the robot to the points the
 scan really hit (`ray_segments`) they start at the robot and end on the walls in every frame.
 
-Nodes are updated in place where possible: moving an obstacle changes its node's pose, and only a
-changed shape (a new size) re-sends its mesh. The caller batches a frame's updates with
-``server.atomic()``.
+Nodes are updated in place where possible: moving an obstacle changes its node's pose, only a
+changed shape (a new size) re-sends its mesh, and a marker or colour that stays as it was is not
+re-sent at all (`_assign`): each assignment is a message every open tab must apply. The caller
+batches a frame's updates with ``server.atomic()``.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -33,6 +34,7 @@ from lab.ui.shapes import (
     triangulate,
     yaw_quaternion,
 )
+from lab.ui.trail import Trail
 
 WALL_THICKNESS = 0.15  # the thesis's Gazebo enclosure
 OBSTACLE_COLOR = (120, 130, 150)
@@ -44,9 +46,6 @@ GOAL_COLOR = (40, 200, 90)
 START_COLOR = (60, 120, 255)
 RAY_NEAR = np.array([230, 40, 40], dtype=np.float32)
 RAY_FAR = np.array([40, 190, 90], dtype=np.float32)
-TRAIL_NEW = np.array([30, 90, 230], dtype=np.float32)
-TRAIL_OLD = np.array([215, 225, 245], dtype=np.float32)
-TRAIL_MAX_POINTS = 400
 LIDAR_HEIGHT = 0.12
 #: Shadows cost a lot in software WebGL (no GPU) and add little to a top-down 2-D world.
 NO_SHADOWS = {"cast_shadow": False, "receive_shadow": False}
@@ -83,18 +82,6 @@ def ray_segments(
     return pts
 
 
-def trail_segments(points: Sequence[tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
-    """Trail line segments [n-1, 2, 3] and colours fading from old (pale) to new (blue)."""
-    xy = np.asarray(points, dtype=np.float32)
-    seg = np.zeros((len(xy) - 1, 2, 3), dtype=np.float32)
-    seg[:, 0, :2], seg[:, 1, :2] = xy[:-1], xy[1:]
-    seg[:, :, 2] = 0.01
-    t = np.linspace(0.0, 1.0, len(xy), dtype=np.float32)
-    rgb = TRAIL_OLD[None, :] * (1 - t[:, None]) + TRAIL_NEW[None, :] * t[:, None]
-    colors = np.stack([rgb[:-1], rgb[1:]], axis=1).astype(np.uint8)
-    return seg, colors
-
-
 class SceneView:
     """Draws a world and a robot into a viser scene and keeps the nodes up to date."""
 
@@ -105,8 +92,7 @@ class SceneView:
         self._shape_keys: list[Any] = []
         self._arena: tuple[float, float] | None = None
         self._selected: str | None = None
-        self._trail: list[tuple[float, float]] = []
-        self._trail_handle: viser.LineSegmentsHandle | None = None
+        self.trail = Trail(scene)
         self._rays: viser.LineSegmentsHandle | None = None
         self._rays_visible = True
         self._label: viser.LabelHandle | None = None
@@ -199,24 +185,24 @@ class SceneView:
 
     def set_start(self, start: dict[str, float] | None) -> None:
         """Show the start marker at ``start`` (x, y, yaw), or hide it when there is none."""
-        self._start.visible = start is not None
+        _assign(self._start, "visible", start is not None)
         if start is not None:
-            self._start.position = (start["x"], start["y"], 0.002)
-            self._start.wxyz = yaw_quaternion(float(start.get("yaw", 0.0)))
+            _assign(self._start, "position", (start["x"], start["y"], 0.002))
+            _assign(self._start, "wxyz", yaw_quaternion(float(start.get("yaw", 0.0))))
 
     def set_goal(self, goal: dict[str, float] | None, radius: float | None = None) -> None:
         """Show the goal disk at ``goal`` (its radius is the goal tolerance), or hide it."""
-        self._goal.visible = goal is not None
+        _assign(self._goal, "visible", goal is not None)
         if goal is not None:
-            self._goal.position = (goal["x"], goal["y"], 0.003)
+            _assign(self._goal, "position", (goal["x"], goal["y"], 0.003))
         if radius is not None:
-            self._goal.scale = radius / 0.3
+            _assign(self._goal, "scale", radius / 0.3)
 
     def select(self, key: str | None) -> None:
         """Highlight the selected obstacle (``"obstacle:<i>"``) and un-highlight the rest."""
         self._selected = key
         for i, handle in enumerate(self._obstacles):
-            handle.color = SELECTED_COLOR if key == f"obstacle:{i}" else OBSTACLE_COLOR
+            _assign(handle, "color", SELECTED_COLOR if key == f"obstacle:{i}" else OBSTACLE_COLOR)
 
     # --- the robot -------------------------------------------------------------------------
 
@@ -284,27 +270,11 @@ class SceneView:
 
     def trail_reset(self, start: tuple[float, float] | None = None) -> None:
         """Clear the episode's trail (optionally starting it at ``start``)."""
-        self._trail = [start] if start is not None else []
-        if self._trail_handle is not None:
-            self._trail_handle.visible = False
+        self.trail.reset(start)
 
-    def trail_add(self, x: float, y: float) -> None:
-        """Extend the trail to (x, y); the oldest points fade and fall off after a while."""
-        if self._trail and math.dist(self._trail[-1], (x, y)) < 0.005:
-            return
-        self._trail.append((x, y))
-        del self._trail[:-TRAIL_MAX_POINTS]
-        if len(self._trail) < 2:
-            return
-        seg, colors = trail_segments(self._trail)
-        if self._trail_handle is None:
-            self._trail_handle = self._scene.add_line_segments(
-                "/world/trail", seg, colors, thickness=0.02
-            )
-        else:
-            self._trail_handle.points = seg
-            self._trail_handle.colors = colors
-            self._trail_handle.visible = True
+    def trail_add(self, x: float, y: float, send: bool = True) -> None:
+        """Extend the trail to (x, y) (lab/ui/trail.py; ``send`` False: only remember it)."""
+        self.trail.add(x, y, send)
 
     def show_outcome(self, text: str | None, at: tuple[float, float] | None = None) -> None:
         """Show ``text`` (the episode's outcome) above ``at``, or remove the label."""
@@ -339,6 +309,14 @@ class SceneView:
         @handle.on_click
         def _(_: viser.SceneNodePointerEvent) -> None:
             on_pick(key)
+
+
+def _assign(handle: Any, prop: str, value: Any) -> None:
+    """Set a node's prop only when it changes: every assignment is a message to every tab,
+    and a world redraw or a new episode would otherwise re-send markers that stay put."""
+    current = getattr(handle, prop)
+    if np.shape(current) != np.shape(value) or not np.array_equal(current, value):
+        setattr(handle, prop, value)
 
 
 def _shape_key(ob: dict[str, Any]) -> tuple:

@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 
 from lab.ui.app import LabApp
-from lab.ui.scene import TRAIL_NEW, TRAIL_OLD, WALL_THICKNESS, ray_colors
+from lab.ui.scene import WALL_THICKNESS, ray_colors
 from lab.ui.shapes import yaw_quaternion
+from lab.ui.trail import CHUNK, MAX_POINTS, TRAIL_NEW, TRAIL_OLD, Trail
 from tests.ui.helpers import Seeker, node
 
 
@@ -90,15 +91,56 @@ def test_the_trail_follows_the_episode_fading_and_restarts_with_the_next(app: La
     app.player.reset_episode()
     for _ in range(30):
         app.player.step_once()
-    trail = node(app, "/world/trail")
-    assert trail.visible and len(trail.points) >= 5
+    pieces = app.view.trail.handles
+    assert pieces and sum(len(p.points) for p in pieces) >= 5
     x, y, _ = app.player.env.pose
-    assert tuple(trail.points[-1, 1, :2]) == pytest.approx((x, y), abs=1e-5)  # up to the robot
-    assert np.allclose(trail.points[1:, 0], trail.points[:-1, 1])  # one connected path
-    assert np.array_equal(trail.colors[-1, 1], TRAIL_NEW.astype(np.uint8))  # newest: strong
-    assert np.array_equal(trail.colors[0, 0], TRAIL_OLD.astype(np.uint8))  # oldest: faded
+    points = np.concatenate([p.points for p in pieces])
+    assert tuple(points[-1, 1, :2]) == pytest.approx((x, y), abs=1e-5)  # up to the robot
+    assert np.allclose(points[1:, 0], points[:-1, 1])  # one connected path
+    assert np.array_equal(pieces[-1].colors[-1, 1], TRAIL_NEW.astype(np.uint8))  # newest
     app.player.reset_episode()
-    assert not node(app, "/world/trail").visible  # a new episode starts a new trail
+    assert not app.view.trail.handles  # a new episode starts a new trail
+    with pytest.raises(KeyError):
+        node(app, pieces[0].name)
+
+
+def test_a_long_trail_resends_only_its_newest_piece_and_fades_by_piece() -> None:
+    """Each new point re-sends at most CHUNK segments; older pieces stay, fade, and go."""
+    sent: list[tuple[str, int]] = []
+
+    class Handle:
+        def __init__(self, name: str, points: np.ndarray, colors: np.ndarray) -> None:
+            self.name, self._points, self.colors = name, points, colors
+            self.removed = False
+            sent.append((name, len(points)))
+
+        @property
+        def points(self) -> np.ndarray:
+            return self._points
+
+        @points.setter
+        def points(self, value: np.ndarray) -> None:
+            self._points = value
+            sent.append((self.name, len(value)))
+
+        def remove(self) -> None:
+            self.removed = True
+
+    class Scene:
+        def add_line_segments(self, name: str, points, colors, **_: object) -> Handle:
+            return Handle(name, points, colors)
+
+    trail = Trail(Scene())  # type: ignore[arg-type]
+    trail.reset((0.0, 0.0))
+    for k in range(1, 1000):
+        trail.add(0.02 * k, 0.0)
+    assert max(n for _, n in sent) <= CHUNK  # never the whole trail at once
+    live = [h for h in trail.handles if not h.removed]
+    assert live == trail.handles and len(trail.points) <= MAX_POINTS + CHUNK + 1
+    assert trail.points[-1] == pytest.approx((0.02 * 999, 0.0))
+    firsts = [h.colors[0, 0] for h in live]
+    assert np.array_equal(firsts[-1], TRAIL_NEW.astype(np.uint8))
+    assert np.array_equal(firsts[0], TRAIL_OLD.astype(np.uint8))  # the oldest piece: faded
 
 
 def test_an_episode_that_ends_shows_its_outcome_until_the_next_begins(app: LabApp) -> None:

@@ -49,7 +49,11 @@ class WireClient:
     """One page's worth of lab state, read from the websocket; `set` and `click` act like a
     user (a GUI update message, exactly what the browser sends)."""
 
-    def __init__(self, url: str) -> None:
+    def __init__(self, url: str, acknowledges: bool = True) -> None:
+        """``acknowledges`` False: never answer the lab's frame acknowledgement requests (a
+        page that cannot keep up; lab/ui/pacing.py)."""
+        self.acknowledges = acknowledges
+        self.acks = 0
         ws_url = url.replace("http://", "ws://", 1)
         self._ws: ClientConnection = connect(
             ws_url, subprotocols=[f"viser-v{viser.__version__}"], max_size=None
@@ -102,6 +106,16 @@ class WireClient:
             self.gui.pop(m["uuid"], None)
         elif kind == "SetPositionMessage":
             self.positions[m["name"]] = tuple(m["position"])
+        elif kind == "LocalStorageGetItemRequestMessage" and self.acknowledges:
+            self.acks += 1  # a page answers once its render loop has applied the frame
+            self.send(
+                {
+                    "type": "LocalStorageGetItemResponseMessage",
+                    "value": None,
+                    "error": None,
+                    "request_uuid": m["request_uuid"],
+                }
+            )
 
     def element(self, label: str) -> dict[str, Any]:
         """The GUI element labelled ``label`` (the first, in the order they were sent)."""
