@@ -14,8 +14,9 @@ from lab.server.runs import Run, find_runs
 _GRID = 100
 
 
-def _band(curves: list[pd.Series], grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Mean and 95% half-width of step-indexed curves interpolated onto `grid`."""
+def mean_band(curves: list[pd.Series], grid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and 95% half-width of step-indexed curves interpolated onto `grid` (also the
+    lab's group curves: one formula for both)."""
     ys = np.stack([np.interp(grid, c.index.to_numpy(float), c.to_numpy(float)) for c in curves])
     mean = ys.mean(axis=0)
     if len(curves) < 2:
@@ -72,7 +73,7 @@ def plot_runs(specs: list[str | Path], out: str | Path, runs_dir: str | Path = "
             hi = min(c.index.max() for c in curves)
             lo = max(c.index.min() for c in curves)
             grid = np.linspace(lo, hi, _GRID) if hi > lo else np.array([hi])
-            mean, half = _band(curves, grid)
+            mean, half = mean_band(curves, grid)
             line = ax.plot(
                 grid, mean, label=f"{label} (n={len(curves)})", marker="" if len(grid) > 1 else "o"
             )

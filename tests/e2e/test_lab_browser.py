@@ -63,13 +63,13 @@ def test_start_in_the_page_draws_live_curves_in_every_tab(
     x = lab.curves.return_plot.data[0]  # what the page was sent
     assert len(x) > 0 and (x > 0).all() and (x <= 20_000).all()
     for p in (page, other):
-        assert p.locator(".uplot").count() == 2  # both charts are in the page
-        wait_until(lambda p=p: charts(p) == [2, 3], 30, "both charts built")
+        assert p.locator(".uplot").count() == 3  # return, success, train.csv metric
+        wait_until(lambda p=p: charts(p) == [2, 3, 3], 30, "the charts built")
         wait_until(lambda p=p: axes_hold_the_data(p), 30, "the charts' axes to hold the data")
         wait_until(lambda p=p: drawn(p, RETURN_COLOR) > 50, 30, "the return curve drawn")
     other.context.close()
     lab.curves.compare[t.selected_run_id].value = True  # an overlay: columns with gaps
-    wait_until(lambda: charts(page) == [3, 4], 30, "the charts with the compared run")
+    wait_until(lambda: charts(page) == [3, 4, 4], 30, "the charts with the compared run")
     settle(page)
     assert axes_hold_the_data(page)
 

@@ -3,6 +3,7 @@ runs overlaid, each over its whole range of steps."""
 
 from __future__ import annotations
 
+import json
 import shutil
 from collections.abc import Iterator
 from pathlib import Path
@@ -14,7 +15,8 @@ import pytest
 from lab.server import Run
 from lab.sim import World
 from lab.ui.app import LabApp
-from lab.ui.plots import ema, overlay, y_range
+from lab.ui.curve_data import overlay, smooth, y_range
+from lab.ui.plots import SMOOTHING
 from tests.ui.helpers import make_server
 
 
@@ -64,7 +66,7 @@ def test_the_selected_runs_returns_and_success_rates(three) -> None:
     assert app.curves.success_plot.scales["x"]["range"] == (0.0, total)
     steps, raw = column(app, "return_plot", "return")
     assert np.array_equal(steps, episodes["step"]) and np.array_equal(raw, episodes["return"])
-    assert np.allclose(column(app, "return_plot", "smoothed")[1], ema(raw))
+    assert np.allclose(column(app, "return_plot", "smoothed")[1], smooth(raw, SMOOTHING))
     steps, success = column(app, "success_plot", "success")
     assert len(steps) == len(base.evals()) and ((success >= 0) & (success <= 1)).all()
 
@@ -72,7 +74,8 @@ def test_the_selected_runs_returns_and_success_rates(three) -> None:
 def test_several_runs_overlay_each_over_its_whole_range(three) -> None:
     app, base, long, short = three
     app.training.runs.value = base.id
-    assert set(app.curves.compare) == {base.id, long.id, short.id}  # one checkbox per run
+    # one checkbox per run, and one for their group (copies of one run: the same group)
+    assert set(app.curves.compare) == {base.id, long.id, short.id, "group:tiny"}
     app.curves.compare[long.id].value = True
     app.curves.compare[short.id].value = True
     assert app.curves.compared == [long.id, short.id]
@@ -80,9 +83,9 @@ def test_several_runs_overlay_each_over_its_whole_range(three) -> None:
     assert labels == ["step", "return", "smoothed", long.id, short.id]
     for run in (long, short):
         episodes = run.episodes().sort_values("step", kind="stable")
-        steps, smooth = column(app, "return_plot", run.id)
+        steps, line = column(app, "return_plot", run.id)
         assert np.array_equal(steps, episodes["step"])  # all of it, not cut to base's range
-        assert np.allclose(smooth, ema(episodes["return"].to_numpy()))
+        assert np.allclose(line, smooth(episodes["return"].to_numpy(), SMOOTHING))
         steps, success = column(app, "success_plot", run.id)
         evals = run.evals()
         assert np.array_equal(steps, evals["step"]) and np.array_equal(
@@ -119,3 +122,73 @@ def test_overlay_puts_each_curve_at_its_own_steps() -> None:
     assert np.array_equal(x, [0, 1, 2, 2, 2])  # repeated steps all stay
     assert np.array_equal(a, [1, np.nan, 2, 3, np.nan], equal_nan=True)
     assert np.array_equal(b, [np.nan, 10, np.nan, np.nan, 20], equal_nan=True)
+
+
+def test_train_metrics_smoothing_and_wall_clock_seconds(three) -> None:
+    app, base, _, _ = three
+    app.training.runs.value = base.id
+    train = base.train_log()
+    metrics = [c for c in train.columns if c not in ("step", "time_s")]
+    assert set(metrics) <= set(app.curves.metric.options) and "critic_loss" in metrics
+    app.curves.metric.value = "critic_loss"
+    steps, raw = column(app, "train_plot", "critic_loss")
+    assert np.array_equal(steps, train["step"]) and np.allclose(raw, train["critic_loss"])
+    assert np.allclose(column(app, "train_plot", "smoothed")[1], smooth(raw, SMOOTHING))
+    lo, hi = app.curves.train_plot.scales["y"]["range"]
+    assert lo <= raw.min() and raw.max() <= hi
+
+    app.curves.smoothing.value = 0.0  # no smoothing: the line is the values
+    assert np.allclose(column(app, "return_plot", "smoothed")[1], base.episodes()["return"])
+
+    app.curves.x_axis.value = "wall-clock s"
+    seconds, _ = column(app, "train_plot", "critic_loss")
+    assert np.allclose(seconds, train["time_s"])  # train.csv's own clock at its rows
+    x, _ = column(app, "return_plot", "return")
+    assert (np.diff(x) >= 0).all() and 0 < x.max() <= train["time_s"].max() * 1.5
+    lo, hi = app.curves.return_plot.scales["x"]["range"]
+    assert lo == 0 and x.max() <= hi < 10 * x.max()  # a round bound past the newest point
+    assert app.curves.return_plot.series[0]["label"] == "seconds"
+
+
+def test_a_group_shows_its_mean_and_95_band_and_the_settings_that_differ(
+    tiny_run: Run, tmp_path: Path
+) -> None:
+    runs = tmp_path / "runs"
+    seeds = [stretched(tiny_run, runs / f"g-s{k}", 1.0) for k in range(3)]
+    for k, run in enumerate(seeds):  # three seeds: returns shifted by 10 per seed
+        episodes = run.path / "episodes.csv"
+        rows = pd.read_csv(episodes)
+        rows["return"] += 10 * k
+        rows.to_csv(episodes, index=False)
+        meta = json.loads((run.path / "meta.json").read_text())
+        meta["group"] = "g"
+        (run.path / "meta.json").write_text(json.dumps(meta))
+    other = Run(shutil.copytree(tiny_run.path, runs / "other"))
+    config = (other.path / "config.toml").read_text()
+    (other.path / "config.toml").write_text(config.replace("batch_size = 32", "batch_size = 64"))
+    server = make_server()
+    app = LabApp(server, World.preset("cluttered"), runs_dir=runs, shipped_policy=runs / "x.pt")
+    try:
+        app.training.runs.value = other.id
+        app.curves.compare["group:g"].value = True
+        labels = [s["label"] for s in app.curves.return_plot.series]
+        assert labels[-3:] == ["g", "g 95% low", "g 95% high"]
+        x, mean = column(app, "return_plot", "g")
+        low, high = (
+            column(app, "return_plot", "g 95% low")[1],
+            column(app, "return_plot", "g 95% high")[1],
+        )
+        assert len(x) == 100 and (low < mean).all() and (mean < high).all()
+        smoothed = [
+            smooth(r.episodes().sort_values("step", kind="stable")["return"].to_numpy(), SMOOTHING)
+            for r in seeds
+        ]
+        assert mean[0] == pytest.approx(np.mean([s[0] for s in smoothed]), abs=1e-6)
+        (band,) = app.curves.return_plot.bands
+        assert band["series"] == (labels.index("g 95% high"), labels.index("g 95% low"))
+        table = app.curves.settings_md.content
+        assert "algo.batch_size" in table and "| 64 | 32 |" in table
+        assert "train.seed" not in table  # the group's seeds (all 0 here) as one value
+    finally:
+        app.close()
+        server.stop()
