@@ -26,6 +26,7 @@ import viser
 log = logging.getLogger(__name__)
 
 ACK_TIMEOUT_S = 1.0
+IDLE_SHARE = 0.5  # of a slow tab's time left free of frames: for clicks and panel updates
 RATE_WINDOW_S = 2.0
 _KEY = "lab-frame-ack"  # read, never written: the answer (None) is all that matters
 
@@ -37,6 +38,8 @@ class _Tab:
         self.client = client
         self._server = server
         self.acked = True  # nothing sent yet, nothing to wait for
+        self.asked_at = 0.0
+        self.round_trip = 0.0  # seconds from sending its last frame to its acknowledgement
         self.acks: list[float] = []  # when its last frames were acknowledged
         self.closed = False
         self._ask = threading.Event()
@@ -45,6 +48,7 @@ class _Tab:
 
     def sent(self) -> None:
         self.acked = False
+        self.asked_at = time.monotonic()
         self._ask.set()
 
     def close(self) -> None:
@@ -67,6 +71,7 @@ class _Tab:
                 self.acked = True  # not drawn, but asked again with the next frame
                 continue
             now = time.monotonic()
+            self.round_trip = now - self.asked_at
             self.acks.append(now)
             del self.acks[: -int(RATE_WINDOW_S * 100)]
             self.acked = True
@@ -98,8 +103,15 @@ class FramePacer:
         `ACK_TIMEOUT_S` ago)."""
         with self._lock:
             tabs = [t for t in self._tabs.values() if not t.closed]
-        waited = time.monotonic() - self._sent_at
-        return waited > ACK_TIMEOUT_S or all(t.acked for t in tabs)
+        now = time.monotonic()
+        if now - self._sent_at > ACK_TIMEOUT_S:
+            return True
+        if not all(t.acked for t in tabs):
+            return False
+        # after the slowest tab drew a frame, leave it idle for IDLE_SHARE of its frame time
+        # (for input and panel updates) before the next one: it stays responsive
+        slowest = max((t.round_trip for t in tabs), default=0.0)
+        return now - self._sent_at >= slowest / (1 - IDLE_SHARE)
 
     def sent(self) -> None:
         """A frame was just sent to every tab: ask each for its acknowledgement."""
