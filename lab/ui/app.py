@@ -37,6 +37,7 @@ import viser
 import lab
 from lab.server import JobManager, Run, list_runs
 from lab.sim import World
+from lab.ui.camera import ANGLED
 from lab.ui.checkpoints import CheckpointPanel
 from lab.ui.editor import Editor
 from lab.ui.pacing import FramePacer
@@ -85,8 +86,8 @@ class LabApp:
         self.runs_dir = Path(runs_dir)
         server.gui.configure_theme(show_share_button=False, brand_color=(30, 90, 230))
         server.gui.set_panel_label("Mapless Lab")
-        server.initial_camera.position = (0.5, -2.9, 3.9)  # x offset: clear of the panel
-        server.initial_camera.look_at = (0.5, -0.15, 0.0)
+        server.initial_camera.position = ANGLED["position"]
+        server.initial_camera.look_at = ANGLED["look_at"]
         server.initial_camera.up = (0.0, 0.0, 1.0)
 
         self.pacer = FramePacer(server)
@@ -99,7 +100,11 @@ class LabApp:
         with tabs.add_tab("Play", viser.Icon.ROBOT):
             self.policy = CheckpointPanel(server, self.player, self.doc, shipped_policy)
             self.playback = PlaybackPanel(
-                server, self.player, self.view, drawn_rate=lambda: self.pacer.rate
+                server,
+                self.player,
+                self.view,
+                drawn_rate=lambda: self.pacer.rate,
+                arena=lambda: (self.doc.world.arena.width, self.doc.world.arena.height),
             )
         with tabs.add_tab("Edit", viser.Icon.EDIT):
             self.editor = Editor(

@@ -27,6 +27,7 @@ import numpy as np
 import trimesh
 import viser
 
+from lab.ui.robot_model import SCAN_HEIGHT, robot_mesh
 from lab.ui.shapes import (
     OBSTACLE_HEIGHT,
     local_mesh,
@@ -40,13 +41,11 @@ WALL_THICKNESS = 0.15  # the thesis's Gazebo enclosure
 OBSTACLE_COLOR = (120, 130, 150)
 SELECTED_COLOR = (255, 170, 30)
 WALL_COLOR = (170, 160, 150)
-ROBOT_COLOR = (40, 40, 48)
-HEADING_COLOR = (250, 250, 250)
 GOAL_COLOR = (40, 200, 90)
 START_COLOR = (60, 120, 255)
 RAY_NEAR = np.array([230, 40, 40], dtype=np.float32)
 RAY_FAR = np.array([40, 190, 90], dtype=np.float32)
-LIDAR_HEIGHT = 0.12
+LIDAR_HEIGHT = SCAN_HEIGHT
 #: Shadows cost a lot in software WebGL (no GPU) and add little to a top-down 2-D world.
 NO_SHADOWS = {"cast_shadow": False, "receive_shadow": False}
 
@@ -220,24 +219,7 @@ class SceneView:
         frame's ``server.atomic()``, robot and rays reach the page together and agree."""
         if radius != self._robot_radius:
             self._robot_radius = radius
-            body = trimesh.creation.cylinder(radius=radius, height=0.1, sections=40)
-            self._scene.add_mesh_simple(
-                "/robot/body",
-                body.vertices,
-                body.faces,
-                color=ROBOT_COLOR,
-                position=(0, 0, 0.05),
-                **NO_SHADOWS,
-            )
-            mark = trimesh.creation.box(extents=(radius, radius / 3, 0.02))
-            self._scene.add_mesh_simple(
-                "/robot/heading",
-                mark.vertices,
-                mark.faces,
-                color=HEADING_COLOR,
-                **NO_SHADOWS,
-                position=(radius / 2, 0, 0.11),
-            )
+            self._scene.add_mesh_trimesh("/robot/body", robot_mesh(radius), **NO_SHADOWS)
         x, y, yaw = pose
         self._robot.position = (x, y, 0.0)
         self._robot.wxyz = yaw_quaternion(yaw)

@@ -51,9 +51,7 @@ def test_the_robot_its_heading_start_goal_and_rays_coloured_by_range(app: LabApp
     robot = node(app, "/robot")
     assert tuple(robot.position[:2]) == pytest.approx((x, y), abs=1e-5)
     assert np.allclose(robot.wxyz, yaw_quaternion(yaw), atol=1e-5)
-    radius = app.player.robot_radius
-    assert xy_extent(node(app, "/robot/body")) == pytest.approx([2 * radius] * 2, rel=0.01)
-    assert node(app, "/robot/heading").position[0] > 0  # a mark at the front of the body
+    node(app, "/robot/body")  # the TurtleBot3-like model (test_robot_model.py), one node
 
     gx, gy = app.player.env.goal
     goal = node(app, "/world/goal")

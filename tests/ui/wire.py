@@ -54,6 +54,8 @@ class WireClient:
         page that cannot keep up; lab/ui/pacing.py)."""
         self.acknowledges = acknowledges
         self.acks = 0
+        self.commands: dict[str, str] = {}  # command palette label -> uuid (shortcuts)
+        self.camera: dict[str, dict[str, Any]] = {}  # "Position" / "LookAt" -> last message
         ws_url = url.replace("http://", "ws://", 1)
         self._ws: ClientConnection = connect(
             ws_url, subprotocols=[f"viser-v{viser.__version__}"], max_size=None
@@ -106,6 +108,10 @@ class WireClient:
             self.gui.pop(m["uuid"], None)
         elif kind == "SetPositionMessage":
             self.positions[m["name"]] = tuple(m["position"])
+        elif kind == "RegisterCommandMessage":
+            self.commands[m["props"]["label"]] = m["uuid"]
+        elif kind in ("SetCameraPositionMessage", "SetCameraLookAtMessage"):
+            self.camera[kind.removeprefix("SetCamera").removesuffix("Message")] = m
         elif kind == "LocalStorageGetItemRequestMessage" and self.acknowledges:
             self.acks += 1  # a page answers once its render loop has applied the frame
             self.send(
@@ -147,6 +153,10 @@ class WireClient:
     def click(self, label: str) -> None:
         """Press the button labelled ``label``."""
         self.set(label, True)
+
+    def press(self, label: str) -> None:
+        """Trigger the command labelled ``label``, as its keyboard shortcut does."""
+        self.send({"type": "CommandTriggerMessage", "uuid": self.commands[label]})
 
     def click_floor(self, x: float, y: float) -> None:
         """Click the floor at (x, y): a ray straight down from above it."""
