@@ -28,6 +28,7 @@ from typing import Any
 
 from lab.server.config import ExperimentConfig
 from lab.server.runs import Run, find_runs
+from lab.sim import World
 
 CATALOGUE = "policies.json"
 DEFAULT = "default"
@@ -200,13 +201,21 @@ def _names(policies: list[ShippedPolicy]) -> str:
 
 def trained_world(config: ExperimentConfig) -> str:
     """The world a checkpoint was trained on, as its config (`checkpoint_config`) names it:
-    the preset, the world file's stem, or the saved world's own name."""
+    the preset; for a saved world, the preset it is a copy of (same arena and obstacles, so
+    Edit → Preset loads it), with "random start/goal" where the preset's fixed ones were left
+    out; else the world file's stem or the saved world's own name."""
     world = config.world
     if world.preset:
         return world.preset
     if world.path:
         return Path(world.path).stem
-    return str((world.inline or {}).get("name") or "an unnamed world")
+    inline = world.inline or {}
+    for name in World.presets():
+        preset = World.preset(name).to_dict()
+        if all(preset.get(k) == inline.get(k) for k in ("arena", "obstacles", "procedural")):
+            same = all(preset.get(k) == inline.get(k) for k in ("start", "goal"))
+            return name if same else f"{name}, random start/goal"
+    return str(inline.get("name") or "an unnamed world")
 
 
 def observation_spec(config: ExperimentConfig) -> dict[str, Any]:

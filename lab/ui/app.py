@@ -4,7 +4,9 @@
 
 Flows (../shared/ARCHITECTURE.md): the editor changes one `WorldDoc`; every change redraws the
 scene and goes into the playing env between two steps. Playback (`Player`) runs in its own
-thread in this process and renders each frame in one ``server.atomic()`` batch; the editor asks
+thread in this process and renders each frame in one ``server.atomic()`` batch, paced by what
+the open tabs acknowledge (lab/ui/pacing.py: a frame of mere motion is skipped while a tab
+has not drawn the last one); the editor asks
 it which robot drives (its radius), so a dragged start or goal keeps exactly that robot inside
 the walls, and the world asks it before every edit whether that robot still fits at a fixed
 start and goal (an edit that leaves it no room is refused, as is a checkpoint whose robot does
@@ -38,10 +40,12 @@ from lab.server import JobManager, Run, list_runs
 from lab.server import shipped_policy as shipped_policy_named
 from lab.sim import World
 from lab.ui.access import lab_server, make_guard
+from lab.ui.camera import ANGLED
 from lab.ui.checkpoints import CheckpointPanel
 from lab.ui.editor import Editor
 from lab.ui.fan_panel import FanPanel
 from lab.ui.inspector import InspectorPanel
+from lab.ui.pacing import FramePacer
 from lab.ui.playback import Frame, Player
 from lab.ui.playback_panel import PlaybackPanel
 from lab.ui.plots import Curves
@@ -94,10 +98,11 @@ class LabApp:
         self.runs_dir = Path(runs_dir)
         server.gui.configure_theme(show_share_button=False, brand_color=(30, 90, 230))
         server.gui.set_panel_label("Mapless Lab")
-        server.initial_camera.position = (0.5, -2.9, 3.9)  # x offset: clear of the panel
-        server.initial_camera.look_at = (0.5, -0.15, 0.0)
+        server.initial_camera.position = ANGLED["position"]
+        server.initial_camera.look_at = ANGLED["look_at"]
         server.initial_camera.up = (0.0, 0.0, 1.0)
 
+        self.pacer = FramePacer(server)
         self.player = Player(world, render=self._render)
         self.doc = WorldDoc(world, check=self.player.check_world)
         self.view = SceneView(server.scene, on_pick=self._on_pick)
@@ -106,7 +111,13 @@ class LabApp:
         tabs = server.gui.add_tab_group()
         with tabs.add_tab("Play", viser.Icon.ROBOT):
             self.policy = CheckpointPanel(server, self.player, self.doc, shipped_policy)
-            self.playback = PlaybackPanel(server, self.player, self.view)
+            self.playback = PlaybackPanel(
+                server,
+                self.player,
+                self.view,
+                drawn_rate=lambda: self.pacer.rate,
+                arena=lambda: (self.doc.world.arena.width, self.doc.world.arena.height),
+            )
             self.inspector = InspectorPanel(server, self.player)
         with tabs.add_tab("Edit", viser.Icon.EDIT):
             self.editor = Editor(
@@ -157,6 +168,7 @@ class LabApp:
         self.fan.close()
         self.inspector.close()
         self.player.close()
+        self.pacer.close()
         self.jobs.shutdown()
 
     # --- wiring ----------------------------------------------------------------------------
@@ -195,6 +207,10 @@ class LabApp:
     def _render(self, frame: Frame) -> None:
         view = self.view
         x, y, _ = frame.pose
+        plain = not (frame.forced or frame.new_episode or frame.world or frame.outcome)
+        if plain and not self.pacer.ready():  # a tab has not drawn the last frame yet
+            view.trail_add(x, y, send=False)
+            return
         with self.server.atomic():
             if frame.world is not None:
                 view.draw_world(frame.world)
@@ -207,11 +223,17 @@ class LabApp:
                 for i, pose in enumerate(frame.obstacle_poses):
                     view.move_obstacle(i, *pose)
             view.draw_robot(
-                frame.pose, frame.radius, frame.ranges, frame.beam_angles, frame.range_limits
+                frame.pose,
+                frame.radius,
+                frame.ranges,
+                frame.beam_angles,
+                frame.range_limits,
+                frame.scan_pose,
             )
             view.trail_add(x, y)
             if frame.outcome is not None:
                 view.show_outcome(OUTCOME_TEXT.get(frame.outcome, frame.outcome), at=(x, y))
+        self.pacer.sent()
 
     def _poll_loop(self) -> None:
         last_refresh = 0.0

@@ -62,8 +62,8 @@ class ActsOnObs(Protocol):
 class Frame:
     """What the view shows for one frame."""
 
-    pose: tuple[float, float, float]
-    ranges: np.ndarray
+    pose: tuple[float, float, float]  # where the robot is drawn (between two steps' poses)
+    ranges: np.ndarray  # the last step's LiDAR scan, taken at scan_pose
     beam_angles: np.ndarray
     radius: float
     range_limits: tuple[float, float]
@@ -76,6 +76,8 @@ class Frame:
     world: dict[str, Any] | None = None  # a procedural world's fresh layout, on new_episode
     obstacle_poses: list[tuple[float, float, float]] | None = None  # moving obstacles
     counts: dict[str, int] = field(default_factory=dict)
+    scan_pose: tuple[float, float, float] | None = None  # the step's pose (None: pose)
+    forced: bool = False  # a user's Step / Reset, or the first frame: drawn whatever the pace
 
 
 class Player:
@@ -98,7 +100,6 @@ class Player:
         self.playing = False
         self.counts = dict.fromkeys(OUTCOMES, 0)
         self._episode_seed = 0
-        self._frame_times: list[float] = []
         self._stop = threading.Event()
         self._wake = threading.Event()
         self._thread: threading.Thread | None = None
@@ -113,7 +114,7 @@ class Player:
     def start(self) -> None:
         """Draw the current frame and start the playback thread (idempotent)."""
         with self._lock:
-            self._emit(alpha=1.0)
+            self._emit(alpha=1.0, forced=True)
         if self._thread is None:
             self._thread = threading.Thread(target=self._loop, name="lab-playback", daemon=True)
             self._thread.start()
@@ -197,13 +198,13 @@ class Player:
         """Take exactly one env step (for the Step button while paused)."""
         with self._lock:
             self._advance(1)
-            self._emit(alpha=1.0)
+            self._emit(alpha=1.0, forced=True)
 
     def reset_episode(self) -> None:
         """Start a new episode now."""
         with self._lock:
             self._reset_env()
-            self._emit(alpha=1.0)
+            self._emit(alpha=1.0, forced=True)
 
     def replay(self, start: dict[str, float], goal: dict[str, float], actions: np.ndarray) -> None:
         """Play the recorded episode from ``start`` to ``goal`` with ``actions`` (lab.server's
@@ -246,14 +247,6 @@ class Player:
             self.counts = dict.fromkeys(OUTCOMES, 0)
 
     @property
-    def frame_rate(self) -> float:
-        """View updates per second over the last ~2 s (0 when not playing)."""
-        times = self._frame_times
-        if len(times) < 2 or time.monotonic() - times[-1] > 0.5:
-            return 0.0
-        return (len(times) - 1) / (times[-1] - times[0])
-
-    @property
     def step(self) -> int:
         """Steps taken in the current episode."""
         return self._step
@@ -288,8 +281,6 @@ class Player:
             except Exception:  # a bad edit or policy must not kill playback: log and pause
                 log.exception("playback stopped")
                 self.playing = False
-            self._frame_times.append(time.monotonic())
-            del self._frame_times[: -int(2 * FRAME_HZ)]
             time.sleep(max(0.0, period - (time.monotonic() - now)))
 
     def _tick(self, elapsed: float, now: float) -> None:
@@ -364,7 +355,7 @@ class Player:
         x, y, yaw = self._env.unwrapped.pose
         return float(x), float(y), float(yaw)
 
-    def _emit(self, alpha: float) -> None:
+    def _emit(self, alpha: float, forced: bool = False) -> None:
         env = self._env.unwrapped
         (x0, y0, a0), (x1, y1, a1) = self._prev_pose, self._pose()
         da = math.remainder(a1 - a0, 2 * math.pi)
@@ -379,6 +370,8 @@ class Player:
             outcome=self._ended if alpha == 1.0 else None,
             counts=dict(self.counts),
             goal_radius=float(self._env_kwargs.get("goal_radius", 0.3)),
+            scan_pose=(x1, y1, a1),
+            forced=forced,
         )
         world = env.world
         if self._new_episode:

@@ -162,7 +162,7 @@ def test_lab_policies_lists_world_heldout_success_and_observation(capsys) -> Non
     assert main(["policies", "--json"]) == 0
     listed = json.loads(capsys.readouterr().out)
     assert [p["name"] for p in listed] == NAMES
-    assert listed[2]["world"] == "escape_random" and listed[2]["algo"] == "ppo"
+    assert listed[2]["world"] == "escape, random start/goal" and listed[2]["algo"] == "ppo"
 
 
 def test_lab_policies_marks_a_missing_file(no_files: Path, capsys) -> None:

@@ -27,11 +27,22 @@ class WireClient:
     """One page's worth of lab state, read from the websocket; `set` and `click` act like a
     user (a GUI update message, exactly what the browser sends)."""
 
-    def __init__(self, url: str, origin: str | None = SAME_ORIGIN, record: bool = False) -> None:
+    def __init__(
+        self,
+        url: str,
+        origin: str | None = SAME_ORIGIN,
+        record: bool = False,
+        acknowledges: bool = True,
+    ) -> None:
         """Connect to the lab at ``url`` (``http://host:port``, with ``/?token=...`` when it
         needs one) sending ``origin`` as the Origin header: by default the lab's own, as its
         page would; None sends none. ``record`` keeps every message received, with the time
-        it arrived, in `messages`."""
+        it arrived, in `messages`. ``acknowledges`` False: never answer the lab's frame
+        acknowledgement requests (a page that cannot keep up; lab/ui/pacing.py)."""
+        self.acknowledges = acknowledges
+        self.acks = 0
+        self.commands: dict[str, str] = {}  # command palette label -> uuid (shortcuts)
+        self.camera: dict[str, dict[str, Any]] = {}  # "Position" / "LookAt" -> last message
         if origin == SAME_ORIGIN:
             self._ws: ClientConnection = open_page(url)
         else:
@@ -89,6 +100,20 @@ class WireClient:
             self.gui.pop(m["uuid"], None)
         elif kind == "SetPositionMessage":
             self.positions[m["name"]] = tuple(m["position"])
+        elif kind == "RegisterCommandMessage":
+            self.commands[m["props"]["label"]] = m["uuid"]
+        elif kind in ("SetCameraPositionMessage", "SetCameraLookAtMessage"):
+            self.camera[kind.removeprefix("SetCamera").removesuffix("Message")] = m
+        elif kind == "LocalStorageGetItemRequestMessage" and self.acknowledges:
+            self.acks += 1  # a page answers once its render loop has applied the frame
+            self.send(
+                {
+                    "type": "LocalStorageGetItemResponseMessage",
+                    "value": None,
+                    "error": None,
+                    "request_uuid": m["request_uuid"],
+                }
+            )
 
     def element(self, label: str) -> dict[str, Any]:
         """The GUI element labelled ``label`` (the first, in the order they were sent)."""
@@ -120,6 +145,10 @@ class WireClient:
     def click(self, label: str) -> None:
         """Press the button labelled ``label``."""
         self.set(label, True)
+
+    def press(self, label: str) -> None:
+        """Trigger the command labelled ``label``, as its keyboard shortcut does."""
+        self.send({"type": "CommandTriggerMessage", "uuid": self.commands[label]})
 
     def click_floor(self, x: float, y: float) -> None:
         """Click the floor at (x, y): a ray straight down from above it."""
