@@ -76,7 +76,7 @@ def test_pause_resume_stop_and_resume_a_stopped_run(app: LabApp) -> None:
 
 
 def test_a_run_that_finishes_leaves_no_zombie_worker(app: LabApp) -> None:
-    job = start_td3(app, 200)
+    job = start_td3(app, 2500)  # just past the recipe's 2000-step warm-up: a run that can train
     wait_for(lambda: ": finished · step" in progress_line(app), 120, "the run to finish")
     pid = job.process.pid
 
