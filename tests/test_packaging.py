@@ -33,10 +33,18 @@ def _feature_dists(requirement: str) -> set[str]:
     return {_dist(x) for x in inside.group(1).split(",")} if inside else {_dist(requirement)}
 
 
+# Modules that are an optional feature as a whole: nothing in lab/ imports them, a user does
+# (`from lab.sb3 import NavSB3VecEnv` needs the [sb3] extra), so their imports count as lazy.
+FEATURE_MODULES = {"sb3.py": "lab.sb3"}
+
+
 def _imports() -> tuple[set[str], set[str]]:
     """Top-level modules lab/ imports: (at module level, inside functions)."""
     top, lazy = set(), set()
     for path in (REPO / "lab").rglob("*.py"):
+        if path.relative_to(REPO / "lab").as_posix() in FEATURE_MODULES:
+            lazy.update(_module_imports(ast.parse(path.read_text())))
+            continue
         tree = ast.parse(path.read_text())
         nested = {
             id(n)
@@ -53,6 +61,28 @@ def _imports() -> tuple[set[str], set[str]]:
                 continue
             (lazy if id(node) in nested else top).update(n.split(".")[0] for n in names)
     return top, lazy
+
+
+def _module_imports(tree: ast.AST) -> set[str]:
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(a.name.split(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def test_feature_modules_are_imported_by_no_other_lab_module() -> None:
+    for path in (REPO / "lab").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = {node.module}
+            else:
+                continue
+            assert not names & set(FEATURE_MODULES.values()), f"{path} imports a feature module"
 
 
 def _distributions(modules: set[str]) -> set[str]:

@@ -25,21 +25,21 @@ def _obs(world: World, **kwargs) -> np.ndarray:
 
 def test_version_2_does_not_depend_on_the_arena() -> None:
     # the LiDAR (1 m) sees no wall in either arena: every feature is the same
-    small, hall = _obs(_empty(4.2, 3.3)), _obs(_empty(30.0, 20.0))
+    small, hall = _obs(_empty(4.2, 3.3)), _obs(_empty(20.0, 16.0))
     np.testing.assert_array_equal(small, hall)
     d = math.hypot(2.0, 0.8)
     assert small[36] == pytest.approx(d / GOAL_RANGE)
-    far = NavEnv(_empty(30.0, 20.0), goal_range=2.0)
+    far = NavEnv(_empty(20.0, 16.0), goal_range=2.0)
     obs, _ = far.reset(seed=0, options={"start": START, "goal": GOAL})
     assert obs[36] == 1.0  # clipped beyond goal_range
 
 
 def test_version_1_divides_by_the_arena_diagonal() -> None:
     small = _obs(_empty(4.2, 3.3), obs_version=1)
-    hall = _obs(_empty(30.0, 20.0), obs_version=1)
+    hall = _obs(_empty(20.0, 16.0), obs_version=1)
     d = math.hypot(2.0, 0.8)
     assert small[36] == pytest.approx(d / math.hypot(4.2, 3.3))
-    assert hall[36] == pytest.approx(d / math.hypot(30.0, 20.0))
+    assert hall[36] == pytest.approx(d / math.hypot(20.0, 16.0))
 
 
 def test_spec_describes_the_env_and_rebuilds_its_observations() -> None:
