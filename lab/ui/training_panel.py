@@ -30,7 +30,13 @@ import viser
 from lab.algos import ALGORITHMS
 from lab.server import ExperimentConfig, Job, JobManager, Run, list_runs
 from lab.server.checkpoint import checkpoint_config
-from lab.server.recipes import ALGOS, DEFAULT_ALGO, expected_time, recipe_dict
+from lab.server.recipes import (
+    ALGOS,
+    DEFAULT_ALGO,
+    benchmark_entry,
+    expected_time,
+    recipe_dict,
+)
 from lab.server.warm_start import with_source_settings
 from lab.sim import REWARD_PRESETS, REWARD_TERMS
 from lab.ui.notify import guarded, notify
@@ -147,13 +153,7 @@ class TrainingPanel:
         self.total_steps.value = int(train["total_steps"])
         self.num_envs.value = int(train["num_envs"])
         self.stop_at.value = float(train.get("stop_at_success", 0.0))
-        seconds = expected_time(algo, 0.90)
-        self.expected_md.content = (
-            f"Recipe: about **{seconds:.0f} s** of training to 90 % success on `cluttered` "
-            "(median of the committed `lab bench learn` run; 2 CPU cores)."
-            if seconds is not None
-            else "Recipe: did not reach 90 % on `cluttered` within the committed benchmark."
-        )
+        self.expected_md.content = expected_text(algo)
 
     def build_config(self) -> ExperimentConfig:
         """The experiment the form and the edited world describe (raises ConfigError): the
@@ -331,6 +331,23 @@ class TrainingPanel:
         self.status_md.content = (
             f"**{job.id}**: {job.status} · step {p.step:,} / {total:,}{pace} · return {ret}"
         )
+
+
+def expected_text(algo: str) -> str:
+    """What the committed `lab bench learn` run says this recipe takes on `cluttered`."""
+    if benchmark_entry(algo) is None:
+        return "Recipe: not benchmarked yet (`lab bench learn --learners lab-" + algo + "`)."
+    t90, t80 = expected_time(algo, 0.90), expected_time(algo, 0.80)
+    if t90 is not None:
+        return (
+            f"Recipe: about **{t90:.0f} s** of training to 90 % success on `cluttered` (2 cores)."
+        )
+    if t80 is not None:
+        return (
+            f"Recipe: about **{t80:.0f} s** of training to 80 % success on `cluttered`; most "
+            "seeds did not reach 90 % within the benchmark's budget (2 cores)."
+        )
+    return "Recipe: most seeds reached neither 80 % nor 90 % on `cluttered` within the benchmark."
 
 
 def _clock(seconds: float) -> str:

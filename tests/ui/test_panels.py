@@ -10,9 +10,10 @@ import numpy as np
 from lab.server import Run, StochasticPolicy
 from lab.server.checkpoint import checkpoint_config
 from lab.server.policies import shipped_policy
-from lab.server.recipes import DEFAULT_ALGO, recipe_dict
+from lab.server.recipes import DEFAULT_ALGO, expected_time, recipe_dict
 from lab.sim import World
 from lab.ui.app import LabApp
+from lab.ui.training_panel import expected_text
 from tests.ui.helpers import make_server
 
 
@@ -143,9 +144,7 @@ def test_the_train_tab_opens_on_the_default_recipe_and_each_algorithm_on_its_own
         assert t.num_envs.value == table["train"]["num_envs"]
         assert t.lr.value == table["algo"]["learning_rate"]
         assert t.stop_at.value == table["train"]["stop_at_success"]
-        assert (
-            "to 90 % success" in t.expected_md.content or "did not reach" in t.expected_md.content
-        )
+        assert t.expected_md.content == expected_text(algo)
         cfg = t.build_config()  # untouched form: exactly the recipe, on the edited world
         assert cfg.algo.name == algo
         assert cfg.algo.hparams == {k: v for k, v in table["algo"].items() if k != "name"}
@@ -193,3 +192,16 @@ def test_start_from_a_checkpoint_that_is_not_loaded_says_so(
     app.training.start_button.value = True
     assert not app.jobs.jobs()
     assert "Start from: no selected checkpoint is loaded" in notes[-1][1]
+
+
+def test_the_expected_time_comes_from_the_committed_benchmark() -> None:
+    """expected.json is the cluttered benchmark's summary; a median the recipe did not reach in
+    most seeds is no expected time."""
+    import json
+
+    bench = json.loads((Path(__file__).resolve().parents[2] / "experiments" / "learn" / "results"
+                        / "cluttered.json").read_text())  # fmt: skip
+    lab = next(s for s in bench["summary"] if s["learner"] == "lab")
+    for tag in (80, 90):
+        expected = lab[f"median_t{tag}_s"] if 2 * lab[f"reached{tag}"] > lab["seeds"] else None
+        assert expected_time(DEFAULT_ALGO, tag / 100) == expected

@@ -57,17 +57,22 @@ def world_table(world: str) -> dict[str, Any]:
 EXPECTED_FILE = "expected.json"  # written by experiments/learn/run.py from the committed bench
 
 
-def expected_time(algo: str, threshold: float = 0.90) -> float | None:
-    """Median training seconds the committed `lab bench learn` run took `algo`'s recipe to
-    reach `threshold` held-out success on `cluttered`; None where no seed reached it (or the
-    recipe was not benchmarked)."""
+def benchmark_entry(algo: str) -> dict[str, Any] | None:
+    """The committed cluttered `lab bench learn` summary of `algo`'s recipe (None: the recipe
+    was not benchmarked)."""
     path = resources.files(__name__).joinpath(EXPECTED_FILE)
     if not path.is_file():
         return None
-    entry = json.loads(path.read_text(encoding="utf-8"))["recipes"].get(algo)
-    if entry is None:
-        return None
+    return json.loads(path.read_text(encoding="utf-8"))["recipes"].get(algo)
+
+
+def expected_time(algo: str, threshold: float = 0.90) -> float | None:
+    """Median training seconds the committed `lab bench learn` run took `algo`'s recipe to
+    reach `threshold` held-out success on `cluttered`; None where the median is not a time the
+    recipe reached it (half of its seeds or more never did within the budget) or the recipe
+    was not benchmarked."""
+    entry = benchmark_entry(algo)
     tag = round(threshold * 100)
-    if not entry.get(f"reached{tag}"):
+    if entry is None or 2 * entry.get(f"reached{tag}", 0) <= entry["seeds"]:
         return None
     return entry.get(f"median_t{tag}_s")
