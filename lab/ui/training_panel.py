@@ -45,7 +45,7 @@ from lab.ui.world_doc import WorldDoc
 log = logging.getLogger(__name__)
 
 SHIPPED = "shipped policy"
-CHECKPOINTS_PER_RUN = 10  # when the budget is shorter than two of the recipe's eval intervals
+CHECKPOINTS_PER_RUN = 10  # checkpoints (and evaluations) a run from the form writes
 START_FROM = ("scratch", "shipped policy", "selected checkpoint")
 LIVE = ("starting", "running", "paused", "stopping")
 #: Run statuses that Resume continues from the latest checkpoint in a new worker.
@@ -176,12 +176,10 @@ class TrainingPanel:
             hparams[batch_key] = int(self.batch.value)
         total = int(self.total_steps.value)
         train = data["train"]
-        if total < 2 * int(train["eval_every"]):
-            every = max(1, total // CHECKPOINTS_PER_RUN)
-            train.update(checkpoint_every=every, eval_every=every)
+        every = max(1, total // CHECKPOINTS_PER_RUN)  # the slider's points, whatever the budget
         train.update(total_steps=total, num_envs=int(self.num_envs.value),
-                     seed=int(self.seed.value),
-                     log_every=max(1, min(1000, int(train["eval_every"]) // 2)))  # fmt: skip
+                     seed=int(self.seed.value), checkpoint_every=every, eval_every=every,
+                     log_every=max(1, min(1000, every // 2)))  # fmt: skip
         stop_at = float(self.stop_at.value)
         train.pop("stop_at_success", None)
         if stop_at > 0:

@@ -80,7 +80,8 @@ def test_bench_learn_json_rows_for_lab_and_an_sb3_peer(tmp_path, capsys) -> None
         assert set(row) == ROW_KEYS
         assert row["world"] == "cluttered" and row["seed"] == 0 and row["budget_s"] == 1.5
         assert 0.0 <= row["success_final"] <= 1.0 and row["eval_s"] > 0
-        assert len(row["curve"]) >= 2 and row["curve"][-1][0] >= 1.5
+        # PPO's first rollout and its update can outlast the budget: one evaluation at least
+        assert row["curve"] and row["curve"][-1][0] >= 1.5
         assert row["success_final"] == row["curve"][-1][2]
         for tag in (80, 90, 95):
             t, n = row[f"t{tag}_s"], row[f"steps{tag}"]

@@ -148,8 +148,10 @@ def test_the_train_tab_opens_on_the_default_recipe_and_each_algorithm_on_its_own
         cfg = t.build_config()  # untouched form: exactly the recipe, on the edited world
         assert cfg.algo.name == algo
         assert cfg.algo.hparams == {k: v for k, v in table["algo"].items() if k != "name"}
-        for key in ("total_steps", "num_envs", "eval_every", "eval_episodes", "stop_at_success"):
+        for key in ("total_steps", "num_envs", "eval_episodes", "stop_at_success"):
             assert getattr(cfg.train, key) == table["train"][key], key
+        every = table["train"]["total_steps"] // 10  # ten checkpoints for the slider
+        assert cfg.train.eval_every == cfg.train.checkpoint_every == every
         assert cfg.train.init_from is None
         assert cfg.make_world().to_dict() == app.doc.world.to_dict()
 
