@@ -44,7 +44,8 @@ SPEEDS = (1.0, 1.5)
 
 
 class _Page:
-    """One connected page: records robot frames and the arrival of control values."""
+    """One connected page: records robot frames and the arrival of control values, and
+    acknowledges each frame as a browser tab does once it has drawn it."""
 
     def __init__(self, url: str) -> None:
         self.ws = open_page(url)
@@ -81,6 +82,12 @@ class _Page:
                         self.values[m["uuid"]] = m.get("value")
                         if "_markdown" in m["props"]:
                             self.texts.append(m["props"]["_markdown"])
+                elif kind == "LocalStorageGetItemRequestMessage":
+                    # the lab's frame acknowledgement (lab/ui/pacing.py): a page answers once it
+                    # has applied the frame, so this page answers as soon as it decoded it
+                    self.ws.send(encode({"type": "LocalStorageGetItemResponseMessage",
+                                         "value": None, "error": None,
+                                         "request_uuid": m["request_uuid"]}))  # fmt: skip
                 elif kind == "GuiUpdateMessage":
                     with self.lock:
                         value = m["updates"].get("value")

@@ -13,7 +13,9 @@ def test_bench_serve_measures_playback_and_control_latency(capsys) -> None:
     assert main(["bench", "serve", "--clients", "3", "--seconds", "4", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["clients"] == 3 and len(result["playback_hz"]["per_client"]) == 3
-    assert result["playback_hz"]["min"] > 0  # every page saw the robot move
+    # every page saw the robot move, faster than the pacer's 1 frame/s for a page that never
+    # acknowledges (lab/ui/pacing.py): the benchmark's pages answer as a browser tab does
+    assert result["playback_hz"]["min"] > 3
     lat = result["control_latency_s"]
     assert lat["changes"] >= 3 and lat["deliveries"] + lat["missed"] == 2 * lat["changes"]
     assert lat["deliveries"] > 0 and 0 < lat["median"] < 5
