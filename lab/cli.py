@@ -76,16 +76,16 @@ def _run_bench(args: argparse.Namespace) -> int:
         print(json.dumps(rows, indent=2) if args.json else format_table(rows))
         return 0
     if args.bench == "learn":
-        from lab.server.bench_learn import format_table, plot_learning, run_learn_benchmark
+        from lab.server import bench_learn as bench
 
-        result = run_learn_benchmark(
-            world=args.world, seeds=args.seeds, learners=_learners(args.learners),
+        result = bench.run_learn_benchmark(
+            world=args.world, seeds=args.seeds, learners=bench.parse_learners(args.learners),
             budget_s=args.budget_s, eval_every_s=args.eval_every_s, init_from=args.init_from,
             seed0=args.seed,
         )  # fmt: skip
         if args.plot:
-            plot_learning(result, args.plot)
-        print(json.dumps(result, indent=2) if args.json else format_table(result))
+            bench.plot_learning(result, args.plot)
+        print(json.dumps(result, indent=2) if args.json else bench.format_table(result))
         return 0
     if args.bench == "serve":
         from lab.ui.bench_serve import format_table, run_serve_benchmark
@@ -94,13 +94,6 @@ def _run_bench(args: argparse.Namespace) -> int:
         print(json.dumps(result, indent=2) if args.json else format_table(result))
         return 0
     raise ValueError(f"unknown benchmark {args.bench!r}")
-
-
-def _learners(text: str) -> tuple[str, ...]:
-    learners = tuple(part.strip() for part in text.split(",") if part.strip())
-    if not learners:
-        raise ValueError("--learners: give at least one learner")
-    return learners
 
 
 def _add_tune(sub: argparse._SubParsersAction) -> None:

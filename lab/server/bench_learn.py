@@ -70,6 +70,14 @@ def heldout_worlds(world: str) -> list:
     return [World.from_json(path)]
 
 
+def parse_learners(text: str) -> tuple[str, ...]:
+    """A comma-separated list of learner names (checked by `learner_config` later)."""
+    learners = tuple(part.strip() for part in text.split(",") if part.strip())
+    if not learners:
+        raise ValueError("learners: give at least one learner")
+    return learners
+
+
 def learner_config(learner: str, world: str, init_from: str | None = None) -> ExperimentConfig:
     """The experiment a lab learner trains: a recipe or an experiment file, on `world`."""
     if learner == "lab":
