@@ -9,8 +9,10 @@ for it too. Used by `lab train`, `lab tune` and `lab tune`'s worker processes.
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import threading
+import time
 from collections.abc import Iterator
 from types import FrameType
 
@@ -21,16 +23,23 @@ class Terminated(KeyboardInterrupt):
 
 @contextlib.contextmanager
 def sigterm_interrupts() -> Iterator[None]:
-    """While the block runs, the first SIGTERM raises `Terminated` in the main thread; later
-    ones are ignored, so that a second signal cannot cut the clean-up the first one started.
-    The previous handler is back afterwards. Off the main thread nothing changes (Python
-    delivers signals only there)."""
+    """While the block runs, a SIGTERM raises `Terminated` in the main thread; repeats within
+    `REPEAT_IGNORED_S` of it are ignored, so that a second signal cannot cut the clean-up the
+    first one started. A later one raises again: Python may run a signal handler inside a
+    weakref callback or a finaliser, whose exceptions it only prints ("Exception ignored
+    in ..."), and a process that ignored every SIGTERM after such a swallowed one would never
+    stop (a tune worker trained on as an orphan). The previous handler is back afterwards.
+    Off the main thread nothing changes (Python delivers signals only there)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    first: list[float] = []
 
     def raise_terminated(signum: int, _frame: FrameType | None) -> None:
-        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        now = time.monotonic()
+        if first and now - first[-1] < REPEAT_IGNORED_S:
+            return
+        first.append(now)
         raise Terminated(signum)
 
     previous = signal.signal(signal.SIGTERM, raise_terminated)
@@ -42,8 +51,10 @@ def sigterm_interrupts() -> Iterator[None]:
 
 #: prctl option asking Linux to signal this process when its parent thread exits.
 _PR_SET_PDEATHSIG = 1
-#: How often the portable watchdog checks that the parent is still there (s).
+#: How often the watchdog checks that the parent is still there, and re-signals an orphan (s).
 WATCHDOG_S = 1.0
+#: How long after a SIGTERM further ones are ignored (the first one's clean-up runs meanwhile).
+REPEAT_IGNORED_S = 5.0
 
 
 def exit_with_parent(parent_pid: int) -> None:
@@ -53,28 +64,28 @@ def exit_with_parent(parent_pid: int) -> None:
     "interrupted", the trial re-queued by the study's usual path).
 
     Linux: ``prctl(PR_SET_PDEATHSIG, SIGTERM)``, checked once against a parent that died before
-    the call. Elsewhere (or if prctl fails): a daemon thread that polls ``os.getppid()`` every
-    `WATCHDOG_S` seconds (an orphan is re-parented, so its parent pid changes)."""
+    the call. Everywhere: a daemon thread that polls ``os.getppid()`` every `WATCHDOG_S` seconds
+    (an orphan is re-parented, so its parent pid changes) and from then on signals this process
+    again every `REPEAT_IGNORED_S`, in case the first SIGTERM's `Terminated` was swallowed (see
+    `sigterm_interrupts`)."""
     import ctypes
     import ctypes.util
-    import os
     import sys
 
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
-            if libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) == 0:
-                if os.getppid() != parent_pid:  # the parent died before prctl took hold
-                    os.kill(os.getpid(), signal.SIGTERM)
-                return
+            armed = libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0) == 0
+            if armed and os.getppid() != parent_pid:  # the parent died before prctl took hold
+                os.kill(os.getpid(), signal.SIGTERM)
         except OSError:
             pass
 
     def watch() -> None:
-        import time
-
         while os.getppid() == parent_pid:
             time.sleep(WATCHDOG_S)
-        os.kill(os.getpid(), signal.SIGTERM)
+        while True:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(REPEAT_IGNORED_S + WATCHDOG_S)
 
     threading.Thread(target=watch, name="lab-parent-watchdog", daemon=True).start()

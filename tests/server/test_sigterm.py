@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import signal
+import time
 
 import pytest
 
@@ -56,3 +57,36 @@ def test_sigterm_marks_the_run_interrupted_and_resume_completes_it(
     assert main(["train", "--resume", "t-s0", "--runs-dir", "runs"]) == 0
     assert "t-s0: finished at step 1600" in capsys.readouterr().out
     assert_resumed_like_reference(run, stopped_and_resumed(cfg, tmp_path / "ref", "t"), cfg)
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the dropped one
+def test_a_sigterm_swallowed_in_a_weakref_callback_does_not_disarm_later_ones(
+    monkeypatch,
+) -> None:
+    """Python prints and drops an exception raised in a weakref callback: a SIGTERM handled
+    there must not leave the process deaf to the next one (a tune worker once trained on as
+    an orphan after its one parent-death signal was swallowed this way)."""
+    import gc
+    import os
+    import weakref
+
+    from lab.server import signals
+
+    monkeypatch.setattr(signals, "REPEAT_IGNORED_S", 0.2)
+
+    class Thing:
+        pass
+
+    raised = []
+    with pytest.raises(signals.Terminated), signals.sigterm_interrupts():
+        thing = Thing()
+        ref = weakref.ref(thing, lambda _: os.kill(os.getpid(), signal.SIGTERM))
+        del thing
+        gc.collect()  # the callback ran; its Terminated was printed and dropped
+        assert ref() is None
+        os.kill(os.getpid(), signal.SIGTERM)  # a repeat at once: ignored (clean-up time)
+        raised.append("still running")
+        time.sleep(0.3)
+        os.kill(os.getpid(), signal.SIGTERM)  # a later one stops the block
+        raised.append("not reached")
+    assert raised == ["still running"]
