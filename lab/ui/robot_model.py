@@ -28,7 +28,11 @@ SCAN_HEIGHT = LIDAR_Z + HEAD_HEIGHT * 0.8  # where the rays leave the head: its 
 
 
 def _colored(mesh: trimesh.Trimesh, rgb: tuple[int, int, int]) -> trimesh.Trimesh:
-    mesh.visual.face_colors = np.array([*rgb, 255], dtype=np.uint8)
+    # Vertex colours, not face colours: exporting face colours to GLB (what viser sends)
+    # converts them through a scipy sparse matrix, and scipy is no dependency of the lab.
+    mesh.visual.vertex_colors = np.tile(
+        np.array([*rgb, 255], dtype=np.uint8), (len(mesh.vertices), 1)
+    )
     return mesh
 
 

@@ -29,3 +29,24 @@ def test_the_model_is_the_robots_size_with_head_wheels_and_heading(radius: float
     arrow = faces_of(mesh, ARROW)
     tip = arrow[arrow[:, 0].argmax()]
     assert tip[0] > 0.9 * radius and abs(tip[1]) < 1e-9  # points along +x, the heading
+
+
+def test_the_robot_mesh_exports_to_glb_without_scipy() -> None:
+    """viser sends trimesh meshes as GLB; face colours would go through scipy there, which an
+    installed lab does not have (the wheel check's `lab serve` crashed on it)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import io, sys\n"
+        "class Block:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name.split('.')[0] == 'scipy':\n"
+        "            raise ImportError('scipy is not installed')\n"
+        "sys.meta_path.insert(0, Block())\n"
+        "from lab.ui.robot_model import robot_mesh\n"
+        "buf = io.BytesIO()\n"
+        "robot_mesh(0.105).export(buf, file_type='glb')\n"
+        "assert len(buf.getvalue()) > 1000\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
