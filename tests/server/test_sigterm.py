@@ -59,34 +59,28 @@ def test_sigterm_marks_the_run_interrupted_and_resume_completes_it(
     assert_resumed_like_reference(run, stopped_and_resumed(cfg, tmp_path / "ref", "t"), cfg)
 
 
-@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the dropped one
-def test_a_sigterm_swallowed_in_a_weakref_callback_does_not_disarm_later_ones(
-    monkeypatch,
-) -> None:
-    """Python prints and drops an exception raised in a weakref callback: a SIGTERM handled
-    there must not leave the process deaf to the next one (a tune worker once trained on as
-    an orphan after its one parent-death signal was swallowed this way)."""
-    import gc
+def test_a_sigterm_swallowed_somewhere_does_not_disarm_later_ones(monkeypatch) -> None:
+    """Python prints and drops an exception raised in a weakref callback or a finaliser: a
+    SIGTERM handled there must not leave the process deaf to the next one (a tune worker once
+    trained on as an orphan after its one parent-death signal was dropped in SQLAlchemy's
+    weakref callback). Here an except clause drops it, deterministically."""
     import os
-    import weakref
 
     from lab.server import signals
 
     monkeypatch.setattr(signals, "REPEAT_IGNORED_S", 0.2)
-
-    class Thing:
-        pass
-
-    raised = []
+    reached = []
     with pytest.raises(signals.Terminated), signals.sigterm_interrupts():
-        thing = Thing()
-        ref = weakref.ref(thing, lambda _: os.kill(os.getpid(), signal.SIGTERM))
-        del thing
-        gc.collect()  # the callback ran; its Terminated was printed and dropped
-        assert ref() is None
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(1.0)  # the handler runs here, interrupting the sleep
+        except signals.Terminated:
+            reached.append("dropped")
         os.kill(os.getpid(), signal.SIGTERM)  # a repeat at once: ignored (clean-up time)
-        raised.append("still running")
+        time.sleep(0.05)
+        reached.append("still running")
         time.sleep(0.3)
         os.kill(os.getpid(), signal.SIGTERM)  # a later one stops the block
-        raised.append("not reached")
-    assert raised == ["still running"]
+        time.sleep(1.0)
+        reached.append("not reached")
+    assert reached == ["dropped", "still running"]
