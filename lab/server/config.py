@@ -20,11 +20,11 @@ from pathlib import Path
 from typing import Any
 
 from pydantic import (
-    BaseModel,
     Field,
     ValidationError,
 )
 
+from lab.server.config_errors import describe_error
 from lab.server.config_sections import (
     AlgoConfig,
     ConfigError,
@@ -90,7 +90,7 @@ class ExperimentConfig(Section):
         try:
             cfg = cls.model_validate(data)
         except ValidationError as err:
-            raise ConfigError(_describe(err, data)) from None
+            raise ConfigError(describe_error(err, cls)) from None
         if cfg.is_gym:
             cfg._check_gym_env()
         else:
@@ -377,32 +377,3 @@ def _choice(key: str, value: str, allowed, what: str = "value") -> None:
         raise ConfigError(
             f"{key}: unknown {what} {value!r} (allowed: {', '.join(sorted(allowed))})"
         )
-
-
-_SECTIONS: dict[str, type[BaseModel]] = {
-    "world": WorldConfig,
-    "robot": RobotConfig,
-    "lidar": LidarConfig,
-    "env": EnvConfig,
-    "reward": RewardConfig,
-    "algo": AlgoConfig,
-    "train": TrainConfig,
-}
-
-
-def _describe(err: ValidationError, data: dict[str, Any]) -> str:
-    """The first pydantic error as one line: dotted key, then the rule and the given value."""
-    e = err.errors()[0]
-    loc = [str(p) for p in e["loc"] if not str(p).startswith(("function-after", "union"))]
-    key = ".".join(loc) or "config"
-    if e["type"] == "extra_forbidden":
-        model = ExperimentConfig if len(loc) == 1 else _SECTIONS.get(loc[0])
-        allowed = ", ".join(model.model_fields) if model is not None else ""
-        return f"{key}: unknown key (allowed: {allowed})"
-    msg = e["msg"]
-    for prefix in ("Value error, ", "Input should be "):
-        if msg.startswith(prefix):
-            msg = ("must be " if prefix.startswith("Input") else "") + msg[len(prefix) :]
-    if e["type"] in ("model_type", "dict_type", "value_error") or "input" not in e:
-        return f"{key}: {msg}"
-    return f"{key}: {msg}, got {e['input']!r}"

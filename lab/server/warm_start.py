@@ -99,17 +99,18 @@ def source_of(cfg: ExperimentConfig, runs_dir: str | Path) -> Path:
         raise type(err)(f"train.init_from: {err}") from None
 
 
-def check_init_from(cfg: ExperimentConfig, runs_dir: str | Path) -> dict[str, Any]:
-    """The checkpoint `cfg` starts from, refused (ValueError) unless `cfg` can take it."""
+def check_init_from(cfg: ExperimentConfig, runs_dir: str | Path) -> tuple[Path, dict[str, Any]]:
+    """The checkpoint `cfg` starts from (its file and its state), refused (ValueError) unless
+    `cfg` can take it."""
     path = source_of(cfg, runs_dir)
     state = load_checkpoint(path)
     source = ExperimentConfig.from_dict(state["config"], stored=True)
     check_compatible(source, checkpoint_observation(path), cfg, str(path))
-    return state
+    return path, state
 
 
 def warm_start(agent: Any, cfg: ExperimentConfig, runs_dir: str | Path) -> tuple[Path, list[str]]:
     """Load the weights `cfg.train.init_from` names into the fresh `agent`; returns the source
     file and the parts loaded."""
-    state = check_init_from(cfg, runs_dir)
-    return source_of(cfg, runs_dir), agent.load_weights(state["agent"])
+    path, state = check_init_from(cfg, runs_dir)
+    return path, agent.load_weights(state["agent"])
