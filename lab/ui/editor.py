@@ -16,21 +16,18 @@ selects it instead of placing one inside it, and "Cancel add" (or Esc) disarms. 
 fields (lab/ui/item_fields.py: x, y, yaw, a wall's length, sizes) edit the selection; a value
 that would make the world invalid (a negative radius, a fixed obstacle grown through the outer
 wall) is reported naming the field and changes nothing, and so does one that leaves the driving
-robot no room at a fixed start or goal (an obstacle grown over the start): the world checks
-every edit (lab/ui/world_doc.py). "Preset" names the preset the world
-is (the one the lab opened on, or the last one chosen) until it is edited or replaced by a file;
-then it reads "custom", and choosing a preset brings that preset back. Files: "Save to file" and
+robot no room at a fixed start or goal: the world checks every edit (lab/ui/world_doc.py).
+"Preset" names the preset the world is until it is edited or replaced by a file; then it reads
+"custom", and choosing a preset brings that preset back. Files: "Save to file" and
 "Load from file" take a name in the lab's worlds folder, nothing else (lab/ui/world_files.py),
 and Save replaces a file only with "Overwrite" ticked; "Download JSON" is a browser download
 named as "Preset" reads (a file's world keeps its name); "Upload JSON" takes at most 1 MB, and
 a refused upload changes nothing and shows only its error.
 
-Selection and the gizmo are shared by all tabs, like the world itself (see lab/ui/app.py).
-"""
+Selection and the gizmo are shared by all tabs, like the world itself (lab/ui/app.py)."""
 
 from __future__ import annotations
 
-import functools
 import logging
 from collections.abc import Callable
 from pathlib import Path
@@ -48,27 +45,13 @@ from lab.ui.picking import obstacle_hit
 from lab.ui.scene import SceneView
 from lab.ui.shapes import floor_point, obstacle_pose, quaternion_yaw, yaw_quaternion
 from lab.ui.uploads import UploadToasts
-from lab.ui.world_doc import WorldDoc
+from lab.ui.world_doc import CUSTOM, WorldDoc, preset_of
 from lab.ui.world_files import NAME, parse_world, save_world
 from lab.ui.world_files import load_world as load_world_file
 
 log = logging.getLogger(__name__)
 
 ADD_KINDS = {"Add circle": "circle", "Add box": "box", "Add wall": "segment"}
-#: What the Preset dropdown shows while the world is none of the presets (a file, an edit).
-CUSTOM = "custom"
-
-
-@functools.cache
-def _preset_data(name: str) -> dict[str, Any]:
-    """Preset ``name`` as a world dict (read once; compared against, never changed)."""
-    return World.preset(name).to_dict()
-
-
-def preset_of(data: dict[str, Any]) -> str:
-    """The preset that world ``data`` is, unedited, or `CUSTOM` (a file world, an edited one)."""
-    name = data.get("name")
-    return name if name in World.presets() and data == _preset_data(name) else CUSTOM
 
 
 class Editor:

@@ -18,6 +18,7 @@ no yaw of its own (lab/ui/shapes.py), so only that keeps a drag's turns from pil
 from __future__ import annotations
 
 import copy
+import functools
 import logging
 import threading
 from collections.abc import Callable
@@ -187,3 +188,19 @@ class WorldDoc:
 def _obstacle_index(key: str) -> int | None:
     kind, _, rest = key.partition(":")
     return int(rest) if kind == "obstacle" and rest.isdigit() else None
+
+
+#: What the Preset dropdown shows while the world is none of the presets (a file, an edit).
+CUSTOM = "custom"
+
+
+@functools.cache
+def _preset_data(name: str) -> dict[str, Any]:
+    """Preset ``name`` as a world dict (read once; compared against, never changed)."""
+    return World.preset(name).to_dict()
+
+
+def preset_of(data: dict[str, Any]) -> str:
+    """The preset that world ``data`` is, unedited, or `CUSTOM` (a file world, an edited one)."""
+    name = data.get("name")
+    return name if name in World.presets() and data == _preset_data(name) else CUSTOM
