@@ -204,12 +204,16 @@ class Agent(ABC):
         if reset:
             self._loop = EnvLoop(envs)
             self._loop.reset(seed=self.seed + self.num_steps)
+            self._on_envs_reset()
         elif not same:
             if self._saved_loop is None:
                 raise ValueError("reset=False: no saved observation to continue from")
             self._loop = EnvLoop(envs)
             self._loop.load_state_dict(self._saved_loop)
         return self._loop
+
+    def _on_envs_reset(self) -> None:  # noqa: B027 (a hook: most agents keep no such state)
+        """Hook: the envs were just reset, so state kept per running episode is void."""
 
     # --- checkpoints --------------------------------------------------------------------------
     @abstractmethod

@@ -8,13 +8,15 @@ import torch
 
 
 class Batch(NamedTuple):
-    """A minibatch of transitions; ``terminated`` is 1.0 where the episode truly ended."""
+    """A minibatch of transitions; ``terminated`` is 1.0 where the episode truly ended and
+    ``discount`` is γ^m for a transition of m steps (γ for one step; see lab.algos.nstep)."""
 
     obs: torch.Tensor
     actions: torch.Tensor
     rewards: torch.Tensor
     next_obs: torch.Tensor
     terminated: torch.Tensor
+    discount: torch.Tensor
 
 
 class ReplayBuffer:
@@ -22,10 +24,14 @@ class ReplayBuffer:
 
     ``torch.empty`` reserves the memory lazily, so a 1e6-transition buffer only costs what is
     written. Sampling draws indices with the caller's ``torch.Generator`` (reproducible), and
-    stores no Python objects per step.
+    stores no Python objects per step. ``gamma`` is the discount of a one-step transition: what
+    ``add`` stores when it is given none, and what a buffer saved before per-transition
+    discounts (n-step returns) loads with.
     """
 
-    def __init__(self, obs_dim: int, act_dim: int, capacity: int = 1_000_000) -> None:
+    def __init__(
+        self, obs_dim: int, act_dim: int, capacity: int = 1_000_000, gamma: float = 0.99
+    ) -> None:
         if capacity < 1:
             raise ValueError(f"capacity: must be >= 1, got {capacity}")
         self.capacity = capacity
@@ -34,6 +40,8 @@ class ReplayBuffer:
         self.actions = torch.empty(capacity, act_dim)
         self.rewards = torch.empty(capacity)
         self.terminated = torch.empty(capacity)
+        self.discount = torch.empty(capacity)
+        self.gamma = gamma
         self.pos = 0
         self.size = 0
 
@@ -47,8 +55,10 @@ class ReplayBuffer:
         rewards: torch.Tensor,
         next_obs: torch.Tensor,
         terminated: torch.Tensor,
+        discount: torch.Tensor | None = None,
     ) -> None:
-        """Append ``n`` transitions (leading dimension ``n``), overwriting the oldest."""
+        """Append ``n`` transitions (leading dimension ``n``), overwriting the oldest;
+        ``discount`` None: one-step transitions (γ)."""
         n = obs.shape[0]
         idx = (self.pos + torch.arange(n)) % self.capacity
         self.obs[idx] = obs
@@ -56,6 +66,7 @@ class ReplayBuffer:
         self.rewards[idx] = rewards
         self.next_obs[idx] = next_obs
         self.terminated[idx] = terminated
+        self.discount[idx] = self.gamma if discount is None else discount
         self.pos = (self.pos + n) % self.capacity
         self.size = min(self.size + n, self.capacity)
 
@@ -68,6 +79,7 @@ class ReplayBuffer:
             self.rewards[idx],
             self.next_obs[idx],
             self.terminated[idx],
+            self.discount[idx],
         )
 
     def state_dict(self) -> dict[str, Any]:
@@ -79,6 +91,7 @@ class ReplayBuffer:
             "actions": self.actions[:n].clone(),
             "rewards": self.rewards[:n].clone(),
             "terminated": self.terminated[:n].clone(),
+            "discount": self.discount[:n].clone(),
             "pos": self.pos,
         }
 
@@ -88,6 +101,7 @@ class ReplayBuffer:
             raise ValueError(f"buffer state holds {n} transitions, capacity is {self.capacity}")
         for key in ("obs", "next_obs", "actions", "rewards", "terminated"):
             getattr(self, key)[:n] = state[key]
+        self.discount[:n] = state.get("discount", self.gamma)
         self.size, self.pos = n, int(state["pos"])
 
 

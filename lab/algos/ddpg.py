@@ -60,10 +60,10 @@ class DDPG(OffPolicyAgent):
 
     def _update(self, batch: Batch) -> dict[str, torch.Tensor]:
         cfg = self.cfg
-        # Critic: regress Q(s, a) on y = r + γ (1 − terminated) Q'(s', μ'(s')).
+        # Critic: regress Q(s, a) on y = r + γ^m (1 − terminated) Q'(s', μ'(s')) (m steps).
         with torch.no_grad():
             next_q = self.critic_target(batch.next_obs, self.actor_target(batch.next_obs))[0]
-            y = batch.rewards + cfg.gamma * (1.0 - batch.terminated) * next_q
+            y = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q
         q = self.critic(batch.obs, batch.actions)[0]
         critic_loss = (q - y).square().mean()
         self.critic_optim.zero_grad(set_to_none=True)

@@ -8,7 +8,7 @@ Gymnasium autoreset handling (via :class:`~lab.algos.loop.EnvLoop`), counters an
 from __future__ import annotations
 
 from abc import abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -19,7 +19,9 @@ from torch import nn
 
 from lab.algos.base import Agent, Callback, LoopStep, make_adam, seeded_build, target_copy
 from lab.algos.buffers import Batch, ReplayBuffer
+from lab.algos.loop import Transition
 from lab.algos.networks import CriticEnsemble
+from lab.algos.nstep import NStepWindow
 from lab.algos.precision import add_bf16_copies, bf16_compute
 
 
@@ -31,7 +33,8 @@ class OffPolicyConfig:
     come first (TD3: 10 000 for HalfCheetah/Ant). ``gradient_steps`` updates follow every
     vector step once warm-up is over. ``bf16`` runs the updates' hidden layers in bfloat16 on
     working copies of the float32 weights (:mod:`lab.algos.precision`; output heads, losses,
-    optimiser and checkpoints stay float32) — faster on CPUs with AMX."""
+    optimiser and checkpoints stay float32) — faster on CPUs with AMX. ``n_step`` > 1 learns
+    from n-step returns (:mod:`lab.algos.nstep`; 1 is the papers' one-step target)."""
 
     hidden: tuple[int, ...] = (256, 256)
     learning_rate: float = 3e-4
@@ -42,6 +45,7 @@ class OffPolicyConfig:
     learning_starts: int = 10_000
     gradient_steps: int = 1
     bf16: bool = False
+    n_step: int = field(default=1, metadata={"bounds": (1, 100)})
 
 
 class OffPolicyAgent(Agent):
@@ -74,7 +78,8 @@ class OffPolicyAgent(Agent):
         self.critic_target = target_copy(self.critic)
         self.actor_optim = make_adam(self.actor, cfg.learning_rate)
         self.critic_optim = make_adam(self.critic, cfg.learning_rate)
-        self.buffer = buffer or ReplayBuffer(self.obs_dim, self.act_dim, cfg.buffer_size)
+        self.buffer = buffer or ReplayBuffer(self.obs_dim, self.act_dim, cfg.buffer_size, cfg.gamma)
+        self.nstep = NStepWindow(cfg.n_step, cfg.gamma, num_envs) if cfg.n_step > 1 else None
         self.num_updates = 0
 
     @abstractmethod
@@ -91,6 +96,11 @@ class OffPolicyAgent(Agent):
 
     def _on_episode_end(self, done: torch.Tensor) -> None:
         """Hook for per-episode state (exploration noise processes)."""
+
+    def _on_envs_reset(self) -> None:
+        """Transitions still in the n-step window belong to episodes the reset ended."""
+        if self.nstep is not None:
+            self.nstep.clear()
 
     def learn(
         self,
@@ -114,7 +124,7 @@ class OffPolicyAgent(Agent):
                 with torch.no_grad():
                     actions = self._explore(obs.to(self.device)).cpu()
             step = loop.step(self.scaler.to_env(actions))
-            self._store(step.valid, obs, actions, step.rewards, step.next_obs, step.terminated)
+            self._store(obs, actions, step)
             self.num_steps += obs.shape[0]
             metrics: dict[str, float] = {}
             if self.num_steps >= cfg.learning_starts and len(self.buffer) >= cfg.batch_size:
@@ -136,25 +146,24 @@ class OffPolicyAgent(Agent):
                 if callback(info) is False:
                     break
 
-    def _store(
-        self,
-        valid: np.ndarray,
-        obs: torch.Tensor,
-        actions: torch.Tensor,
-        rewards: np.ndarray,
-        next_obs: np.ndarray,
-        terminated: np.ndarray,
-    ) -> None:
-        """Add the valid transitions; ``terminated`` (never ``truncated``) masks bootstrapping."""
+    def _store(self, obs: torch.Tensor, actions: torch.Tensor, step: Transition) -> None:
+        """Add the valid transitions (through the n-step window when ``n_step`` > 1);
+        ``terminated`` (never ``truncated``) masks bootstrapping."""
+        if self.nstep is not None:
+            ready = self.nstep.add(step.valid, obs, actions, step.rewards, step.next_obs,
+                                   step.terminated, step.truncated)  # fmt: skip
+            if ready is not None:
+                self.buffer.add(*ready)
+            return
         fields = (
             obs,
             actions,
-            torch.from_numpy(rewards),
-            torch.from_numpy(next_obs),
-            torch.from_numpy(terminated.astype(np.float32)),
+            torch.from_numpy(step.rewards),
+            torch.from_numpy(step.next_obs),
+            torch.from_numpy(step.terminated.astype(np.float32)),
         )
-        if not valid.all():
-            keep = torch.from_numpy(valid)
+        if not step.valid.all():
+            keep = torch.from_numpy(step.valid)
             fields = tuple(f[keep] for f in fields)
         self.buffer.add(*fields)
 
@@ -181,11 +190,15 @@ class OffPolicyAgent(Agent):
 
     def _extra_state(self, include_buffer: bool) -> dict[str, Any]:
         extra: dict[str, Any] = {"num_updates": self.num_updates}
+        if self.nstep is not None:
+            extra["nstep"] = self.nstep.state_dict()
         if include_buffer:
             extra["buffer"] = self.buffer.state_dict()
         return extra
 
     def _load_extra_state(self, state: dict[str, Any]) -> None:
         self.num_updates = int(state["num_updates"])
+        if self.nstep is not None and "nstep" in state:
+            self.nstep.load_state_dict(state["nstep"])
         if "buffer" in state:
             self.buffer.load_state_dict(state["buffer"])

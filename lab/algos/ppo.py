@@ -106,6 +106,11 @@ class PPO(Agent):
         scaled = rewards / torch.sqrt(self.ret_rms.var.float() + 1e-8)
         return scaled.clamp(-OBS_CLIP, OBS_CLIP)
 
+    def _on_envs_reset(self) -> None:
+        """New episodes: the discounted returns behind the reward scaling start again at 0
+        (as VecNormalize.reset does)."""
+        self.returns.zero_()
+
     # --- acting -------------------------------------------------------------------------------
     def _distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(mean, log σ) on the CPU for normalised CPU observations, computed on the device."""

@@ -63,11 +63,11 @@ class SAC(OffPolicyAgent):
     def _update(self, batch: Batch) -> dict[str, torch.Tensor]:
         cfg = self.cfg
         alpha = self.temperature().detach()
-        # Soft Q: y = r + γ (1 − terminated) (min_i Q'_i(s', a') − α log π(a'|s')), a' ~ π(s').
+        # Soft Q: y = r + γ^m (1 − terminated) (min_i Q'_i(s', a') − α log π(a'|s')), a' ~ π(s').
         with torch.no_grad():
             next_actions, next_log_prob = self.actor.sample(batch.next_obs, self.generator)
             next_q = self.critic_target(batch.next_obs, next_actions).min(dim=0).values
-            y = batch.rewards + cfg.gamma * (1.0 - batch.terminated) * (
+            y = batch.rewards + batch.discount * (1.0 - batch.terminated) * (
                 next_q - alpha * next_log_prob
             )
         q = self.critic(batch.obs, batch.actions)  # [2, B]: both critics, each its own weights

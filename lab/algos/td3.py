@@ -31,14 +31,14 @@ class TD3(DDPG):
 
     def _update(self, batch: Batch) -> dict[str, torch.Tensor]:
         cfg = self.cfg
-        # Critics: y = r + γ (1 − terminated) min_i Q'_i(s', clip(μ'(s') + clip(ε, ±c), ±1)).
+        # Critics: y = r + γ^m (1 − terminated) min_i Q'_i(s', clip(μ'(s') + clip(ε, ±c), ±1)).
         with torch.no_grad():
             eps = torch.randn(batch.actions.shape, generator=self.generator) * cfg.policy_noise
             eps = eps.to(batch.actions.device)  # drawn on the CPU for every device
             eps = eps.clamp(-cfg.noise_clip, cfg.noise_clip)
             next_actions = (self.actor_target(batch.next_obs) + eps).clamp(-1.0, 1.0)
             next_q = self.critic_target(batch.next_obs, next_actions).min(dim=0).values
-            y = batch.rewards + cfg.gamma * (1.0 - batch.terminated) * next_q
+            y = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q
         q = self.critic(batch.obs, batch.actions)  # [2, B]: both critics, each its own weights
         critic_loss = (q - y).square().mean(dim=1).sum()
         self.critic_optim.zero_grad(set_to_none=True)

@@ -54,7 +54,8 @@ def test_ddpg_target_bootstraps_truncation_but_not_termination(make_vec):
         q = agent.critic(obs, actions)[0]
         bootstrap = agent.critic_target(next_obs, agent.actor_target(next_obs))[0]
     y = torch.stack([rewards[0], rewards[1] + 0.9 * bootstrap[1]])
-    metrics = agent._update(Batch(obs, actions, rewards, next_obs, terminated))
+    discount = torch.full((2,), 0.9)
+    metrics = agent._update(Batch(obs, actions, rewards, next_obs, terminated, discount))
     assert float(metrics["critic_loss"]) == pytest.approx(float((q - y).square().mean()), rel=1e-6)
 
 

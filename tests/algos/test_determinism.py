@@ -56,6 +56,7 @@ def test_same_seed_same_run_different_seed_different_run(name, pendulum):
 CASES = (
     [(name, {}) for name in ALGOS]
     + [(n, {"bf16": True}) for n in ("ddpg", "td3", "sac")]
+    + [(n, {"n_step": 3}) for n in ("td3", "sac")]
     + [("ppo", {"anneal_lr": True})]
 )
 
@@ -66,7 +67,8 @@ CASES = (
 def test_save_load_continue_equals_uninterrupted(name, extra, pendulum):
     """Checkpoint mid-learn (PPO: mid-rollout), load into a fresh agent, continue on the same
     envs: final weights, optimiser state, RNG and buffer equal an uninterrupted run's (also
-    with bf16 updates, whose working copies are rebuilt from the float32 weights on load)."""
+    with bf16 updates, whose working copies are rebuilt from the float32 weights on load, and
+    with n-step returns, whose pending window is part of the checkpoint)."""
     total, cut = 240, 130
     straight = build(name, pendulum(2), seed=7, **extra)
     straight_log = record(straight, pendulum(2), total)

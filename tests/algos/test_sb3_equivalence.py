@@ -81,8 +81,9 @@ def test_updates_match_stable_baselines3_on_the_same_batch(algo: str) -> None:
 
     # SB3 counts an update before its delay check (actor at updates 2, 4); lab after.
     ours.num_updates = 1 if algo == "td3" else 0
+    discount = torch.full((BATCH,), ours.cfg.gamma)
     for _ in range(UPDATES):
-        ours._update(Batch(obs, actions, rewards, next_obs, terminated))
+        ours._update(Batch(obs, actions, rewards, next_obs, terminated, discount))
         ours.num_updates += 1
 
     pairs = [
