@@ -18,9 +18,8 @@ from typing import Any
 from lab.server.config import ExperimentConfig
 from lab.server.config_sections import ConfigError
 
-DEFAULT_ALGO = (
-    "ppo"  # the recipe that wins time to competence: what a user who does not choose gets
-)
+# the recipe that wins time to competence: what a user who does not choose gets
+DEFAULT_ALGO = "sac"
 ALGOS = ("ppo", "sac", "td3", "ddpg")
 
 
