@@ -25,6 +25,7 @@ not tasks. ``init_from`` warm-starts the lab learners from a policy (the warm-st
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -126,9 +127,12 @@ class Curve:
     points: list[tuple[float, int, float]] = field(default_factory=list)
     eval_s: float = 0.0
 
-    def first(self, threshold: float) -> tuple[float, int] | None:
+    def first(self, threshold: float, budget_s: float = math.inf) -> tuple[float, int] | None:
+        """(seconds, steps) of the first evaluation at or above `threshold` within `budget_s`
+        of training: the final evaluation can come after the budget (a PPO update in flight
+        when it ran out), and a threshold first met there was not met within the budget."""
         for seconds, steps, success in self.points:
-            if success >= threshold - 1e-9:
+            if seconds <= budget_s and success >= threshold - 1e-9:
                 return seconds, steps
         return None
 
@@ -288,7 +292,7 @@ def bench_learner(
 def _row(learner: str, world: str, seed: int, budget_s: float, curve: Curve) -> dict[str, Any]:
     row: dict[str, Any] = {"learner": learner, "world": world, "seed": seed}
     for threshold in THRESHOLDS:
-        hit = curve.first(threshold)
+        hit = curve.first(threshold, budget_s)
         tag = round(threshold * 100)
         row[f"t{tag}_s"] = None if hit is None else round(hit[0], 2)
         row[f"steps{tag}"] = None if hit is None else hit[1]

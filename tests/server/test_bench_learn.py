@@ -9,7 +9,7 @@ import time
 import pytest
 
 from lab.cli import main
-from lab.server.bench_learn import Curve, Schedule, learner_config, summarise
+from lab.server.bench_learn import Curve, Schedule, _row, learner_config, summarise
 
 ROW_KEYS = {"learner", "world", "seed", "t80_s", "t90_s", "t95_s", "steps80", "steps90",
             "steps95", "success_final", "budget_s", "eval_s", "curve"}  # fmt: skip
@@ -44,6 +44,10 @@ def test_curve_first_crossings_and_the_summary_count_misses_at_the_budget() -> N
     curve = Curve([(1.0, 100, 0.5), (2.0, 200, 0.85), (3.0, 300, 0.92), (4.0, 400, 0.9)])
     assert curve.first(0.8) == (2.0, 200) and curve.first(0.9) == (3.0, 300)
     assert curve.first(0.95) is None
+    late = Curve([(59.0, 100, 0.85), (63.2, 200, 0.92)])  # the final evaluation, past 60 s
+    assert late.first(0.9, budget_s=60.0) is None and late.first(0.9) == (63.2, 200)
+    row = _row("a", "cluttered", 0, 60.0, late)
+    assert row["t90_s"] is None and row["success_final"] == 0.92
     rows = [
         {"learner": "a", "t80_s": 2.0, "t90_s": 3.0, "t95_s": None, "budget_s": 10.0,
          "success_final": 0.9},
