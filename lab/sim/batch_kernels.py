@@ -10,11 +10,9 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
 from lab.sim.geodesic import field_distance
+from lab.sim.jit import kernel
 from lab.sim.kernels import (
-    JIT_OPTIONS,
     OUT_COLLISION,
     OUT_GOAL,
     OUT_NONE,
@@ -58,7 +56,7 @@ from lab.sim.kernels import (
 from lab.sim.movers import move_bodies
 
 
-@njit(**JIT_OPTIONS)
+@kernel
 def _sense(
     i,
     state,
@@ -132,7 +130,7 @@ def _sense(
     return clear, nearest
 
 
-@njit(**JIT_OPTIONS)
+@kernel
 def observe_batch(
     idx,
     state,
@@ -171,7 +169,7 @@ def observe_batch(
         )
 
 
-@njit(**JIT_OPTIONS)
+@kernel
 def step_batch(
     active,
     actions,

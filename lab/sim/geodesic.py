@@ -36,10 +36,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from lab.sim.geometry import Geometry
-from lab.sim.kernels import JIT_OPTIONS, clearance_points
+from lab.sim.jit import kernel
+from lab.sim.kernels import clearance_points
 
 CELL = 0.05  # m, grid spacing
 SEED_CELLS = 3.0  # free cells this many cells from the goal start at their Euclidean distance
@@ -100,7 +100,7 @@ def _moves() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 MOVES, MOVE_LENGTH, CROSSED = _moves()
 
 
-@njit(**JIT_OPTIONS)
+@kernel
 def build_field(free, gx, gy, moves, lengths, crossed, field):
     """Fill ``field`` (the grid of ``free``) with D to (gx, gy) at every cell centre: inf where
     blocked or unreachable."""
@@ -158,7 +158,7 @@ def build_field(free, gx, gy, moves, lengths, crossed, field):
                 pending += 1
 
 
-@njit(**JIT_OPTIONS)
+@kernel
 def field_distance(field, nx, ny, x, y, gx, gy):
     """D at (x, y) from a field built by ``build_field`` whose grid is the leading [ny, nx]
     of ``field``: bilinear over the reachable corners, else via a reachable cell within two

@@ -13,7 +13,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from lab.sim.jit import kernel
 
 # S_DPREV: Euclidean goal distance d_{t-1}; S_DPATH: geodesic goal distance D_{t-1}
 S_X, S_Y, S_YAW, S_GX, S_GY, S_DPREV, S_PATH, S_A0, S_A1, S_STEPS, S_DPATH = range(11)
@@ -40,20 +41,14 @@ OUT_NONE, OUT_GOAL, OUT_COLLISION, OUT_TIMEOUT = 0, 1, 2, 3
 # reward terms, in rewards.TERM_NAMES order
 T_GOAL, T_COLLISION, T_PROGRESS, T_PATH, T_TIME, T_PROXIMITY, T_ANGULAR, T_FORWARD = range(8)
 
-# cache: compiled kernels are kept in lab/sim/__pycache__/*.nbi|nbc. Numba checks a cached
-# kernel against its own file only, so `step_batch` keeps the callees (this module's, movers.py)
-# it was compiled with until batch_kernels.py changes: after editing a callee, delete those
-# files (`rm lab/sim/__pycache__/*.nb?`) or the edit does not take effect.
-JIT_OPTIONS = {"cache": True, "error_model": "numpy", "nogil": True}
 
-
-@njit(**JIT_OPTIONS)
+@kernel
 def wrap(a):
     """Angle wrapped into [−π, π)."""
     return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
 
 
-@njit(**JIT_OPTIONS)
+@kernel
 def clearance_at(px, py, circles, nc, boxes, nb, segs, seg_poly, ns, hw, hh):
     """(clearance to obstacles and walls, clearance to obstacles only) at (px, py)."""
     best = np.inf
@@ -91,7 +86,7 @@ def clearance_at(px, py, circles, nc, boxes, nb, segs, seg_poly, ns, hw, hh):
     return min(best, walls), best
 
 
-@njit(**JIT_OPTIONS)
+@kernel
 def _bearing(px, py, cos_yaw, sin_yaw, cx, cy, rb, rmax):
     """Where a bounding circle (cx, cy, rb) lies as seen from the robot: (visibility, bearing,
     half-width) with visibility 0 = beyond range, 1 = robot inside it (every beam), 2 = within
@@ -107,7 +102,7 @@ def _bearing(px, py, cos_yaw, sin_yaw, cx, cy, rb, rmax):
     return 2, phi, x / math.sqrt(1.0 - x * x)
 
 
-@njit(**JIT_OPTIONS)
+@kernel
 def _window(visible, phi, alpha, shift, first, spacing, n, full):
     """Beam indices [lo, hi] (unwrapped when full) within bearing ± half-width (+ shift)."""
     if visible == 0:
@@ -123,7 +118,7 @@ def _window(visible, phi, alpha, shift, first, spacing, n, full):
     return max(lo, 0), min(hi, n - 1)
 
 
-@njit(**JIT_OPTIONS)
+@kernel
 def cast_beams(
     px,
     py,
@@ -248,7 +243,7 @@ def cast_beams(
     return tmin_all
 
 
-@njit(**JIT_OPTIONS)
+@kernel
 def clearance_points(points, circles, boxes, segs, seg_poly, hw, hh, out):
     """Clearance (to obstacles and walls) at each of ``points`` [K, 2] into ``out`` [K]."""
     for k in range(points.shape[0]):
@@ -267,7 +262,7 @@ def clearance_points(points, circles, boxes, segs, seg_poly, hw, hh, out):
         )
 
 
-@njit(**JIT_OPTIONS)
+@kernel
 def first_free(u, mx, my, circles, boxes, segs, seg_poly, hw, hh, need, nx, ny, min_d):
     """Index of the first candidate (x, y) = ((2u−1)·mx, (2u−1)·my) with clearance >= need
     and at least min_d from (nx, ny); −1 if none. Candidates come from ``u`` [K, 2] in [0, 1)."""

@@ -11,12 +11,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
-from lab.sim.kernels import JIT_OPTIONS
+from lab.sim.jit import kernel
 
 
-@njit(**JIT_OPTIONS)
+@kernel
 def _contact(
     px, py, rb, m, circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm
 ):
@@ -60,7 +58,7 @@ def _contact(
     return depth, nx, ny
 
 
-@njit(**JIT_OPTIONS)
+@kernel
 def move_bodies(
     circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm, hw, hh, dt
 ):

@@ -15,9 +15,9 @@ import heapq
 import math
 
 import numpy as np
-from numba import njit
 
 from lab.sim.geometry import Geometry, all_segments, box_corners, clearance_np, compile_world
+from lab.sim.jit import kernel
 from lab.sim.shapes import Point, Pose
 from lab.sim.world import World
 
@@ -104,7 +104,7 @@ def _free(
     return out
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _free_kernel(p, q, circles, segs, radius, out):
     for k in range(p.shape[0]):
         out[k] = True
@@ -135,7 +135,7 @@ def _free_kernel(p, q, circles, segs, radius, out):
                 break
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _point_seg(px, py, ax, ay, bx, by):
     """Distance from point p to segment a→b."""
     ex, ey = bx - ax, by - ay
@@ -143,7 +143,7 @@ def _point_seg(px, py, ax, ay, bx, by):
     return math.hypot(px - ax - t * ex, py - ay - t * ey)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel
 def _seg_seg(ax, ay, bx, by, cx, cy, dx, dy):
     """Distance between segments a→b and c→d (0 where they properly cross)."""
     d1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
