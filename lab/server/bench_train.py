@@ -20,6 +20,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+import lab.sim  # noqa: F401  (registers lab/MaplessNav-v0 for gym.make)
+from lab.algos import make_agent
+
 log = logging.getLogger(__name__)
 
 ENVS = ("Pendulum-v1", "lab/MaplessNav-v0")
@@ -28,8 +31,6 @@ WARMUP = 256  # random-action steps before updates start (both libraries); ≥ o
 
 
 def _make_env(env_id: str, seed: int) -> gym.Env:
-    if env_id.startswith("lab/"):
-        import lab.sim  # noqa: F401  (registers lab/MaplessNav-v0)
     env = gym.make(env_id)
     env.reset(seed=seed)
     return env
@@ -37,8 +38,6 @@ def _make_env(env_id: str, seed: int) -> gym.Env:
 
 def _lab_trainer(algo: str, env_id: str, seed: int, bf16: bool) -> Callable[[int], None]:
     """lab.algos agent after warm-up; calling it with n trains n more env steps."""
-    from lab.algos import make_agent
-
     envs = gym.vector.SyncVectorEnv([lambda: _make_env(env_id, seed)])
     agent = make_agent(
         algo, envs.single_observation_space, envs.single_action_space,

@@ -14,10 +14,13 @@ from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
-from lab.server.config import ExperimentConfig
+from lab.algos import load_policy_state, make_agent
+from lab.server.config import ExperimentConfig, train_device
 from lab.server.fsio import atomic_write_bytes
+from lab.sim import ObservationSpec
 
 FORMAT = 1
 _REQUIRED = ("format", "step", "config", "agent", "policy")
@@ -76,8 +79,6 @@ def checkpoint_observation(path: str | Path):
     """The lab.sim ObservationSpec a checkpoint's policy was trained with (recorded in it,
     or for an older checkpoint derived from its config as version 1); None for a Gymnasium
     env's checkpoint."""
-    from lab.sim import ObservationSpec
-
     state = load_checkpoint(path)
     if state.get("observation") is not None:
         return ObservationSpec.from_dict(state["observation"])
@@ -97,8 +98,6 @@ class StochasticPolicy:
 
     def act(self, obs):
         """Sampled actions for a batch [B, d] or a single observation [d]."""
-        import numpy as np
-
         obs = np.asarray(obs, dtype=np.float32)
         single = obs.ndim == 1
         actions = self._agent.act(obs[None] if single else obs, deterministic=False)
@@ -109,9 +108,6 @@ def load_policy(path: str | Path, deterministic: bool = True, device: str | None
     """A checkpoint's policy: a lab.algos Policy, or a StochasticPolicy if not deterministic;
     on the CPU, or on ``device`` ("auto", "cpu", "cuda", "cuda:N"; a missing GPU is a
     ConfigError naming ``device``)."""
-    from lab.algos import load_policy_state
-    from lab.server.config import train_device
-
     target = train_device(device, key="device") if device is not None else None
     state = load_checkpoint(path)
     policy = load_policy_state(state["policy"])
@@ -124,8 +120,6 @@ def load_policy(path: str | Path, deterministic: bool = True, device: str | None
 def build_agent(cfg: ExperimentConfig):
     """A fresh agent for ``cfg``'s algorithm, spaces (from an env of its settings: the
     navigation env or its Gymnasium env) and seed."""
-    from lab.algos import make_agent
-
     env = cfg.make_eval_env()
     try:
         return make_agent(

@@ -24,6 +24,7 @@ from pydantic import (
     ValidationError,
 )
 
+from lab.algos import ALGORITHMS, resolve_device
 from lab.server.config_errors import describe_error
 from lab.server.config_sections import (
     AlgoConfig,
@@ -47,6 +48,17 @@ from lab.server.gym_env import (
 from lab.server.hparam_checks import check_hparam
 from lab.server.toml_io import dumps_toml
 from lab.server.trainable import check_schedule
+from lab.sim import (
+    REWARD_PRESETS,
+    REWARD_TERMS,
+    ROBOTS,
+    LidarSpec,
+    NavEnv,
+    NavVecEnv,
+    ObservationSpec,
+    World,
+    WorldError,
+)
 
 
 def read_toml(path: Path) -> dict[str, Any]:
@@ -171,8 +183,7 @@ class ExperimentConfig(Section):
             data["world"] = {"inline": self.make_world().to_dict()}
         if self.train.eval_worlds:
             data["train"]["eval_worlds"] = [
-                _load_world(w).to_dict() if isinstance(w, str) and not _is_preset(w) else w
-                for w in self.train.eval_worlds
+                World.resolve(w).to_dict() if _is_file(w) else w for w in self.train.eval_worlds
             ]
         return ExperimentConfig.from_dict(data)
 
@@ -188,8 +199,6 @@ class ExperimentConfig(Section):
         ``gymnasium.make_vec(env.id)`` (both NEXT_STEP autoreset)."""
         if self.is_gym:
             return make_vec_env(self.env.id, num_envs, seed, self._gym_time_limit())
-        from lab.sim import NavVecEnv
-
         return NavVecEnv(
             num_envs=num_envs,
             worlds=self.make_world(),
@@ -206,8 +215,6 @@ class ExperimentConfig(Section):
             if world is not None:
                 raise ValueError(f"env.id = {self.env.id!r} is a Gymnasium env: it has no world")
             return make_env(self.env.id, self._gym_time_limit())
-        from lab.sim import NavEnv
-
         return NavEnv(world=world if world is not None else self.make_world(), **self.env_kwargs())
 
     def _gym_time_limit(self) -> int | None:
@@ -217,8 +224,6 @@ class ExperimentConfig(Section):
 
     def make_world(self):
         """The training World (lab.sim)."""
-        from lab.sim import World
-
         w = self.world
         if w.preset is not None:
             return World.preset(w.preset, seed=w.seed)
@@ -230,12 +235,10 @@ class ExperimentConfig(Section):
         """The evaluation worlds: `train.eval_worlds`, or the training world when empty."""
         if not self.train.eval_worlds:
             return [self.make_world()]
-        return [_load_world(w) for w in self.train.eval_worlds]
+        return [World.resolve(w) for w in self.train.eval_worlds]
 
     def env_kwargs(self) -> dict[str, Any]:
         """Keyword arguments for NavEnv / NavVecEnv (everything but the world)."""
-        from lab.sim import REWARD_PRESETS
-
         weights = dict(REWARD_PRESETS[self.reward.preset])
         weights.update(self.reward.weights)
         return {
@@ -259,8 +262,6 @@ class ExperimentConfig(Section):
         Gymnasium env, whose observation is its own)."""
         if self.is_gym:
             return None
-        from lab.sim import LidarSpec, ObservationSpec
-
         lidar = self.lidar
         arena = self.make_world().arena
         return ObservationSpec.build(
@@ -279,13 +280,10 @@ class ExperimentConfig(Section):
         if not self.train.eval_worlds:
             return  # assigning [] would mark eval_worlds as given (see with_overrides)
         self.train.eval_worlds = [
-            str((base / w).resolve()) if isinstance(w, str) and not _is_preset(w) else w
-            for w in self.train.eval_worlds
+            str((base / w).resolve()) if _is_file(w) else w for w in self.train.eval_worlds
         ]
 
     def _check_against_sim(self) -> None:
-        from lab.sim import REWARD_PRESETS, REWARD_TERMS, ROBOTS, World, WorldError
-
         _choice("robot.preset", self.robot.preset, ROBOTS)
         _choice("reward.preset", self.reward.preset, REWARD_PRESETS)
         for term in self.reward.weights:
@@ -300,7 +298,7 @@ class ExperimentConfig(Section):
             raise ConfigError(f"world.path: cannot read {self.world.path}: {err}") from None
         for i, w in enumerate(self.train.eval_worlds):
             try:
-                _load_world(w)
+                World.resolve(w)
             except (WorldError, OSError) as err:
                 raise ConfigError(f"train.eval_worlds[{i}]: {err}") from None
 
@@ -315,8 +313,6 @@ class ExperimentConfig(Section):
             )
 
     def _check_against_algos(self) -> None:
-        from lab.algos import ALGORITHMS
-
         _choice("algo.name", self.algo.name, ALGORITHMS)
         agent = ALGORITHMS[self.algo.name]
         hints = typing.get_type_hints(agent.Config)
@@ -341,8 +337,6 @@ def load_config(path: str | Path) -> ExperimentConfig:
 def train_device(name: str, key: str = "train.device"):
     """The torch.device for a device setting, or a ConfigError naming ``key`` when this
     machine does not have it (lab.algos.resolve_device)."""
-    from lab.algos import resolve_device
-
     try:
         return resolve_device(name)
     except ValueError as err:
@@ -358,18 +352,10 @@ def _legacy_observation(data: dict[str, Any]) -> dict[str, Any]:
     return {**data, "env": {**env, "obs_version": 1}}
 
 
-def _is_preset(name: str) -> bool:
-    return not name.endswith(".json") and "/" not in name and "\\" not in name
-
-
-def _load_world(spec: str | dict[str, Any]):
-    from lab.sim import World
-
-    if isinstance(spec, dict):
-        return World.from_dict(spec)
-    if _is_preset(spec):
-        return World.preset(spec)
-    return World.from_json(Path(spec))
+def _is_file(spec: str | dict[str, Any]) -> bool:
+    """True when an eval_worlds entry names a world file (World.resolve's rule: a string that is
+    not a preset name)."""
+    return isinstance(spec, str) and spec not in World.presets()
 
 
 def _choice(key: str, value: str, allowed, what: str = "value") -> None:

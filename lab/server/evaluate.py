@@ -34,6 +34,7 @@ import torch
 from lab.server.config import ExperimentConfig, train_device
 from lab.server.config_sections import MAX_SEED
 from lab.server.metrics_io import EVAL_JSON_KEYS
+from lab.sim import World
 
 SPIN_TURNS = 2.0
 SPIN_PROGRESS_M = 0.1
@@ -88,48 +89,23 @@ def episode_seed(seed: int, index: int) -> int:
     return int(np.random.SeedSequence([seed, index, 0x5EED]).generate_state(1)[0])
 
 
-def resolve_worlds(worlds: Any) -> list:
-    """World | preset name | JSON path | folder of JSON files | dict | a list of those -> Worlds."""
-    from lab.sim import World
-
+def resolve_worlds(worlds: Any) -> list[World]:
+    """The evaluation worlds of ``worlds``: each item (or ``worlds`` itself, when not a list)
+    is a folder, whose ``*.json`` files are worlds in name order, or anything World.resolve
+    takes (a World, a dict, a preset name, a JSON file)."""
     items = worlds if isinstance(worlds, list | tuple) else [worlds]
-    out: list = []
+    out: list[World] = []
     for item in items:
-        if isinstance(item, World):
-            out.append(item)
-        elif isinstance(item, dict):
-            out.append(World.from_dict(item))
-        elif isinstance(item, str | Path) and Path(item).is_dir():
+        if isinstance(item, str | Path) and Path(item).is_dir():
             files = sorted(Path(item).glob("*.json"))
             if not files:
                 raise FileNotFoundError(f"no world files (*.json) in folder {item}")
-            out.extend(_world_file(f) for f in files)
-        elif isinstance(item, str | Path) and (str(item).endswith(".json") or Path(item).exists()):
-            if not Path(item).is_file():
-                raise FileNotFoundError(f"world file not found: {item}")
-            out.append(_world_file(Path(item)))
-        elif isinstance(item, str):
-            if item not in World.presets():
-                raise ValueError(
-                    f"unknown world {item!r}: not a file, folder or preset "
-                    f"({', '.join(World.presets())})"
-                )
-            out.append(World.preset(item))
+            out.extend(World.resolve(f) for f in files)
         else:
-            raise ValueError(f"cannot make a world from {type(item).__name__}")
+            out.append(World.resolve(item))
     if not out:
         raise ValueError("no evaluation worlds given")
     return out
-
-
-def _world_file(path: Path):
-    """The world in JSON file ``path``; its error names the file (one of a folder's many)."""
-    from lab.sim import World, WorldError
-
-    try:
-        return World.from_json(path)
-    except WorldError as err:
-        raise WorldError(f"{path}: {err}") from None
 
 
 class _SpinTracker:

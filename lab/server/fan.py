@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from lab.algos import load_policy_state
 from lab.server.checkpoint import load_checkpoint
 from lab.server.stress import OUTCOME_CODES, Acts, Cancel, Rollouts, free_cells, rollouts
 from lab.sim import World
@@ -45,8 +46,6 @@ def sampling_policy(path: str | Path, seed: int = 0) -> Acts:
     """The checkpoint's policy sampling its trained distribution in batches (SAC/PPO their
     Gaussian, DDPG/TD3 their exploration noise), from its own generator seeded ``seed``: light
     (no agent is rebuilt) and reproducible, as a fan needs."""
-    from lab.algos import load_policy_state
-
     policy = load_policy_state(load_checkpoint(path)["policy"], deterministic=False)
     policy.seed(seed)
     return policy

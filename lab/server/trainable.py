@@ -14,6 +14,7 @@ import itertools
 import os
 from typing import Any
 
+from lab.algos import ALGORITHMS
 from lab.server.config_sections import ConfigError
 
 #: float32 copies per network parameter: weights, gradients, Adam's two moments, a target copy.
@@ -22,8 +23,6 @@ _FLOAT = 4  # bytes
 
 
 def _hparams(cfg: Any) -> dict[str, Any]:
-    from lab.algos import ALGORITHMS
-
     return {**ALGORITHMS[cfg.algo.name].defaults, **cfg.algo.hparams}
 
 

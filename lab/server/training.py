@@ -28,6 +28,7 @@ from typing import Any
 
 import torch
 
+from lab.algos import make_agent
 from lab.server.checkpoint import load_checkpoint, save_checkpoint
 from lab.server.config import ExperimentConfig, train_device
 from lab.server.evaluate import evaluate
@@ -70,8 +71,6 @@ class _Trainer:
     # -- setup ------------------------------------------------------------------------------
 
     def setup(self, resume: bool) -> None:
-        from lab.algos import make_agent
-
         self.device = train_device(self.tc.device)  # a missing GPU fails before anything else
         ckpt = self._latest_state() if resume else None
         if not resume and (self.run.checkpoints() or self.run.episodes().shape[0]):

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -41,22 +40,6 @@ from lab.sim.world import World
 
 OUTCOMES = (None, "goal", "collision", "timeout")
 _LAYOUT_TRIES = 20
-
-
-def resolve_world(world: str | Path | Mapping[str, Any] | World) -> World:
-    """A World from a preset name, a JSON file path, a version-1 dict or a World."""
-    if isinstance(world, World):
-        return world
-    if isinstance(world, Mapping):
-        return World.from_dict(dict(world))
-    if isinstance(world, str) and world in World.presets():
-        return World.preset(world)
-    if isinstance(world, str | Path):
-        return World.from_json(Path(world))
-    raise WorldError(
-        f"world: must be a preset name {World.presets()}, a path, a dict or a "
-        f"World, got {type(world).__name__}"
-    )
 
 
 class BatchSim:
@@ -230,7 +213,7 @@ class BatchSim:
     def _begin(self, i: int, rng: np.random.Generator, options: Mapping[str, Any]) -> None:
         """Env i's world (procedural ones regenerated), start, goal and shortest path."""
         if options.get("world") is not None:
-            self.worlds[i] = resolve_world(options["world"])
+            self.worlds[i] = World.resolve(options["world"])
         world = self.worlds[i]
         if world is None:
             raise WorldError("world: no world given")

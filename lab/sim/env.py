@@ -10,7 +10,7 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from lab.sim.core import OUTCOMES, BatchSim, resolve_world
+from lab.sim.core import OUTCOMES, BatchSim
 from lab.sim.lidar import LidarSpec
 from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec
 from lab.sim.render import draw_env
@@ -195,7 +195,7 @@ class NavEnv(gym.Env):
             obs_version,
             goal_range,
         )
-        self.sim.worlds[0] = resolve_world(world)
+        self.sim.worlds[0] = World.resolve(world)
         self.observation_space = observation_space(self.sim.lidar.beams, previous_action)
         self.action_space = action_space()
         self.beam_angles = self.sim.angles.astype(np.float32)
@@ -233,7 +233,7 @@ class NavEnv(gym.Env):
 
     def set_world(self, world: str | Path | Mapping[str, Any] | World) -> None:
         """Swap the world between steps, keeping the robot and goal where they are."""
-        self.sim.set_world(0, resolve_world(world))
+        self.sim.set_world(0, World.resolve(world))
 
     def current_obstacles(self) -> list:
         """Obstacles where they are now (moving ones displaced)."""

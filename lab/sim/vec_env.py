@@ -13,7 +13,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from lab.sim.core import OUTCOMES, resolve_world
+from lab.sim.core import OUTCOMES
 from lab.sim.env import _OPTION_KEYS, action_space, build_sim, check_actions, observation_space
 from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec
 from lab.sim.render import draw_env
@@ -110,9 +110,9 @@ class NavVecEnv(gym.vector.VectorEnv):
         if isinstance(worlds, Sequence) and not isinstance(worlds, str):
             if len(worlds) != num_envs:
                 raise ValueError(f"worlds: got {len(worlds)} worlds for num_envs={num_envs}")
-            resolved = [resolve_world(w) for w in worlds]
+            resolved = [World.resolve(w) for w in worlds]
         else:
-            resolved = [resolve_world(worlds)] * num_envs
+            resolved = [World.resolve(worlds)] * num_envs
         self.sim.worlds[:] = resolved
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: must be None or 'rgb_array', got {render_mode!r}")
@@ -285,7 +285,7 @@ class NavVecEnv(gym.vector.VectorEnv):
 
     def set_world(self, i: int, world: WorldLike) -> None:
         """Swap env i's world between steps, keeping its robot and goal where they are."""
-        self.sim.set_world(i, resolve_world(world))
+        self.sim.set_world(i, World.resolve(world))
 
 
 def parse_autoreset_mode(mode: AutoresetMode | str) -> AutoresetMode:

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -215,6 +216,34 @@ class World:
     @staticmethod
     def presets() -> list[str]:
         return list(_PRESETS)
+
+    @classmethod
+    def resolve(cls, spec: str | Path | Mapping[str, Any] | World) -> World:
+        """The one rule for what names a world, used by the envs, the engine, the CLI and the UI:
+        a World is itself; a mapping is a version-1 dict; a string that is a preset name is that
+        preset (a preset name wins over a file of that name); any other string, or a Path, is a
+        world JSON file, whose errors name it."""
+        if isinstance(spec, World):
+            return spec
+        if isinstance(spec, Mapping):
+            return cls.from_dict(dict(spec))
+        if isinstance(spec, str) and spec in _PRESETS:
+            return cls.preset(spec)
+        if not isinstance(spec, str | Path):
+            raise WorldError(
+                f"world: must be a preset name {list(_PRESETS)}, a path, a dict or a World, "
+                f"got {type(spec).__name__}"
+            )
+        path = Path(spec)
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"world file not found: {str(spec)!r} is neither a file nor a preset "
+                f"({', '.join(_PRESETS)})"
+            )
+        try:
+            return cls.from_json(path)
+        except WorldError as err:
+            raise WorldError(f"{path}: {err}") from None
 
     @classmethod
     def preset(cls, name: str, seed: int | None = None) -> World:

@@ -3,6 +3,6 @@ live curves, checkpoint scrubbing. ``lab serve`` runs `serve`; `LabApp` builds t
 viser server (what the tests use). Talks to training only through lab.server.
 """
 
-from lab.ui.app import LabApp, load_world, serve
+from lab.ui.app import LabApp, serve
 
-__all__ = ["LabApp", "load_world", "serve"]
+__all__ = ["LabApp", "serve"]

@@ -61,21 +61,6 @@ RUNS_REFRESH_S = 2.0
 OUTCOME_TEXT = {"goal": "GOAL reached", "collision": "COLLISION", "timeout": "TIMEOUT"}
 
 
-def load_world(spec: str) -> World:
-    """A preset name or a path to a world JSON file. Anything else raises one line a user can
-    act on: a name that is neither (with the presets listed), or what is wrong in the file."""
-    if spec in World.presets():
-        return World.preset(spec)
-    path = Path(spec)
-    if not path.is_file():
-        presets = ", ".join(World.presets())
-        raise FileNotFoundError(f"world {spec!r}: not a preset ({presets}) nor a world JSON file")
-    try:
-        return World.from_json(path)
-    except ValueError as err:
-        raise ValueError(f"world file {spec}: {err}") from err
-
-
 class LabApp:
     """The whole lab on one viser server (build it, `start` it, `close` it)."""
 
@@ -274,7 +259,7 @@ def serve(
     who can reach the lab."""
     if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
         raise ValueError(f"port: must be an integer in 0..65535 (0: any free port), got {port}")
-    start_world = load_world(world)
+    start_world = World.resolve(world)
     shipped = shipped_policy_named("default").path
     guard = make_guard(host, token)
     server = lab_server(host, port, guard, label="Mapless Lab", verbose=False)

@@ -88,7 +88,7 @@ def test_rates_sum_to_one_over_several_worlds():
 
 
 def test_bad_world_is_a_clear_error(tmp_path):
-    with pytest.raises(ValueError, match="unknown world 'moon'"):
+    with pytest.raises(FileNotFoundError, match="'moon' is neither a file nor a preset"):
         evaluate(GoalSeeker(), "moon", episodes=1)
     with pytest.raises(FileNotFoundError, match="world file not found"):
         evaluate(GoalSeeker(), str(tmp_path / "w.json"), episodes=1)
