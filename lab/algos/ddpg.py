@@ -11,6 +11,7 @@ from torch import nn
 
 from lab.algos.base import frozen, soft_update, target_copy
 from lab.algos.buffers import Batch
+from lab.algos.hparams import hparam
 from lab.algos.networks import DeterministicActor
 from lab.algos.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from lab.algos.offpolicy import OffPolicyAgent, OffPolicyConfig
@@ -22,7 +23,7 @@ class DDPGConfig(OffPolicyConfig):
     Gaussian exploration σ = 0.1 instead of the original paper's Ornstein-Uhlenbeck noise —
     pass ``noise=OrnsteinUhlenbeckNoise()`` for the original)."""
 
-    exploration_noise: float = 0.1
+    exploration_noise: float = hparam(0.1, ge=0)  # 0: act greedily after warm-up
 
 
 class DDPG(OffPolicyAgent):

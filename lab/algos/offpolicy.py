@@ -19,6 +19,7 @@ from torch import nn
 
 from lab.algos.base import Agent, Callback, LoopStep, make_adam, seeded_build, target_copy
 from lab.algos.buffers import Batch, ReplayBuffer
+from lab.algos.hparams import hparam
 from lab.algos.networks import CriticEnsemble
 from lab.algos.precision import add_bf16_copies, bf16_compute
 
@@ -33,14 +34,14 @@ class OffPolicyConfig:
     working copies of the float32 weights (:mod:`lab.algos.precision`; output heads, losses,
     optimiser and checkpoints stay float32) — faster on CPUs with AMX."""
 
-    hidden: tuple[int, ...] = (256, 256)
-    learning_rate: float = 3e-4
-    buffer_size: int = 1_000_000
-    batch_size: int = 256
-    gamma: float = 0.99
-    tau: float = 0.005
-    learning_starts: int = 10_000
-    gradient_steps: int = 1
+    hidden: tuple[int, ...] = hparam((256, 256), gt=0)  # units per hidden layer
+    learning_rate: float = hparam(3e-4, gt=0)
+    buffer_size: int = hparam(1_000_000, gt=0)
+    batch_size: int = hparam(256, gt=0)
+    gamma: float = hparam(0.99, gt=0, le=1)
+    tau: float = hparam(0.005, gt=0, le=1)  # 1: targets are copies
+    learning_starts: int = hparam(10_000, ge=0)  # 0: no random warm-up
+    gradient_steps: int = hparam(1, gt=0)
     bf16: bool = False
 
 

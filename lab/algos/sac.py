@@ -11,6 +11,7 @@ from torch import nn
 
 from lab.algos.base import frozen, make_adam, soft_update
 from lab.algos.buffers import Batch
+from lab.algos.hparams import hparam
 from lab.algos.networks import SquashedGaussianActor
 from lab.algos.offpolicy import OffPolicyAgent, OffPolicyConfig
 
@@ -20,8 +21,8 @@ class SACConfig(OffPolicyConfig):
     """The paper's values (appendix D): the shared off-policy defaults, α learned from
     ``init_alpha`` = 1.0 towards the target entropy −|A| (``target_entropy=None``)."""
 
-    init_alpha: float = 1.0
-    target_entropy: float | None = None
+    init_alpha: float = hparam(1.0, gt=0)
+    target_entropy: float | None = hparam(None)  # None: −|A|
 
 
 class Temperature(nn.Module):

@@ -9,6 +9,7 @@ import torch
 from lab.algos.base import frozen, soft_update
 from lab.algos.buffers import Batch
 from lab.algos.ddpg import DDPG, DDPGConfig
+from lab.algos.hparams import hparam
 
 
 @dataclass
@@ -16,9 +17,9 @@ class TD3Config(DDPGConfig):
     """The paper's values (section 6.1 / the authors' code): exploration σ 0.1, target policy
     smoothing σ 0.2 clipped to ±0.5, actor and targets updated every 2nd critic update."""
 
-    policy_noise: float = 0.2
-    noise_clip: float = 0.5
-    policy_delay: int = 2
+    policy_noise: float = hparam(0.2, ge=0)  # 0: no target policy smoothing
+    noise_clip: float = hparam(0.5, ge=0)
+    policy_delay: int = hparam(2, gt=0)
 
 
 class TD3(DDPG):

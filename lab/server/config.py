@@ -323,10 +323,7 @@ class ExperimentConfig(Section):
                     f"algo.{key}: unknown hyper-parameter for {self.algo.name} "
                     f"(allowed: {', '.join(sorted(agent.defaults))})"
                 )
-            self.algo.hparams[key] = check_hparam(
-                f"algo.{key}", value, agent.defaults[key], hints[key],
-                fields[key].metadata.get("bounds"),
-            )  # fmt: skip
+            self.algo.hparams[key] = check_hparam(f"algo.{key}", value, fields[key], hints[key])
 
 
 def load_config(path: str | Path) -> ExperimentConfig:

@@ -1,46 +1,50 @@
 """Checks of an algorithm's hyper-parameters against its ``Config`` dataclass field: the type
-from the field's annotation, the range from its default. The algorithms' dataclasses do not
-validate (they are plain parameter records), so a bad value from a TOML file, a UI form or a
-tuning trial would otherwise surface as a torch error deep inside training.
+from the field's annotation, the range the field declares (lab.algos.hparams). The algorithms'
+dataclasses do not validate (they are plain parameter records), so a bad value from a TOML
+file, a UI form or a tuning trial would otherwise surface as a torch error deep inside training.
+
+A numeric field that declares no range (PPO's, until ``PPOConfig`` declares them) gets the rule
+this module used for every field before ranges were declared, guessed from its default: > 0
+where the default is > 0, >= 0 where it is 0, (0, 1] for ``gamma``/``gae_lambda``, > 0 when
+given for ``clip_range_vf``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import typing
 from typing import Any
 
+from lab.algos.hparams import Range, declared_range
 from lab.server.config_sections import ConfigError, check_integer, check_number
 
-_UNIT_INTERVAL = {"gamma", "tau", "gae_lambda"}
-# Hyper-parameters whose default is None (off, or derived from the spaces) but that must be
-# > 0 when given; the other optional ones (SAC's target_entropy) take any finite number.
+# The guessed rule for fields without a declared range (see the module docstring).
+_UNIT_INTERVAL = {"gamma", "gae_lambda"}
 _POSITIVE_WHEN_GIVEN = {"clip_range_vf"}
 
 
-def check_hparam(
-    key: str, value: Any, default: Any, hint: Any, bounds: tuple[float, float] | None = None
-) -> Any:
-    """Check a hyper-parameter against its Config field: the type from the field's annotation,
-    the range from its default (> 0 where the default is > 0, >= 0 where it is 0; gamma, tau,
-    gae_lambda in (0, 1]). Lists (network sizes) are checked element by element; an optional
-    field (default None) needs a value of its other type, as TOML has no null. A field that
-    declares ``bounds`` (its dataclass metadata, e.g. PPO's ``log_std_init``) is checked
-    against them instead of the sign rules."""
+def check_hparam(key: str, value: Any, field: dataclasses.Field, hint: Any) -> Any:
+    """``value`` checked against Config ``field`` (its annotation ``hint``): of the annotated
+    type (ints may stand in for floats, whole floats for ints) and within the field's range.
+    Lists (network sizes) are checked element by element; an optional field (default None)
+    needs a value of its other type, as TOML has no null. Raises ConfigError naming ``key``."""
+    allowed = declared_range(field) or _guessed_range(field)
     if typing.get_origin(hint) in (tuple, list):
         if not isinstance(value, list | tuple):
-            raise ConfigError(f"{key}: must be a list like {list(default)!r}, got {value!r}")
+            raise ConfigError(f"{key}: must be a list like {list(field.default)!r}, got {value!r}")
         if not value:
-            raise ConfigError(f"{key}: must not be empty (e.g. {list(default)!r})")
+            raise ConfigError(f"{key}: must not be empty (e.g. {list(field.default)!r})")
         (element, *_) = typing.get_args(hint)
-        return [check_hparam(f"{key}[{i}]", v, default[0], element) for i, v in enumerate(value)]
+        return [_check_one(f"{key}[{i}]", v, element, allowed) for i, v in enumerate(value)]
     kinds = [a for a in typing.get_args(hint) if a is not type(None)] or [hint]
-    value = _check_type(key, value, kinds[0])
-    if bounds is not None:
-        low, high = bounds
-        if not low <= value <= high:
-            raise ConfigError(f"{key}: must be in [{low}, {high}], got {value}")
-        return value
-    _check_range(key, value, default)
+    return _check_one(key, value, kinds[0], allowed)
+
+
+def _check_one(key: str, value: Any, kind: Any, allowed: Range | None) -> Any:
+    """One value of type ``kind`` within ``allowed`` (None: any)."""
+    value = _check_type(key, value, kind)
+    if allowed is not None and kind is not bool and not allowed.contains(value):
+        raise ConfigError(f"{key}: must be {allowed.describe()}, got {value}")
     return value
 
 
@@ -61,15 +65,19 @@ def _check_type(key: str, value: Any, kind: Any) -> Any:
     return value
 
 
-def _check_range(key: str, value: Any, default: Any) -> None:
-    """The sign and interval rules of `check_hparam` for a number already of the right type."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return
-    name = key.rsplit(".", 1)[-1]
-    if name in _UNIT_INTERVAL and not 0.0 < value <= 1.0:
-        raise ConfigError(f"{key}: must be in (0, 1], got {value}")
-    positive = name in _POSITIVE_WHEN_GIVEN if default is None else default > 0
-    if positive and value <= 0:
-        raise ConfigError(f"{key}: must be > 0, got {value}")
-    if default == 0 and value < 0:
-        raise ConfigError(f"{key}: must be >= 0, got {value}")
+def _guessed_range(field: dataclasses.Field) -> Range | None:
+    """The range of a field that declares none, from its name and default."""
+    default = field.default
+    if isinstance(default, tuple | list) and default:
+        default = default[0]
+    if field.name in _UNIT_INTERVAL:
+        return Range(gt=0, le=1)
+    if default is None:
+        return Range(gt=0) if field.name in _POSITIVE_WHEN_GIVEN else None
+    if isinstance(default, bool) or not isinstance(default, int | float):
+        return None
+    if default > 0:
+        return Range(gt=0)
+    if default == 0:
+        return Range(ge=0)
+    return None

@@ -251,3 +251,18 @@ def test_ou_noise_is_correlated_resets_and_checkpoints(pendulum):
     agent.learn(envs, 100)
     state = roundtrip(agent.state_dict())
     torch.testing.assert_close(state["components"]["noise"]["x"], agent.noise.x)
+
+
+@pytest.mark.parametrize("name", ["ddpg", "td3"])
+def test_no_warm_up_and_no_noise_train(name, pendulum):
+    """learning_starts = 0 and exploration_noise = 0 are legitimate settings (their declared
+    ranges, lab.algos.hparams, start at 0): updates begin once a batch is stored."""
+    envs = pendulum(1)
+    obs, act = envs.single_observation_space, envs.single_action_space
+    agent = make_agent(
+        name, obs, act, hidden=(16,), batch_size=8, learning_starts=0, exploration_noise=0.0
+    )
+    steps: list[LoopStep] = []
+    agent.learn(envs, 24, steps.append)
+    assert [bool(s.metrics) for s in steps].index(True) == 7  # the 8th step fills a batch
+    assert np.isfinite([v for s in steps for v in s.metrics.values()]).all()
