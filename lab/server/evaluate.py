@@ -33,6 +33,7 @@ import torch
 
 from lab.server.config import ExperimentConfig, train_device
 from lab.server.config_sections import MAX_SEED
+from lab.server.errors import ParameterError
 from lab.server.metrics_io import EVAL_JSON_KEYS
 from lab.sim import World
 
@@ -217,9 +218,9 @@ def evaluate(
     size = min(num_envs, episodes)
     if cfg.is_gym:
         if worlds is not None:
-            raise ValueError(
-                f"--world: the policy runs Gymnasium env {cfg.env.id!r}, which has no worlds; "
-                "leave --world out"
+            raise ParameterError(
+                "worlds",
+                f"the policy runs Gymnasium env {cfg.env.id!r}, which has no worlds; leave it out",
             )
         slots = [_Slot(cfg.make_eval_env()) for _ in range(size)]
     else:
@@ -266,19 +267,19 @@ def _drive(policy: ActsOnBatch, slots: list[_Slot], episodes: int, seed: int) ->
 
 
 def check_episode_set(episodes: int, seed: int) -> None:
-    """One-line errors (named after the `lab eval` and `lab render` flags) for a seeded set of
-    episodes that cannot be run."""
+    """A ParameterError naming ``episodes`` or ``seed`` for a seeded set of episodes that
+    cannot be run."""
     if episodes < 1:
-        raise ValueError(f"--episodes: must be >= 1, got {episodes}")
+        raise ParameterError("episodes", f"must be >= 1, got {episodes}")
     if not 0 <= seed <= MAX_SEED:
-        raise ValueError(f"--seed: must be in 0..{MAX_SEED}, got {seed}")
+        raise ParameterError("seed", f"must be in 0..{MAX_SEED}, got {seed}")
 
 
 def _check_counts(episodes: int, seed: int, num_envs: int) -> None:
     """`check_episode_set`, and a pool of at least one env."""
     check_episode_set(episodes, seed)
     if num_envs < 1:
-        raise ValueError(f"--num-envs: must be >= 1, got {num_envs}")
+        raise ParameterError("num_envs", f"must be >= 1, got {num_envs}")
 
 
 def summarise(records: list[EpisodeRecord], dt: float, goal_radius: float) -> EvalResult:

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from lab.server.checkpoint import checkpoint_config, load_policy
+from lab.server.errors import ParameterError
 from lab.server.evaluate import check_episode_set, episode_seed, resolve_worlds
 
 _HOLD = 8  # an episode's last frame stays up this many frame durations
@@ -102,12 +103,12 @@ def render_episodes(
 
 
 def _check(*, episodes: int, seed: int, every: int, speed: float) -> None:
-    """Fail on the first argument out of its range, naming it as `lab render` spells it."""
+    """A ParameterError naming the first argument out of its range."""
     check_episode_set(episodes, seed)
     if every < 1:
-        raise ValueError(f"--every: must be >= 1, got {every}")
+        raise ParameterError("every", f"must be >= 1, got {every}")
     if not (speed > 0 and math.isfinite(speed)):
-        raise ValueError(f"--speed: must be a finite number > 0, got {speed}")
+        raise ParameterError("speed", f"must be a finite number > 0, got {speed}")
 
 
 class _Canvas:

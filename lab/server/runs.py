@@ -19,6 +19,7 @@ from typing import Any
 import pandas as pd
 
 from lab.server.config import ExperimentConfig, train_device
+from lab.server.errors import ParameterError
 from lab.server.fsio import atomic_write_json, atomic_write_text, read_json
 from lab.server.metrics_io import (
     EPISODE_COLUMNS,
@@ -204,7 +205,7 @@ def create_runs(
 ) -> list[Run]:
     """N runs of one config with seeds seed..seed+N-1, ids `<group>-s<seed>`, one group name."""
     if seeds < 1:
-        raise ValueError(f"--seeds: must be >= 1, got {seeds}")
+        raise ParameterError("seeds", f"must be >= 1, got {seeds}")
     runs_dir = Path(runs_dir)
     base = sanitize_name(name or config.name or time.strftime("run-%Y%m%d-%H%M%S"))
     group = base

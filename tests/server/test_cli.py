@@ -151,6 +151,9 @@ def test_plot_prints_the_file_it_wrote_when_the_output_has_no_suffix(trained, tm
         (["eval", "--policy", SHIPPED, "--episodes", "0"], "--episodes: must be >= 1, got 0"),
         (["train", "good.toml", "--jobs", "0"], "--jobs: must be >= 1, got 0"),
         (["train", "good.toml", "--seeds", "0"], "--seeds: must be >= 1, got 0"),
+        (["render", SHIPPED, "-o", "x.gif", "--every", "0"], "--every: must be >= 1, got 0"),
+        (["render", SHIPPED, "-o", "x.gif", "--speed", "0"], "--speed: must be a finite number"),
+        (["render", SHIPPED, "-o", "x.gif", "--episodes", "0"], "--episodes: must be >= 1"),
     ],
 )
 def test_user_errors_are_one_line_with_exit_code_2(argv, message, tmp_path, monkeypatch, capsys):

@@ -54,12 +54,12 @@ def test_render_cli(checkpoint: Path, tmp_path: Path, capsys: pytest.CaptureFixt
 @pytest.mark.parametrize(
     ("bad", "message"),
     [
-        ({"episodes": 0}, r"--episodes: must be >= 1, got 0"),
-        ({"seed": -1}, r"--seed: must be in 0\.\.2147483647, got -1"),
-        ({"seed": 2**31}, r"--seed: must be in 0\.\.2147483647, got 2147483648"),
-        ({"every": 0}, r"--every: must be >= 1, got 0"),
-        ({"speed": 0.0}, r"--speed: must be a finite number > 0, got 0\.0"),
-        ({"speed": float("inf")}, r"--speed: must be a finite number > 0, got inf"),
+        ({"episodes": 0}, r"^episodes: must be >= 1, got 0"),
+        ({"seed": -1}, r"^seed: must be in 0\.\.2147483647, got -1"),
+        ({"seed": 2**31}, r"^seed: must be in 0\.\.2147483647, got 2147483648"),
+        ({"every": 0}, r"^every: must be >= 1, got 0"),
+        ({"speed": 0.0}, r"^speed: must be a finite number > 0, got 0\.0"),
+        ({"speed": float("inf")}, r"^speed: must be a finite number > 0, got inf"),
     ],
 )
 def test_render_rejects_bad_arguments(checkpoint: Path, tmp_path: Path, bad, message) -> None:

@@ -30,6 +30,7 @@ from typing import Any
 import optuna
 
 from lab.server import ExperimentConfig, TrainHooks, TrainingDiverged, create_run, train_run
+from lab.server.errors import ParameterError
 from lab.server.tune.search_space import SearchSpace
 
 log = logging.getLogger(__name__)
@@ -62,9 +63,10 @@ def check_objective(metric: str, config: ExperimentConfig) -> str:
     env does not measure (a Gymnasium env has no success rate, collisions or SPL)."""
     direction = direction_of(metric)
     if config.is_gym and metric not in GYM_OBJECTIVES:
-        raise ValueError(
-            f"--objective: {metric} is not measured on Gymnasium env {config.env.id!r} "
-            f"(use {' or '.join(GYM_OBJECTIVES)})"
+        raise ParameterError(
+            "objective",
+            f"{metric} is not measured on Gymnasium env {config.env.id!r} "
+            f"(use {' or '.join(GYM_OBJECTIVES)})",
         )
     return direction
 
@@ -72,9 +74,9 @@ def check_objective(metric: str, config: ExperimentConfig) -> str:
 def direction_of(metric: str) -> str:
     """``"maximize"`` or ``"minimize"`` for an objective metric; ValueError for unknown ones."""
     if metric not in OBJECTIVES:
-        raise ValueError(
-            f"--objective: must be one of {', '.join(OBJECTIVES)} (an evaluation metric), "
-            f"got {metric!r}"
+        raise ParameterError(
+            "objective",
+            f"must be one of {', '.join(OBJECTIVES)} (an evaluation metric), got {metric!r}",
         )
     return OBJECTIVES[metric]
 

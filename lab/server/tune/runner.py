@@ -30,6 +30,7 @@ from pathlib import Path
 import optuna
 from optuna.storages import RDBStorage
 
+from lab.server.errors import ParameterError
 from lab.server.signals import Terminated, exit_with_parent, sigterm_interrupts
 from lab.server.tune.experiment import TuneExperiment, load_experiment
 from lab.server.tune.objective import (
@@ -155,13 +156,13 @@ class _Command:
 
 def _check(settings: TuneSettings) -> None:
     if settings.trials < 1:
-        raise ValueError(f"--trials: must be >= 1, got {settings.trials}")
+        raise ParameterError("trials", f"must be >= 1, got {settings.trials}")
     if settings.jobs < 1:
-        raise ValueError(f"--jobs: must be >= 1, got {settings.jobs}")
+        raise ParameterError("jobs", f"must be >= 1, got {settings.jobs}")
     if settings.timeout is not None and settings.timeout <= 0:
-        raise ValueError(f"--timeout: must be > 0 seconds, got {settings.timeout}")
+        raise ParameterError("timeout", f"must be > 0 seconds, got {settings.timeout}")
     if settings.startup_trials < 0:
-        raise ValueError(f"--startup-trials: must be >= 0, got {settings.startup_trials}")
+        raise ParameterError("startup_trials", f"must be >= 0, got {settings.startup_trials}")
     make_sampler(settings.sampler, None, settings.startup_trials)  # a bad name fails here
     make_pruner(settings.pruner, settings.startup_trials)
 

@@ -27,6 +27,8 @@ import optuna
 import sqlalchemy.exc
 from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 
+from lab.server.errors import ParameterError
+
 log = logging.getLogger(__name__)
 
 DEFAULT_STORAGE = "sqlite:///runs/optuna.db"
@@ -49,8 +51,8 @@ def storage_url(url: str) -> str:
         scheme, rest = url.split("://", 1)
         if importlib.util.find_spec("psycopg") is None:
             if importlib.util.find_spec("psycopg2") is None:
-                raise ValueError(
-                    "--storage: a PostgreSQL URL needs a driver: pip install psycopg2-binary"
+                raise ParameterError(
+                    "storage", "a PostgreSQL URL needs a driver: pip install psycopg2-binary"
                 )
             return f"postgresql+psycopg2://{rest}"
         return f"postgresql+psycopg://{rest}" if scheme == "postgres" else url
@@ -91,9 +93,9 @@ def _rdb_storage(url: str, engine_kwargs: dict[str, Any]) -> RDBStorage:
     except (sqlalchemy.exc.IntegrityError, sqlalchemy.exc.ProgrammingError):
         raise
     except ImportError as err:
-        raise ValueError(f"--storage {url}: {err}") from err
+        raise ParameterError("storage", f"{url}: {err}") from err
     except Exception as err:  # SQLAlchemy's errors: bad URL, unreachable server, auth
-        raise ValueError(f"--storage {url}: cannot open the storage: {err}") from err
+        raise ParameterError("storage", f"{url}: cannot open the storage: {err}") from err
 
 
 def make_sampler(name: str, seed: int | None, startup_trials: int) -> optuna.samplers.BaseSampler:
@@ -107,14 +109,14 @@ def make_sampler(name: str, seed: int | None, startup_trials: int) -> optuna.sam
         return optuna.samplers.RandomSampler(seed=seed)
     if name == "cmaes":
         if importlib.util.find_spec("cmaes") is None:
-            raise ValueError("--sampler cmaes needs the cmaes package: pip install cmaes")
+            raise ParameterError("sampler", "cmaes needs the cmaes package: pip install cmaes")
         return optuna.samplers.CmaEsSampler(
             n_startup_trials=startup_trials,
             seed=seed,
             warn_independent_sampling=False,
             independent_sampler=optuna.samplers.RandomSampler(seed=seed),
         )
-    raise ValueError(f"--sampler: must be one of {', '.join(SAMPLERS)}, got {name!r}")
+    raise ParameterError("sampler", f"must be one of {', '.join(SAMPLERS)}, got {name!r}")
 
 
 def make_pruner(name: str, startup_trials: int) -> optuna.pruners.BasePruner:
@@ -126,7 +128,7 @@ def make_pruner(name: str, startup_trials: int) -> optuna.pruners.BasePruner:
         return optuna.pruners.SuccessiveHalvingPruner(reduction_factor=3)
     if name == "none":
         return optuna.pruners.NopPruner()
-    raise ValueError(f"--pruner: must be one of {', '.join(PRUNERS)}, got {name!r}")
+    raise ParameterError("pruner", f"must be one of {', '.join(PRUNERS)}, got {name!r}")
 
 
 def open_study(
@@ -160,7 +162,7 @@ def open_study(
         if key in attrs and stored.get(key) != attrs[key]:
             raise ValueError(
                 f"study {name!r} was created with a different {what} "
-                f"({stored.get(key)!r}); use another --study name"
+                f"({stored.get(key)!r}); use another study name"
             )
     log.info("resuming study %r: %d trials so far", name, len(study.trials))
     return study
@@ -171,10 +173,12 @@ def load_study(name: str, storage: str) -> optuna.Study:
     studies that the storage does hold. A SQLite file that does not exist is not created."""
     sqlite_file = storage.startswith("sqlite:///") and storage != "sqlite:///:memory:"
     if sqlite_file and not Path(storage.removeprefix("sqlite:///")).is_file():
-        raise ValueError(f"--study {name!r}: no such study ({storage}: no such file)")
+        raise ParameterError("study", f"no such study {name!r} ({storage}: no such file)")
     store = make_storage(storage)
     names = optuna.get_all_study_names(store)
     if name not in names:
         held = ", ".join(sorted(names)) or "none"
-        raise ValueError(f"--study {name!r}: no such study in {storage} (studies there: {held})")
+        raise ParameterError(
+            "study", f"no such study {name!r} in {storage} (studies there: {held})"
+        )
     return optuna.load_study(study_name=name, storage=store)

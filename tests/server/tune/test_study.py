@@ -51,9 +51,9 @@ def test_samplers_are_seeded(name: str) -> None:
 
 
 def test_unknown_sampler_and_pruner_are_errors() -> None:
-    with pytest.raises(ValueError, match="--sampler: must be one of tpe, random, cmaes"):
+    with pytest.raises(ValueError, match=r"^sampler: must be one of tpe, random, cmaes"):
         make_sampler("grid", seed=0, startup_trials=1)
-    with pytest.raises(ValueError, match="--pruner: must be one of median, halving, none"):
+    with pytest.raises(ValueError, match=r"^pruner: must be one of median, halving, none"):
         make_pruner("hyperband", startup_trials=1)
 
 
@@ -86,7 +86,7 @@ def test_load_study_lists_what_the_storage_holds(tmp_path: Path) -> None:
 
 
 def test_unreachable_storage_is_a_clear_error() -> None:
-    with pytest.raises(ValueError, match=re.escape("--storage postgresql://nobody@127.0.0.1:1/x")):
+    with pytest.raises(ValueError, match=re.escape("storage: postgresql://nobody@127.0.0.1:1/x")):
         make_storage("postgresql://nobody@127.0.0.1:1/x")
 
 
