@@ -36,8 +36,8 @@ class LoopStep:
     ``obs`` are the observations the ``actions`` were taken in (env bounds); the rest is the
     vector env's output, untouched. ``metrics`` holds losses from updates made during this step
     ({} if none). ``checkpointable`` is True when ``agent.state_dict()`` taken now continues
-    bit-exactly after ``load_state_dict``: always for off-policy agents, and for PPO right
-    after each rollout's update (a half-collected rollout is not saved).
+    bit-exactly after ``load_state_dict``: at every step for all four algorithms (PPO saves its
+    partial rollout in its state); an algorithm that cannot save mid-way says False there.
     """
 
     step: int

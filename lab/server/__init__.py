@@ -26,12 +26,21 @@ from lab.server.policies import (
     trained_world,
 )
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
+from lab.server.run_status import (
+    LIVE_STATUSES,
+    RESUMABLE_STATUSES,
+    TERMINAL_STATUSES,
+    RunStatus,
+)
 from lab.server.runs import Run, create_run, create_runs, find_runs, list_runs, sanitize_name
 from lab.server.stress import GridSpec, Rollouts, StressMap, goal_map, rollouts, stress_map
 from lab.server.training import train_config, train_run
 
 __all__ = [
+    "LIVE_STATUSES",
+    "RESUMABLE_STATUSES",
     "SPIN_TURNS",
+    "TERMINAL_STATUSES",
     "ConfigError",
     "EvalResult",
     "ExperimentConfig",
@@ -44,6 +53,7 @@ __all__ = [
     "Progress",
     "Rollouts",
     "Run",
+    "RunStatus",
     "ShippedPolicy",
     "StochasticPolicy",
     "StressMap",

@@ -19,10 +19,11 @@ from tqdm import tqdm
 from lab.server.checkpoint import checkpoint_config, load_policy
 from lab.server.config import ExperimentConfig, load_config
 from lab.server.evaluate import evaluate
-from lab.server.jobs import TERMINAL, JobManager
+from lab.server.jobs import JobManager
 from lab.server.policies import describe_observation, resolve_policy, shipped_policies
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged
 from lab.server.recipes import DEFAULT_ALGO, recipe, world_table
+from lab.server.run_status import TERMINAL_STATUSES, RunStatus
 from lab.server.runs import Run, create_runs, find_runs, list_runs
 from lab.server.training import train_run
 
@@ -146,8 +147,8 @@ def _train_in_workers(runs: list[Run], resume: bool, jobs: int, runs_dir: str) -
     pending = list(runs)
     bars: dict[str, tqdm] = {}
     with JobManager(runs_dir) as jm:
-        while pending or any(j.status not in TERMINAL for j in jm.jobs()):
-            live = [j for j in jm.jobs() if j.status not in TERMINAL]
+        while pending or any(j.status not in TERMINAL_STATUSES for j in jm.jobs()):
+            live = [j for j in jm.jobs() if j.status not in TERMINAL_STATUSES]
             while pending and len(live) < jobs:
                 run = pending.pop(0)
                 job = jm.resume_run(run) if resume else jm.start_run(run)
@@ -155,7 +156,7 @@ def _train_in_workers(runs: list[Run], resume: bool, jobs: int, runs_dir: str) -
                 live.append(job)
             for job in jm.jobs():
                 _update(bars[job.id], job.progress)
-                if job.error and job.status in ("failed", "diverged"):
+                if job.error and job.status in (RunStatus.FAILED, RunStatus.DIVERGED):
                     log.error("%s %s: %s", job.id, job.status, job.error.strip().splitlines()[-1])
                     job.error = None
             time.sleep(0.25)

@@ -27,11 +27,10 @@ from typing import Any
 from lab.server.config import ExperimentConfig
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged
 from lab.server.run_lock import RunLocked, hold_run_lock
+from lab.server.run_status import TERMINAL_STATUSES, RunStatus
 from lab.server.runs import Run, create_run, create_runs
 
 log = logging.getLogger(__name__)
-
-TERMINAL = ("finished", "stopped", "failed", "diverged")
 
 
 @dataclass
@@ -44,19 +43,19 @@ class Job:
     pause_event: Any = field(repr=False)
     stop_event: Any = field(repr=False)
     progress: Progress = field(repr=False)
-    reported: str = "starting"
+    reported: RunStatus = RunStatus.STARTING
     error: str | None = None
     result: dict[str, Any] | None = None
 
     @property
-    def status(self) -> str:
-        """starting|running|paused|stopping|finished|stopped|failed|diverged."""
-        if self.reported in TERMINAL:
+    def status(self) -> RunStatus:
+        """The worker's status: its last report, or stopping / paused while asked to."""
+        if self.reported in TERMINAL_STATUSES:
             return self.reported
         if self.stop_event.is_set():
-            return "stopping"
+            return RunStatus.STOPPING
         if self.pause_event.is_set():
-            return "paused"
+            return RunStatus.PAUSED
         return self.reported
 
     @property
@@ -112,13 +111,13 @@ def _worker(run_path: str, resume: bool, q: Any, pause: Any, stop: Any, parent: 
                                 "last_eval": res.last_eval, "best_eval": res.best_eval,
                                 "wall_s": res.wall_s}))  # fmt: skip
     except TrainingDiverged as err:
-        q.put(("diverged", run_id, str(err)))
+        q.put((RunStatus.DIVERGED, run_id, str(err)))
     except RunLocked as err:  # another process trains it: its status is that process's to write
-        q.put(("failed", run_id, str(err)))
+        q.put((RunStatus.FAILED, run_id, str(err)))
     except BaseException:
         text = traceback.format_exc()
-        Run(run_path).write_status(status="failed", error=text)
-        q.put(("failed", run_id, text))
+        Run(run_path).write_status(status=RunStatus.FAILED, error=text)
+        q.put((RunStatus.FAILED, run_id, text))
 
 
 def _reap(process: Any) -> None:
@@ -179,7 +178,7 @@ class JobManager:
             daemon=True,
         )
         total = run.config.train.total_steps
-        job = Job(run.id, run, proc, pause, stop, Progress(run.id, "starting", 0, total))
+        job = Job(run.id, run, proc, pause, stop, Progress(run.id, RunStatus.STARTING, 0, total))
         with self._lock:
             self._jobs[run.id] = job
             proc.start()
@@ -223,7 +222,7 @@ class JobManager:
         """Block until the job has a final status and its worker exited (or `timeout` passed)."""
         job = self.get(job_id)
         deadline = None if timeout is None else time.monotonic() + timeout
-        while job.status not in TERMINAL or job.process.is_alive():
+        while job.status not in TERMINAL_STATUSES or job.process.is_alive():
             if deadline is not None and time.monotonic() >= deadline:
                 break
             job.process.join(0.05)
@@ -239,7 +238,7 @@ class JobManager:
         dead = [
             j
             for j in self._jobs.values()
-            if j.reported not in TERMINAL and not j.process.is_alive()
+            if j.reported not in TERMINAL_STATUSES and not j.process.is_alive()
         ]
         while True:
             try:
@@ -252,8 +251,8 @@ class JobManager:
         for job in self._jobs.values():
             _reap(job.process)
         for job in dead:
-            if job.reported not in TERMINAL:
-                job.reported = "failed"
+            if job.reported not in TERMINAL_STATUSES:
+                job.reported = RunStatus.FAILED
                 job.error = (
                     f"worker process exited with code {job.process.exitcode} without a result"
                 )
@@ -262,13 +261,14 @@ class JobManager:
     def _apply(job: Job, kind: str, payload: Any) -> None:
         if kind == "progress":
             job.progress = Progress(**payload)
-            if job.reported not in TERMINAL:
-                job.reported = payload["status"] if payload["status"] != "paused" else "running"
+            if job.reported not in TERMINAL_STATUSES:
+                status = RunStatus(payload["status"])
+                job.reported = RunStatus.RUNNING if status == RunStatus.PAUSED else status
         elif kind == "done":
             job.result = payload
-            job.reported = payload["status"]
-        elif kind in ("failed", "diverged"):
-            job.reported, job.error = kind, payload
+            job.reported = RunStatus(payload["status"])
+        elif kind in (RunStatus.FAILED, RunStatus.DIVERGED):
+            job.reported, job.error = RunStatus(kind), payload
             log.warning("job %s %s: %s", job.id, kind, payload.strip().splitlines()[-1])
 
     def shutdown(self, timeout: float = 30.0) -> None:

@@ -6,6 +6,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
+from lab.server.run_status import RunStatus
+
 if TYPE_CHECKING:
     from lab.server.runs import Run
 
@@ -21,7 +23,7 @@ class Progress:
     """A live snapshot of one run, cheap to make and to send between processes."""
 
     run_id: str
-    status: str
+    status: RunStatus
     step: int
     total_steps: int
     steps_per_s: float = 0.0
@@ -55,7 +57,7 @@ class TrainResult:
     """How a `train_run` call ended."""
 
     run: Run
-    status: str  # "finished" | "stopped"
+    status: RunStatus  # FINISHED | STOPPED
     reason: str  # "done" | "on_eval" | "stop_event"
     step: int
     last_eval: dict[str, Any] | None = None

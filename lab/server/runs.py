@@ -29,10 +29,10 @@ from lab.server.metrics_io import (
     eval_rank,
     read_table,
 )
+from lab.server.run_status import LIVE_STATUSES, RunStatus
 from lab.server.trainable import check_memory
 
 TABLES = {"episodes": EPISODE_COLUMNS, "evals": EVAL_COLUMNS, "train": TRAIN_BASE_COLUMNS}
-LIVE_STATUSES = ("starting", "running", "paused", "stopping")
 _STEP_FILE = re.compile(r"^step_(\d+)\.pt$")
 
 
@@ -89,9 +89,9 @@ class Run:
 
     def status(self) -> dict[str, Any]:
         """status.json, with "interrupted" when it claims to be live but its process is gone."""
-        st = read_json(self.path / "status.json", {"status": "created", "step": 0})
+        st = read_json(self.path / "status.json", {"status": RunStatus.CREATED, "step": 0})
         if st.get("status") in LIVE_STATUSES and not _pid_alive(st.get("pid")):
-            st["status"] = "interrupted"
+            st["status"] = RunStatus.INTERRUPTED
         return st
 
     def write_status(self, **fields: Any) -> None:
@@ -192,7 +192,7 @@ def create_run(
     (path / "checkpoints").mkdir()
     atomic_write_json(path / "meta.json", _provenance(path.name, group or path.name))
     run = Run(path)
-    run.write_status(status="created", step=0, total_steps=config.train.total_steps)
+    run.write_status(status=RunStatus.CREATED, step=0, total_steps=config.train.total_steps)
     return run
 
 

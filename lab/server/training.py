@@ -2,8 +2,9 @@
 evaluate and checkpoint on schedule, resume from the latest checkpoint.
 
 Schedule: evaluations and checkpoints happen at the first step >= each multiple of
-`eval_every` / `checkpoint_every` at which the agent is checkpointable (every step off-policy,
-rollout boundaries for PPO), and once more at the end. An evaluation that sets a new best also
+`eval_every` / `checkpoint_every` at which the agent is checkpointable (``LoopStep``: every
+step for the four algorithms, PPO included, whose state holds its partial rollout), and once
+more at the end. An evaluation that sets a new best also
 writes a checkpoint at that step, so `best.pt` is always a copy of some `step_<N>.pt` and a
 resume can restore it exactly.
 
@@ -37,6 +38,7 @@ from lab.server.metrics_io import EVAL_COLUMNS, CsvLog, eval_rank, truncate_afte
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
 from lab.server.recorder import Recorder
 from lab.server.run_lock import hold_run_lock
+from lab.server.run_status import RunStatus
 from lab.server.runs import Run, create_run
 from lab.server.warm_start import warm_start
 
@@ -181,21 +183,21 @@ class _Trainer:
         if ev is None or not ev.is_set() or self._stop_requested():
             return
         self.recorder.flush()
-        self.run.write_status(status="paused", step=step)
-        self._emit(step, "paused")
+        self.run.write_status(status=RunStatus.PAUSED, step=step)
+        self._emit(step, RunStatus.PAUSED)
         t0 = time.monotonic()
         while ev.is_set() and not self._stop_requested():
             time.sleep(0.05)
         paused = time.monotonic() - t0
         self.recorder.exclude_pause(paused)
         self._sps_mark = None
-        self.run.write_status(status="running", step=step)
-        self._emit(step, "running")
+        self.run.write_status(status=RunStatus.RUNNING, step=step)
+        self._emit(step, RunStatus.RUNNING)
 
     def _maybe_progress(self, step: int) -> None:
         now = time.monotonic()
         if now - self._last_progress >= self.hooks.progress_interval_s:
-            self._emit(step, "running")
+            self._emit(step, RunStatus.RUNNING)
 
     def _emit(self, step: int, status: str) -> None:
         now = time.monotonic()
@@ -284,7 +286,7 @@ class _Trainer:
         }
         save_checkpoint(self.run.checkpoint_dir / f"step_{step}.pt", state)
         self.last_ckpt_step = step
-        self.run.write_status(status="running", step=step, checkpoint_step=step)
+        self.run.write_status(status=RunStatus.RUNNING, step=step, checkpoint_step=step)
 
     # -- driver -------------------------------------------------------------------------------
 
@@ -299,8 +301,10 @@ class _Trainer:
     def train(self) -> TrainResult:
         tc = self.tc
         t0 = time.monotonic()
-        self.run.write_status(status="running", step=self.start_step, total_steps=tc.total_steps)
-        self._emit(self.start_step, "running")
+        self.run.write_status(
+            status=RunStatus.RUNNING, step=self.start_step, total_steps=tc.total_steps
+        )
+        self._emit(self.start_step, RunStatus.RUNNING)
         try:
             if self.agent.num_steps < tc.total_steps:
                 self.agent.learn(self.envs, tc.total_steps, callback=self)
@@ -313,20 +317,24 @@ class _Trainer:
             self.recorder.flush()
         except TrainingDiverged as err:
             self._flush_after_error()
-            self.run.write_status(status="diverged", step=err.step, error=str(err))
+            self.run.write_status(status=RunStatus.DIVERGED, step=err.step, error=str(err))
             raise
         except KeyboardInterrupt:
             self._flush_after_error()
-            self.run.write_status(status="interrupted")
+            self.run.write_status(status=RunStatus.INTERRUPTED)
             raise
         except Exception as err:
             self._flush_after_error()
-            self.run.write_status(status="failed", error=f"{type(err).__name__}: {err}")
+            self.run.write_status(status=RunStatus.FAILED, error=f"{type(err).__name__}: {err}")
             raise
         finally:
             self.envs.close()
         # Reaching stop_at_success is the run's goal met: it finished, it was not stopped.
-        status = "finished" if self.stop_reason in (None, "stop_at_success") else "stopped"
+        status = (
+            RunStatus.FINISHED
+            if self.stop_reason in (None, "stop_at_success")
+            else RunStatus.STOPPED
+        )
         self.run.write_status(status=status, step=step, error=None)
         self._emit(step, status)
         return TrainResult(

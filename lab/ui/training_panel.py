@@ -28,7 +28,15 @@ from typing import Any
 import viser
 
 from lab.algos import ALGORITHMS
-from lab.server import ExperimentConfig, Job, JobManager, Run, list_runs
+from lab.server import (
+    RESUMABLE_STATUSES,
+    ExperimentConfig,
+    Job,
+    JobManager,
+    Run,
+    RunStatus,
+    list_runs,
+)
 from lab.server.checkpoint import checkpoint_config
 from lab.server.recipes import (
     ALGOS,
@@ -47,15 +55,6 @@ log = logging.getLogger(__name__)
 SHIPPED = "shipped policy"
 CHECKPOINTS_PER_RUN = 10  # checkpoints (and evaluations) a run from the form writes
 START_FROM = ("scratch", "shipped policy", "selected checkpoint")
-LIVE = ("starting", "running", "paused", "stopping")
-#: Run statuses that Resume continues from the latest checkpoint in a new worker.
-RESUMABLE = ("stopped", "interrupted", "failed")
-
-
-def _hparam_key(algo: str, *names: str) -> str | None:
-    """The first of ``names`` that ``algo`` has as a hyper-parameter."""
-    defaults = ALGORITHMS[algo].defaults
-    return next((n for n in names if n in defaults), None)
 
 
 class TrainingPanel:
@@ -143,12 +142,8 @@ class TrainingPanel:
         algo = self.algo.value
         table = recipe_dict(algo)
         hparams = {**ALGORITHMS[algo].defaults, **table["algo"]}
-        lr_key = _hparam_key(algo, "learning_rate", "lr")
-        batch_key = _hparam_key(algo, "batch_size", "minibatch_size")
-        if lr_key is not None:
-            self.lr.value = float(hparams[lr_key])
-        if batch_key is not None:
-            self.batch.value = int(hparams[batch_key])
+        self.lr.value = float(hparams["learning_rate"])
+        self.batch.value = int(hparams["batch_size"])
         train = table["train"]
         self.total_steps.value = int(train["total_steps"])
         self.num_envs.value = int(train["num_envs"])
@@ -168,12 +163,8 @@ class TrainingPanel:
             env["previous_action"] = bool(self.previous_action.value)
         algo = data["algo"]["name"]
         hparams = dict(data["algo"])
-        lr_key = _hparam_key(algo, "learning_rate", "lr")
-        batch_key = _hparam_key(algo, "batch_size", "minibatch_size")
-        if lr_key is not None:
-            hparams[lr_key] = float(self.lr.value)
-        if batch_key is not None:
-            hparams[batch_key] = int(self.batch.value)
+        hparams["learning_rate"] = float(self.lr.value)
+        hparams["batch_size"] = int(self.batch.value)
         total = int(self.total_steps.value)
         train = data["train"]
         every = max(1, total // CHECKPOINTS_PER_RUN)  # the slider's points, whatever the budget
@@ -247,7 +238,7 @@ class TrainingPanel:
         crashed, or from an earlier session) continues from its latest checkpoint in a new one."""
         job = self.selected_job()
         if job is not None and job.alive:
-            if job.status == "stopping":
+            if job.status == RunStatus.STOPPING:
                 raise ValueError(f"Resume: run {job.id} is stopping; resume it once it stopped")
             self._jobs.resume(job.id)
             return
@@ -256,8 +247,9 @@ class TrainingPanel:
             raise ValueError("Resume: select a run (the shipped policy does not train)")
         run = Run(self._runs_dir / run_id)
         status = run.status().get("status")
-        if status not in RESUMABLE:
-            allowed = f"{', '.join(RESUMABLE[:-1])} or {RESUMABLE[-1]}"
+        if status not in RESUMABLE_STATUSES:
+            *most, last = RESUMABLE_STATUSES
+            allowed = f"{', '.join(most)} or {last}"
             raise ValueError(f"Resume: run {run_id} is {status}; only a {allowed} run continues")
         self._reported.discard(run_id)  # a new worker: report it if it fails too
         job = self._jobs.resume_run(run)
@@ -299,7 +291,10 @@ class TrainingPanel:
         """Refresh progress and status from the JobManager; report crashed workers once."""
         for job in self._jobs.jobs():
             self._jobs.progress(job.id)
-            if job.status in ("failed", "diverged") and job.id not in self._reported:
+            if (
+                job.status in (RunStatus.FAILED, RunStatus.DIVERGED)
+                and job.id not in self._reported
+            ):
                 self._reported.add(job.id)
                 reason = (job.error or job.status).strip().splitlines()[-1]
                 notify(self._server, f"Run {job.id} {job.status}", reason, error=True, seconds=15)
@@ -318,12 +313,12 @@ class TrainingPanel:
             return
         total = max(int(p.total_steps), 1)
         self.progress.value = float(min(100.0, 100.0 * p.step / total))
-        self.progress.animated = job.status == "running"
+        self.progress.animated = job.status == RunStatus.RUNNING
         ret = "–" if p.mean_return is None else f"{p.mean_return:.1f}"
         # A rate and an ETA only while it trains: a paused worker's rate decays towards 0
         # and its ETA grows to hours, which says nothing about the run.
         pace = ""
-        if job.status == "running" and p.status != "paused":
+        if job.status == RunStatus.RUNNING and p.status != RunStatus.PAUSED:
             eta = "–" if p.eta_s is None else _clock(p.eta_s)
             pace = f" · {p.steps_per_s:,.0f} steps/s · ETA {eta}"
         self.status_md.content = (
