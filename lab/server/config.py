@@ -54,6 +54,7 @@ from lab.sim import (
     ROBOTS,
     LidarSpec,
     NavEnv,
+    NavSpec,
     NavVecEnv,
     ObservationSpec,
     World,
@@ -237,25 +238,31 @@ class ExperimentConfig(Section):
             return [self.make_world()]
         return [World.resolve(w) for w in self.train.eval_worlds]
 
-    def env_kwargs(self) -> dict[str, Any]:
-        """Keyword arguments for NavEnv / NavVecEnv (everything but the world)."""
+    def nav_spec(self) -> NavSpec:
+        """The lab.sim NavSpec of the navigation env this config builds (everything but the
+        world): the reward is the preset's weights with the config's overrides on top."""
         weights = dict(REWARD_PRESETS[self.reward.preset])
         weights.update(self.reward.weights)
-        return {
-            "robot": self.robot.preset,
-            "allow_reverse": self.robot.allow_reverse,
-            "lidar_beams": self.lidar.beams,
-            "lidar_fov": self.lidar.fov,
-            "lidar_range": (self.lidar.range_min, self.lidar.range_max),
-            "lidar_noise_std": self.lidar.noise_std,
-            "reward": weights,
-            "max_episode_steps": self.env.max_episode_steps,
-            "dt": self.env.dt,
-            "goal_radius": self.env.goal_radius,
-            "previous_action": self.env.previous_action,
-            "obs_version": self.env.obs_version,
-            "goal_range": self.env.goal_range,
-        }
+        return NavSpec(
+            robot=self.robot.preset,
+            allow_reverse=self.robot.allow_reverse,
+            lidar_beams=self.lidar.beams,
+            lidar_fov=self.lidar.fov,
+            lidar_range=(self.lidar.range_min, self.lidar.range_max),
+            lidar_noise_std=self.lidar.noise_std,
+            reward=weights,
+            max_episode_steps=self.env.max_episode_steps,
+            dt=self.env.dt,
+            goal_radius=self.env.goal_radius,
+            previous_action=self.env.previous_action,
+            obs_version=self.env.obs_version,
+            goal_range=self.env.goal_range,
+        )
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for NavEnv / NavVecEnv (everything but the world):
+        ``nav_spec().kwargs()``."""
+        return self.nav_spec().kwargs()
 
     def observation_spec(self):
         """The lab.sim ObservationSpec of the navigation env this config builds (None for a

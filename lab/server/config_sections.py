@@ -22,7 +22,8 @@ from pydantic import (
 )
 
 from lab.algos.devices import check_device_name
-from lab.sim.observation import GOAL_RANGE, MAX_GOAL_RANGE, OBS_VERSION, OBS_VERSIONS
+from lab.sim.nav_spec import DEFAULT_SPEC
+from lab.sim.observation import MAX_GOAL_RANGE, OBS_VERSIONS
 
 
 def check_integer(value: Any) -> int:
@@ -82,18 +83,18 @@ class WorldConfig(Section):
 class RobotConfig(Section):
     """The robot preset (lab.sim ROBOTS) and whether it may drive backwards."""
 
-    preset: str = "burger"
-    allow_reverse: StrictBool = False
+    preset: str = DEFAULT_SPEC.robot
+    allow_reverse: StrictBool = DEFAULT_SPEC.allow_reverse
 
 
 class LidarConfig(Section):
     """The simulated LiDAR: beam count, field of view (rad), range limits (m), range noise (m)."""
 
-    beams: Int = Field(default=36, ge=1, le=1080)
-    fov: Number = Field(default=2 * math.pi, gt=0.0, le=2 * math.pi + 1e-9)
-    range_min: Number = Field(default=0.12, ge=0.0, le=10.0)
-    range_max: Number = Field(default=3.5, gt=0.0, le=100.0)
-    noise_std: Number = Field(default=0.0, ge=0.0, le=1.0)
+    beams: Int = Field(default=DEFAULT_SPEC.lidar_beams, ge=1, le=1080)
+    fov: Number = Field(default=DEFAULT_SPEC.lidar_fov, gt=0.0, le=2 * math.pi + 1e-9)
+    range_min: Number = Field(default=DEFAULT_SPEC.lidar_range[0], ge=0.0, le=10.0)
+    range_max: Number = Field(default=DEFAULT_SPEC.lidar_range[1], gt=0.0, le=100.0)
+    noise_std: Number = Field(default=DEFAULT_SPEC.lidar_noise_std, ge=0.0, le=1.0)
 
     @model_validator(mode="after")
     def _ordered(self) -> LidarConfig:
@@ -115,18 +116,20 @@ class EnvConfig(Section):
     checkpoints trained before versioned specs did)."""
 
     id: str | None = None
-    max_episode_steps: Int = Field(default=500, ge=1, le=100_000)
-    dt: Number = Field(default=0.1, gt=0.0, le=1.0)
-    goal_radius: Number = Field(default=0.3, gt=0.0, le=5.0)
-    previous_action: StrictBool = True
-    obs_version: Int = Field(default=OBS_VERSION, ge=min(OBS_VERSIONS), le=max(OBS_VERSIONS))
-    goal_range: Number = Field(default=GOAL_RANGE, gt=0.0, le=MAX_GOAL_RANGE)
+    max_episode_steps: Int = Field(default=DEFAULT_SPEC.max_episode_steps, ge=1, le=100_000)
+    dt: Number = Field(default=DEFAULT_SPEC.dt, gt=0.0, le=1.0)
+    goal_radius: Number = Field(default=DEFAULT_SPEC.goal_radius, gt=0.0, le=5.0)
+    previous_action: StrictBool = DEFAULT_SPEC.previous_action
+    obs_version: Int = Field(
+        default=DEFAULT_SPEC.obs_version, ge=min(OBS_VERSIONS), le=max(OBS_VERSIONS)
+    )
+    goal_range: Number = Field(default=DEFAULT_SPEC.goal_range, gt=0.0, le=MAX_GOAL_RANGE)
 
 
 class RewardConfig(Section):
     """A reward preset (lab.sim REWARD_PRESETS) with optional per-term weight overrides."""
 
-    preset: str = "default"
+    preset: str = DEFAULT_SPEC.reward
     weights: dict[str, Number] = Field(default_factory=dict)
 
 

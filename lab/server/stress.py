@@ -32,7 +32,7 @@ from typing import Any, ClassVar, Literal, Protocol
 
 import numpy as np
 
-from lab.sim import NavEnv, NavVecEnv, World, WorldError, free_points
+from lab.sim import DEFAULT_SPEC, NavEnv, NavVecEnv, World, WorldError, free_points
 
 #: Outcome codes in a map's ``outcome`` array.
 BLOCKED, GOAL, COLLISION, TIMEOUT = 0, 1, 2, 3
@@ -40,7 +40,8 @@ OUTCOME_CODES = {"goal": GOAL, "collision": COLLISION, "timeout": TIMEOUT}
 OUTCOME_NAMES = {v: k for k, v in OUTCOME_CODES.items()}
 MAX_CELLS = 64  # per side
 MAX_HEADINGS = 8
-DEFAULT_STEPS = 500  # NavEnv's default episode limit
+# An env without a step limit runs map episodes capped at the default limit.
+DEFAULT_STEPS = DEFAULT_SPEC.max_episode_steps
 
 Cancel = Callable[[], bool]
 
@@ -331,7 +332,8 @@ def _map(
 
 def _kwargs(env_kwargs: Mapping[str, Any] | None) -> dict[str, Any]:
     """NavEnv keyword arguments for map episodes: no planner (SPL is not needed), and an env
-    without a step limit capped at NavEnv's default 500 so every episode ends."""
+    without a step limit capped at the default limit (``DEFAULT_STEPS``) so every episode
+    ends."""
     kwargs = {"shortest_path": False, **dict(env_kwargs or {})}
     kwargs["max_episode_steps"] = int(kwargs.get("max_episode_steps") or DEFAULT_STEPS)
     return kwargs

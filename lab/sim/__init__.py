@@ -14,6 +14,7 @@ from gymnasium.envs.registration import register, registry
 from lab.sim.env import NavEnv, TimeoutOutcome
 from lab.sim.episodes import free_points
 from lab.sim.lidar import LidarSpec
+from lab.sim.nav_spec import DEFAULT_SPEC, NavSpec
 from lab.sim.observation import GOAL_RANGE, OBS_VERSION, OBS_VERSIONS, ObservationSpec
 from lab.sim.planning import shortest_path_length
 from lab.sim.rewards import REWARD_PRESETS, REWARD_TERMS, RewardSpec
@@ -40,10 +41,11 @@ if ENV_ID not in registry:
         id=ENV_ID,
         entry_point="lab.sim.env:NavEnv",
         vector_entry_point="lab.sim.vec_env:NavVecEnv",
-        max_episode_steps=500,
+        max_episode_steps=DEFAULT_SPEC.max_episode_steps,
     )
 
 __all__ = [
+    "DEFAULT_SPEC",
     "ENV_ID",
     "GOAL_RANGE",
     "OBS_VERSION",
@@ -56,6 +58,7 @@ __all__ = [
     "Circle",
     "LidarSpec",
     "NavEnv",
+    "NavSpec",
     "NavVecEnv",
     "ObservationSpec",
     "Point",

@@ -10,12 +10,12 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 
-from lab.sim.core import OUTCOMES, BatchSim
-from lab.sim.lidar import LidarSpec
-from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec
+from lab.sim.core import OUTCOMES
+from lab.sim.nav_spec import DEFAULT_SPEC, NavSpec
+from lab.sim.observation import ObservationSpec
 from lab.sim.render import draw_env
 from lab.sim.rewards import TERM_NAMES, RewardSpec
-from lab.sim.robot import RobotSpec, resolve_robot
+from lab.sim.robot import RobotSpec
 from lab.sim.world import World
 
 _OPTION_KEYS = {"start", "goal", "world"}
@@ -31,48 +31,6 @@ def observation_space(beams: int, previous_action: bool = True) -> gym.spaces.Bo
 
 def action_space() -> gym.spaces.Box:
     return gym.spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-
-
-def build_sim(
-    num_envs: int,
-    robot: str | RobotSpec,
-    lidar_beams: int,
-    lidar_fov: float,
-    lidar_range: tuple[float, float],
-    lidar_noise_std: float,
-    reward: str | Mapping[str, float] | RewardSpec,
-    max_episode_steps: int | None,
-    dt: float,
-    goal_radius: float,
-    allow_reverse: bool,
-    shortest_path: bool,
-    previous_action: bool,
-    obs_version: int = OBS_VERSION,
-    goal_range: float = GOAL_RANGE,
-) -> BatchSim:
-    """The shared batch simulator both envs wrap, from the envs' keyword arguments."""
-    if not isinstance(lidar_range, tuple | list) or len(lidar_range) != 2:
-        raise ValueError(f"lidar_range: must be (min, max) in metres, got {lidar_range!r}")
-    lidar = LidarSpec(
-        int(lidar_beams),
-        float(lidar_fov),
-        float(lidar_range[0]),
-        float(lidar_range[1]),
-        float(lidar_noise_std),
-    )
-    return BatchSim(
-        num_envs,
-        resolve_robot(robot, allow_reverse),
-        lidar,
-        RewardSpec.from_config(reward),
-        float(dt),
-        float(goal_radius),
-        max_episode_steps,
-        shortest_path,
-        previous_action,
-        obs_version,
-        goal_range,
-    )
 
 
 class NavEnv(gym.Env):
@@ -156,20 +114,20 @@ class NavEnv(gym.Env):
     def __init__(
         self,
         world: str | Path | Mapping[str, Any] | World = "cluttered",
-        robot: str | RobotSpec = "burger",
-        lidar_beams: int = 36,
-        lidar_fov: float = 2.0 * math.pi,
-        lidar_range: tuple[float, float] = (0.12, 3.5),
-        lidar_noise_std: float = 0.0,
-        reward: str | Mapping[str, float] | RewardSpec = "default",
-        max_episode_steps: int | None = 500,
-        dt: float = 0.1,
-        goal_radius: float = 0.3,
-        allow_reverse: bool = False,
+        robot: str | RobotSpec = DEFAULT_SPEC.robot,
+        lidar_beams: int = DEFAULT_SPEC.lidar_beams,
+        lidar_fov: float = DEFAULT_SPEC.lidar_fov,
+        lidar_range: tuple[float, float] = DEFAULT_SPEC.lidar_range,
+        lidar_noise_std: float = DEFAULT_SPEC.lidar_noise_std,
+        reward: str | Mapping[str, float] | RewardSpec = DEFAULT_SPEC.reward,
+        max_episode_steps: int | None = DEFAULT_SPEC.max_episode_steps,
+        dt: float = DEFAULT_SPEC.dt,
+        goal_radius: float = DEFAULT_SPEC.goal_radius,
+        allow_reverse: bool = DEFAULT_SPEC.allow_reverse,
         shortest_path: bool = True,
-        previous_action: bool = True,
-        obs_version: int = OBS_VERSION,
-        goal_range: float = GOAL_RANGE,
+        previous_action: bool = DEFAULT_SPEC.previous_action,
+        obs_version: int = DEFAULT_SPEC.obs_version,
+        goal_range: float = DEFAULT_SPEC.goal_range,
         render_mode: str | None = None,
     ) -> None:
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -178,23 +136,22 @@ class NavEnv(gym.Env):
                 f"got {render_mode!r}"
             )
         self.render_mode = render_mode
-        self.sim = build_sim(
-            1,
-            robot,
-            lidar_beams,
-            lidar_fov,
-            lidar_range,
-            lidar_noise_std,
-            reward,
-            max_episode_steps,
-            dt,
-            goal_radius,
-            allow_reverse,
-            shortest_path,
-            previous_action,
-            obs_version,
-            goal_range,
+        self.nav_spec = NavSpec(
+            robot=robot,
+            allow_reverse=allow_reverse,
+            lidar_beams=lidar_beams,
+            lidar_fov=lidar_fov,
+            lidar_range=lidar_range,
+            lidar_noise_std=lidar_noise_std,
+            reward=reward,
+            max_episode_steps=max_episode_steps,
+            dt=dt,
+            goal_radius=goal_radius,
+            previous_action=previous_action,
+            obs_version=obs_version,
+            goal_range=goal_range,
         )
+        self.sim = self.nav_spec.build_sim(1, shortest_path)
         self.sim.worlds[0] = World.resolve(world)
         self.observation_space = observation_space(self.sim.lidar.beams, previous_action)
         self.action_space = action_space()

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -14,8 +13,9 @@ from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
 from lab.sim.core import OUTCOMES
-from lab.sim.env import _OPTION_KEYS, action_space, build_sim, check_actions, observation_space
-from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec
+from lab.sim.env import _OPTION_KEYS, action_space, check_actions, observation_space
+from lab.sim.nav_spec import DEFAULT_SPEC, NavSpec
+from lab.sim.observation import ObservationSpec
 from lab.sim.render import draw_env
 from lab.sim.rewards import TERM_NAMES
 from lab.sim.robot import RobotSpec
@@ -66,20 +66,20 @@ class NavVecEnv(gym.vector.VectorEnv):
         worlds: WorldLike | Sequence[WorldLike] | None = None,
         seed: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-        robot: str | RobotSpec = "burger",
-        lidar_beams: int = 36,
-        lidar_fov: float = 2.0 * math.pi,
-        lidar_range: tuple[float, float] = (0.12, 3.5),
-        lidar_noise_std: float = 0.0,
-        reward: str | Mapping[str, float] = "default",
-        max_episode_steps: int | None = 500,
-        dt: float = 0.1,
-        goal_radius: float = 0.3,
-        allow_reverse: bool = False,
+        robot: str | RobotSpec = DEFAULT_SPEC.robot,
+        lidar_beams: int = DEFAULT_SPEC.lidar_beams,
+        lidar_fov: float = DEFAULT_SPEC.lidar_fov,
+        lidar_range: tuple[float, float] = DEFAULT_SPEC.lidar_range,
+        lidar_noise_std: float = DEFAULT_SPEC.lidar_noise_std,
+        reward: str | Mapping[str, float] = DEFAULT_SPEC.reward,
+        max_episode_steps: int | None = DEFAULT_SPEC.max_episode_steps,
+        dt: float = DEFAULT_SPEC.dt,
+        goal_radius: float = DEFAULT_SPEC.goal_radius,
+        allow_reverse: bool = DEFAULT_SPEC.allow_reverse,
         shortest_path: bool = True,
-        previous_action: bool = True,
-        obs_version: int = OBS_VERSION,
-        goal_range: float = GOAL_RANGE,
+        previous_action: bool = DEFAULT_SPEC.previous_action,
+        obs_version: int = DEFAULT_SPEC.obs_version,
+        goal_range: float = DEFAULT_SPEC.goal_range,
         render_mode: str | None = None,
         world: WorldLike | None = None,
     ) -> None:
@@ -87,23 +87,22 @@ class NavVecEnv(gym.vector.VectorEnv):
             raise ValueError(f"num_envs: must be a positive integer, got {num_envs!r}")
         self.autoreset_mode = parse_autoreset_mode(autoreset_mode)
         self.num_envs = num_envs
-        self.sim = build_sim(
-            num_envs,
-            robot,
-            lidar_beams,
-            lidar_fov,
-            lidar_range,
-            lidar_noise_std,
-            reward,
-            max_episode_steps,
-            dt,
-            goal_radius,
-            allow_reverse,
-            shortest_path,
-            previous_action,
-            obs_version,
-            goal_range,
+        self.nav_spec = NavSpec(
+            robot=robot,
+            allow_reverse=allow_reverse,
+            lidar_beams=lidar_beams,
+            lidar_fov=lidar_fov,
+            lidar_range=lidar_range,
+            lidar_noise_std=lidar_noise_std,
+            reward=reward,
+            max_episode_steps=max_episode_steps,
+            dt=dt,
+            goal_radius=goal_radius,
+            previous_action=previous_action,
+            obs_version=obs_version,
+            goal_range=goal_range,
         )
+        self.sim = self.nav_spec.build_sim(num_envs, shortest_path)
         if world is not None and worlds is not None:
             raise ValueError("world: give either world (NavEnv's name) or worlds, not both")
         worlds = world if world is not None else worlds if worlds is not None else "cluttered"

@@ -89,16 +89,16 @@ class EpisodeLog:
             self.version += 1
 
     def _begin(self, env: Any, info: dict[str, Any]) -> None:
-        kwargs = self._player.env_kwargs
-        weights = RewardSpec.from_config(kwargs.get("reward", "default")).weights
+        spec = env.nav_spec
+        weights = RewardSpec.from_config(spec.reward).weights
         gx, gy = env.goal
         ep = Episode(
             goal=(float(gx), float(gy)),
-            goal_radius=float(kwargs.get("goal_radius", 0.3)),
+            goal_radius=float(spec.goal_radius),
             robot_radius=float(env.robot.radius),
             beam_angles=np.asarray(env.beam_angles, dtype=np.float64),
-            range_max=float(kwargs.get("lidar_range", (0.12, 3.5))[1]),
-            dt=float(kwargs.get("dt", 0.1)),
+            range_max=spec.range_limits[1],
+            dt=float(spec.dt),
             weights={k: float(v) for k, v in weights.items() if v != 0.0},
             arena=env.world.arena.to_dict(),
         )

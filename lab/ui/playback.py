@@ -35,7 +35,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from lab.sim import NavEnv, World, WorldError
+from lab.sim import DEFAULT_SPEC, NavEnv, NavSpec, World, WorldError
 from lab.ui.robot_fit import started_env
 from lab.ui.shapes import obstacle_pose
 
@@ -71,7 +71,7 @@ class Frame:
     new_episode: bool = False  # first frame of an episode: clear the trail, move the markers
     start: dict[str, float] | None = None
     goal: dict[str, float] | None = None
-    goal_radius: float = 0.3
+    goal_radius: float = DEFAULT_SPEC.goal_radius
     outcome: str | None = None  # set on the frame an episode ended
     world: dict[str, Any] | None = None  # a procedural world's fresh layout, on new_episode
     obstacle_poses: list[tuple[float, float, float]] | None = None  # moving obstacles
@@ -235,6 +235,12 @@ class Player:
             return dict(self._env_kwargs)
 
     @property
+    def nav_spec(self) -> NavSpec:
+        """The full settings of the env playback drives (``env_kwargs`` over the defaults)."""
+        with self._lock:
+            return self._env.unwrapped.nav_spec
+
+    @property
     def episode(self) -> tuple[dict[str, float], dict[str, float]]:
         """(start, goal) of the episode playing now: its pose dict and goal dict."""
         with self._lock:
@@ -349,7 +355,7 @@ class Player:
 
     @property
     def _dt(self) -> float:
-        return float(self._env_kwargs.get("dt", 0.1))
+        return float(self.nav_spec.dt)
 
     def _pose(self) -> tuple[float, float, float]:
         x, y, yaw = self._env.unwrapped.pose
@@ -365,11 +371,11 @@ class Player:
             ranges=np.asarray(self._info["ranges"]),
             beam_angles=np.asarray(env.beam_angles),
             radius=float(env.robot.radius),
-            range_limits=tuple(self._env_kwargs.get("lidar_range", (0.12, 3.5))),
+            range_limits=self.nav_spec.range_limits,
             step=self._step,
             outcome=self._ended if alpha == 1.0 else None,
             counts=dict(self.counts),
-            goal_radius=float(self._env_kwargs.get("goal_radius", 0.3)),
+            goal_radius=float(self.nav_spec.goal_radius),
             scan_pose=(x1, y1, a1),
             forced=forced,
         )

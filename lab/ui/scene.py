@@ -27,6 +27,7 @@ import numpy as np
 import trimesh
 import viser
 
+from lab.sim import DEFAULT_SPEC
 from lab.ui.robot_model import SCAN_HEIGHT, robot_mesh
 from lab.ui.shapes import (
     OBSTACLE_HEIGHT,
@@ -211,7 +212,7 @@ class SceneView:
         radius: float,
         ranges: np.ndarray | None = None,
         beam_angles: np.ndarray | None = None,
-        range_limits: tuple[float, float] = (0.12, 3.5),
+        range_limits: tuple[float, float] = DEFAULT_SPEC.range_limits,
         scan_pose: tuple[float, float, float] | None = None,
     ) -> None:
         """Place the robot at ``pose`` (x, y, yaw) and draw its rays from ``ranges`` (m), the

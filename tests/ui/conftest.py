@@ -11,6 +11,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import lab.ui.checkpoints
@@ -18,9 +19,19 @@ import lab.ui.editor
 import lab.ui.notify
 import lab.ui.training_panel
 from lab.server import ExperimentConfig, Run, train_config
-from lab.sim import World
+from lab.sim import NavEnv, World
 from lab.ui.app import LabApp
 from tests.ui.helpers import TINY, make_server
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_kernels() -> None:
+    """Compile the kernels playback runs before any test times it: the suite's numba cache
+    starts empty (tests/conftest.py), and a cold compile takes seconds."""
+    for world in ("cluttered", "moving"):
+        env = NavEnv(world=world, reward="geodesic")
+        env.reset(seed=0)
+        env.step(np.zeros(2, np.float32))
 
 
 @pytest.fixture

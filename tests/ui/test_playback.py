@@ -198,3 +198,16 @@ def test_editing_the_world_mid_episode_keeps_the_robot_in_place() -> None:
     player.set_world(World.from_dict(data))
     assert player.env.pose == pose
     assert len(player.env.world.obstacles) == 1
+
+
+def test_the_frame_draws_the_settings_of_the_env_it_drives() -> None:
+    """Goal disc, LiDAR limits and the clock come from the driving env's NavSpec."""
+    frames: list[Frame] = []
+    player = Player(
+        World.preset("empty"),
+        render=frames.append,
+        env_kwargs={"goal_radius": 0.45, "lidar_range": (0.2, 2.5), "dt": 0.2},
+    )
+    player.step_once()
+    assert (frames[-1].goal_radius, frames[-1].range_limits) == (0.45, (0.2, 2.5))
+    assert player.nav_spec.dt == 0.2 and player.nav_spec == player.env.nav_spec
