@@ -1,4 +1,5 @@
-"""``lab bench sim``: env-steps/s of the batched simulator next to the per-env reference.
+"""``lab bench sim``: env-steps/s of the batched simulator next to the per-env numpy oracle
+(``lab.sim.oracle``, reported as impl "reference").
 
 Every case drives seeded uniform random actions on ``cluttered`` for a fixed wall time, with
 episodes ending (mostly in collisions) and restarting as they would in training; the vector
@@ -18,7 +19,7 @@ import numpy as np
 from lab.sim.episodes import choose_start_goal
 from lab.sim.geometry import compile_world
 from lab.sim.lidar import LidarSpec
-from lab.sim.reference import ReferenceNav
+from lab.sim.oracle import OracleNav
 from lab.sim.rewards import RewardSpec
 from lab.sim.robot import ROBOTS
 from lab.sim.vec_env import NavVecEnv
@@ -64,7 +65,7 @@ def _reference(batch: int, beams: int, seconds: float) -> dict[str, float]:
     geom = compile_world(world)
     rngs = [np.random.default_rng(i) for i in range(batch)]
     envs = [
-        ReferenceNav(world, robot, LidarSpec(beams=beams), RewardSpec.from_config("default"))
+        OracleNav(world, robot, LidarSpec(beams=beams), RewardSpec.from_config("default"))
         for _ in range(batch)
     ]
 

@@ -29,12 +29,13 @@ from lab.sim.kernels import (
     S_STEPS,
     STATE_COLS,
     T_PATH,
+    wrap,
 )
 from lab.sim.lidar import LidarSpec
 from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec, check_obs_settings
 from lab.sim.planning import shortest_path_length
 from lab.sim.rewards import TERM_NAMES, RewardSpec
-from lab.sim.robot import RobotSpec, wrap_angle
+from lab.sim.robot import RobotSpec
 from lab.sim.shapes import Obstacle, Point, Pose, WorldError, translated
 from lab.sim.world import World
 
@@ -241,7 +242,7 @@ class BatchSim:
         self.load_world(i, episode_world)
         row = self.state[i]
         row[:] = 0.0
-        row[:3] = start.x, start.y, wrap_angle(start.yaw)
+        row[:3] = start.x, start.y, wrap(start.yaw)
         row[S_GX], row[S_GY] = goal.x, goal.y
         row[S_DPREV] = math.hypot(goal.x - start.x, goal.y - start.y)
         self.shortest[i] = length

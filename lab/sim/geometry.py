@@ -1,11 +1,12 @@
-"""A world compiled to flat arrays, and the numpy reference for ray casting and clearance.
+"""A world compiled to flat arrays, and the numpy clearance the planner and episode sampling use.
 
 Every obstacle becomes primitives the kernels understand: circles (x, y, r), oriented boxes
 (cx, cy, cos yaw, sin yaw, half-width, half-height) and segments (x1, y1, x2, y2), the last
 tagged with the polygon they bound (−1 for a bare wall). Moving obstacles are "bodies": each
 primitive row names its body, and a body carries its centre, velocity, bounding radius and
-half extents. The numpy functions here are the readable reference the compiled kernels
-(``kernels.py``) are tested against.
+half extents. ``clearance_np`` is the vectorised signed distance for many points at once
+(start/goal sampling, the shortest-path planner); the envs' per-step geometry is the compiled
+kernels' (``kernels.py``).
 """
 
 from __future__ import annotations
@@ -15,8 +16,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lab.sim.kernels import cast_beams, clearance_at
-from lab.sim.lidar import LidarSpec
 from lab.sim.shapes import Box, Circle, Polygon, Segment, extent
 from lab.sim.world import World
 
@@ -49,7 +48,7 @@ def compile_world(world: World, static_only: bool = False) -> Geometry:
         body = -1
         if ob.velocity is not None:
             body = len(bodies)
-            bodies.append(_body_row(ob))
+            bodies.append(body_row(ob))
         if isinstance(ob, Segment) and ob.thickness > 0:
             ob = ob.as_box()
         if isinstance(ob, Circle):
@@ -102,7 +101,9 @@ def body_centre(ob: Circle | Box | Polygon | Segment) -> tuple[float, float]:
     return ob.centre
 
 
-def _body_row(ob: Circle | Box | Polygon | Segment) -> tuple[float, ...]:
+def body_row(ob: Circle | Box | Polygon | Segment) -> tuple[float, ...]:
+    """A moving obstacle's ``bodies`` row: centre (``body_centre``), velocity, bounding radius
+    and the exact half extents of its vertices about that centre."""
     cx, cy = body_centre(ob)
     if isinstance(ob, Circle):
         rb, ex, ey = ob.radius, ob.radius, ob.radius
@@ -127,45 +128,6 @@ def all_segments(geom: Geometry) -> np.ndarray:
     corners = box_corners(geom.boxes)
     box_edges = np.concatenate([corners, np.roll(corners, -1, axis=1)], axis=-1).reshape(-1, 4)
     return np.concatenate([box_edges, geom.segs], axis=0)
-
-
-def cast_rays_np(
-    geom: Geometry, x: float, y: float, yaw: float, angles: np.ndarray, range_max: float
-) -> np.ndarray:
-    """Distance along each beam to the first surface, capped at ``range_max``; 0 if the
-    origin is inside an obstacle. The reference for ``kernels.cast``; float64[n]."""
-    theta = yaw + np.asarray(angles, dtype=np.float64)
-    dx, dy = np.cos(theta), np.sin(theta)
-    hw, hh = geom.half
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tx = np.where(dx > 0, (hw - x) / dx, np.where(dx < 0, (-hw - x) / dx, np.inf))
-        ty = np.where(dy > 0, (hh - y) / dy, np.where(dy < 0, (-hh - y) / dy, np.inf))
-    t = np.minimum(np.minimum(tx, ty), range_max)
-    t = np.maximum(t, 0.0)
-    if len(geom.circles):  # ray-circle by the quadratic
-        mx, my = x - geom.circles[:, 0], y - geom.circles[:, 1]
-        b = dx[:, None] * mx + dy[:, None] * my
-        c = mx * mx + my * my - geom.circles[:, 2] ** 2
-        disc = b * b - c
-        hit_t = np.where(c <= 0, 0.0, -b - np.sqrt(np.maximum(disc, 0.0)))
-        ok = (disc >= 0) & ((c <= 0) | (b <= 0))
-        t = np.minimum(t, np.where(ok, hit_t, np.inf).min(axis=1))
-    segs = all_segments(geom)
-    if len(segs):  # ray-segment by 2-D cross products
-        ax, ay = segs[:, 0], segs[:, 1]
-        ex, ey = segs[:, 2] - ax, segs[:, 3] - ay
-        wx, wy = ax - x, ay - y
-        denom = dx[:, None] * ey - dy[:, None] * ex
-        with np.errstate(divide="ignore", invalid="ignore"):
-            tt = (wx * ey - wy * ex) / denom
-            ss = (wx * dy[:, None] - wy * dx[:, None]) / denom
-        ok = (np.abs(denom) > 1e-15) & (tt >= 0) & (ss >= -1e-12) & (ss <= 1 + 1e-12)
-        t = np.minimum(t, np.where(ok, tt, np.inf).min(axis=1))
-    if len(geom.boxes) or (geom.seg_poly >= 0).any():  # origins inside solids see nothing
-        inside = clearance_np(geom, np.array([[x, y]]), walls=False)[0] <= 0
-        if inside:
-            t[:] = 0.0
-    return t
 
 
 def point_segment_distance(px: np.ndarray, py: np.ndarray, segs: np.ndarray) -> np.ndarray:
@@ -210,47 +172,3 @@ def _inside_polygon(px: np.ndarray, py: np.ndarray, edges: np.ndarray) -> np.nda
     with np.errstate(divide="ignore", invalid="ignore"):
         xint = x1 + (py[:, None] - y1) * (x2 - x1) / (y2 - y1)
     return (crosses & (px[:, None] < xint)).sum(axis=1) % 2 == 1
-
-
-def cast_rays(geom: Geometry, x: float, y: float, yaw: float, lidar: LidarSpec) -> np.ndarray:
-    """The compiled twin of ``cast_rays_np`` for ``lidar``'s beams (what the envs run)."""
-    n = lidar.beams
-    angles = lidar.angles()
-    out, dxs, dys = np.empty(n), np.empty(n), np.empty(n)
-    spacing = lidar.spacing if n > 1 else 2.0 * math.pi
-    cast_beams(
-        x,
-        y,
-        yaw,
-        geom.circles,
-        len(geom.circles),
-        geom.boxes,
-        len(geom.boxes),
-        geom.segs,
-        len(geom.segs),
-        geom.half[0],
-        geom.half[1],
-        np.cos(angles),
-        np.sin(angles),
-        lidar.first_angle,
-        spacing,
-        lidar.full_circle or n == 1,
-        lidar.range_max,
-        dxs,
-        dys,
-        out,
-    )
-    _, inside = clearance_at(
-        x,
-        y,
-        geom.circles,
-        len(geom.circles),
-        geom.boxes,
-        len(geom.boxes),
-        geom.segs,
-        geom.seg_poly,
-        len(geom.segs),
-        geom.half[0],
-        geom.half[1],
-    )
-    return np.zeros(n) if inside <= 0 else out

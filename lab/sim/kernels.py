@@ -1,6 +1,6 @@
 """Compiled (numba, single-thread) kernels that step a whole batch of envs in one call.
 
-The maths is the numpy reference's (``geometry.py``); the speed comes from skipping work:
+The maths is the numpy test oracle's (``oracle.py``); the speed comes from skipping work:
 rays are tested only against shapes whose bounding circle lies within range and inside the
 beam's angular window, and arena walls are the analytic exit distance of a rectangle.
 

@@ -3,8 +3,8 @@
 A body is a moving obstacle's shapes (their rows in the compiled arrays carry its index) plus a
 row of ``bodies``: centre x, y, velocity vx, vy, bounding radius, half extents ex, ey. Walls
 reflect a body on its exact extents; other shapes are met with its bounding circle against the
-exact static shapes and the other bodies' bounding circles. ``lab.sim.reference`` implements
-the same rules independently; ``tests/sim/test_reference.py`` compares the two.
+exact static shapes and the other bodies' bounding circles. ``lab.sim.oracle`` implements
+the same rules independently; ``tests/sim/test_oracle.py`` compares the two.
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
-"""Robot presets and differential-drive kinematics (a unicycle integrated exactly)."""
+"""Robot presets and the action mapping of a differential-drive robot (the exact unicycle arc
+it drives is integrated in ``batch_kernels.step_batch``)."""
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,27 +49,6 @@ ROBOTS: dict[str, RobotSpec] = {
     "burger": RobotSpec(v_max=0.22, w_max=2.84, radius=0.105),
     "waffle_pi": RobotSpec(v_max=0.26, w_max=1.82, radius=0.19),
 }
-
-
-def wrap_angle(a: float) -> float:
-    """Angle wrapped into [−π, π) (the kernels use the same formula)."""
-    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
-
-
-def unicycle(
-    x: float, y: float, yaw: float, v: float, w: float, dt: float
-) -> tuple[float, float, float]:
-    """Pose after driving the arc of constant (v, ω) for dt seconds — the closed form.
-
-    The chord of the arc has length v·dt·sinc(ω·dt/2) and points along the mean heading
-    yaw + ω·dt/2; this equals (v/ω)(sin(yaw+ω dt) − sin yaw, cos yaw − cos(yaw+ω dt)) and
-    stays exact as ω → 0.
-    """
-    half = 0.5 * w * dt
-    chord = v * dt * (math.sin(half) / half if abs(half) > 1e-9 else 1.0 - half * half / 6.0)
-    heading = yaw + half
-    new_yaw = wrap_angle(yaw + w * dt)
-    return x + chord * math.cos(heading), y + chord * math.sin(heading), new_yaw
 
 
 def resolve_robot(robot: str | RobotSpec, allow_reverse: bool) -> RobotSpec:

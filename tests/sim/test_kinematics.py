@@ -10,7 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lab.sim import ROBOTS, NavEnv, RobotSpec
-from lab.sim.robot import unicycle, wrap_angle
+from lab.sim.kernels import wrap
+from lab.sim.oracle import unicycle
 
 EMPTY_BIG = {"arena": {"width": 20.0, "height": 20.0}, "obstacles": []}  # the largest allowed
 
@@ -56,7 +57,7 @@ def test_env_follows_the_closed_form_over_many_steps(robot: str, action: tuple) 
     ex, ey, eyaw = unicycle(0.0, 0.0, 0.3, float(v), float(w), 4.0)  # 40 steps of 0.1 s
     x, y, yaw = info["pose"]
     assert (x, y) == pytest.approx((ex, ey), abs=1e-9)
-    assert wrap_angle(yaw - eyaw) == pytest.approx(0.0, abs=1e-9)
+    assert wrap(yaw - eyaw) == pytest.approx(0.0, abs=1e-9)
     assert info["path_length"] == pytest.approx(abs(float(v)) * 4.0, abs=1e-9)
 
 

@@ -11,7 +11,54 @@ from hypothesis import strategies as st
 from matplotlib.path import Path as MplPath
 
 from lab.sim import Arena, Box, Circle, LidarSpec, Polygon, Segment, World
-from lab.sim.geometry import cast_rays, cast_rays_np, clearance_np, compile_world
+from lab.sim.geometry import Geometry, clearance_np, compile_world
+from lab.sim.kernels import cast_beams, clearance_at
+from lab.sim.oracle import cast_rays_np
+
+
+def cast_rays(geom: Geometry, x: float, y: float, yaw: float, lidar: LidarSpec) -> np.ndarray:
+    """The compiled kernel (what the envs run) for ``lidar``'s beams at one pose, 0 inside a
+    solid: the production twin of ``cast_rays_np``."""
+    n = lidar.beams
+    angles = lidar.angles()
+    out, dxs, dys = np.empty(n), np.empty(n), np.empty(n)
+    spacing = lidar.spacing if n > 1 else 2.0 * math.pi
+    cast_beams(
+        x,
+        y,
+        yaw,
+        geom.circles,
+        len(geom.circles),
+        geom.boxes,
+        len(geom.boxes),
+        geom.segs,
+        len(geom.segs),
+        geom.half[0],
+        geom.half[1],
+        np.cos(angles),
+        np.sin(angles),
+        lidar.first_angle,
+        spacing,
+        lidar.full_circle or n == 1,
+        lidar.range_max,
+        dxs,
+        dys,
+        out,
+    )
+    _, inside = clearance_at(
+        x,
+        y,
+        geom.circles,
+        len(geom.circles),
+        geom.boxes,
+        len(geom.boxes),
+        geom.segs,
+        geom.seg_poly,
+        len(geom.segs),
+        geom.half[0],
+        geom.half[1],
+    )
+    return np.zeros(n) if inside <= 0 else out
 
 
 def inside_any(world: World, px: np.ndarray, py: np.ndarray) -> np.ndarray:

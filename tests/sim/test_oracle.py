@@ -1,4 +1,4 @@
-"""The compiled batch against the plain per-env numpy reference, step by step."""
+"""The compiled batch against the plain per-env numpy oracle (lab.sim.oracle), step by step."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from lab.sim import ROBOTS, LidarSpec, NavEnv, Point, Pose, RewardSpec, World
-from lab.sim.reference import ReferenceNav
+from lab.sim.oracle import OracleNav
 from lab.sim.shapes import Obstacle
 
 MIXED = {
@@ -42,7 +42,7 @@ def test_batch_matches_reference_trajectories(
     env = NavEnv(world, **kwargs, max_episode_steps=80, previous_action=previous_action)
     w = env.unwrapped.world if isinstance(world, dict) else World.preset(world)
     lidar = LidarSpec(beams=beams, fov=fov)
-    ref = ReferenceNav(
+    ref = OracleNav(
         w,
         ROBOTS[robot],
         lidar,
@@ -54,7 +54,7 @@ def test_batch_matches_reference_trajectories(
     assert steps > 100 and outcomes == 6
 
 
-def _run_side_by_side(env: NavEnv, ref: ReferenceNav, episodes: int) -> tuple[int, int, int]:
+def _run_side_by_side(env: NavEnv, ref: OracleNav, episodes: int) -> tuple[int, int, int]:
     """Drive ``env`` and ``ref`` with the same random actions for ``episodes`` episodes and
     check they agree at every step, obstacles included; returns (steps, episodes ended,
     steps on which some moving obstacle was blocked by a contact and stayed put)."""
@@ -168,7 +168,7 @@ def test_batch_matches_reference_in_moving_worlds(world, reward, dt: float, cont
     env = NavEnv(world, reward=reward, max_episode_steps=120, dt=dt)
     w = env.unwrapped.world if isinstance(world, dict) else World.preset(world)
     reward_spec = RewardSpec.from_config(reward)
-    ref = ReferenceNav(w, ROBOTS["burger"], LidarSpec(), reward_spec, dt, max_episode_steps=120)
+    ref = OracleNav(w, ROBOTS["burger"], LidarSpec(), reward_spec, dt, max_episode_steps=120)
     steps, outcomes, blocked = _run_side_by_side(env, ref, episodes=12)
     assert steps > 80 and outcomes == 12
     assert blocked >= contacts  # steps on which a contact blocked a mover

@@ -1,9 +1,12 @@
-"""A plain per-env numpy implementation of one navigation env — the readable reference.
+"""The test oracle: a plain per-env numpy implementation of one navigation env.
 
-It recomputes everything with the numpy geometry of ``geometry.py`` and the closed-form
-unicycle of ``robot.py``, one env at a time, with none of the kernels' shortcuts (no beam
-windows, no batching). Tests check the compiled batch against it, and ``lab bench sim``
-times it next to the batch so the speed-up is visible in one run. Noise-free LiDAR only.
+Not used by the envs (``NavEnv`` / ``NavVecEnv`` run the compiled kernels, the one production
+implementation). It recomputes everything with numpy — the closed-form ``unicycle``, the
+vectorised ray cast ``cast_rays_np``, ``geometry.clearance_np`` — one env at a time, with none
+of the kernels' shortcuts (no beam windows, no batching). ``tests/sim/test_oracle.py`` and
+``tests/sim/test_raycast.py`` check the compiled batch against it, and ``lab bench sim`` times
+it next to the batch (as "reference") so the speed-up is visible in one run. Noise-free LiDAR
+only.
 The geodesic distance of ``path_progress`` is the same grid and moves as ``geodesic.py``
 (its tables are shared), searched with a plain heapq Dijkstra.
 
@@ -28,12 +31,20 @@ from dataclasses import dataclass
 import numpy as np
 
 from lab.sim.geodesic import CELL, CROSSED, MOVE_LENGTH, MOVES, SEED_CELLS, grid_shape
-from lab.sim.geometry import Geometry, cast_rays_np, clearance_np, compile_world
+from lab.sim.geometry import (
+    Geometry,
+    all_segments,
+    body_centre,
+    body_row,
+    clearance_np,
+    compile_world,
+)
+from lab.sim.kernels import wrap
 from lab.sim.lidar import LidarSpec
 from lab.sim.observation import GOAL_RANGE
 from lab.sim.rewards import TERM_NAMES, RewardSpec
-from lab.sim.robot import RobotSpec, unicycle
-from lab.sim.shapes import Box, Circle, Obstacle, Point, Polygon, Pose, Segment, translated
+from lab.sim.robot import RobotSpec
+from lab.sim.shapes import Obstacle, Point, Pose, translated
 from lab.sim.world import World
 
 
@@ -51,35 +62,6 @@ class Mover:
     ey: float
 
 
-def mover_centre(ob: Obstacle) -> tuple[float, float]:
-    """Where a Mover sits: the obstacle's centre, for a polygon its bounding box's middle
-    (about which its half extents are exact; its vertex mean may be off it)."""
-    if isinstance(ob, Polygon):
-        xs, ys = [p[0] for p in ob.points], [p[1] for p in ob.points]
-        return (min(xs) + max(xs)) / 2, (min(ys) + max(ys)) / 2
-    return ob.centre
-
-
-def mover_of(ob: Obstacle) -> Mover:
-    """A moving obstacle as a Mover at ``mover_centre(ob)``, with exact half extents."""
-    assert ob.velocity is not None
-    (cx, cy), (vx, vy) = mover_centre(ob), ob.velocity
-    if isinstance(ob, Segment) and ob.thickness > 0:
-        ob = ob.as_box()
-    if isinstance(ob, Circle):
-        return Mover(cx, cy, vx, vy, ob.radius, ob.radius, ob.radius)
-    if isinstance(ob, Box):
-        hx, hy, c, s = ob.width / 2, ob.height / 2, abs(math.cos(ob.yaw)), abs(math.sin(ob.yaw))
-        return Mover(cx, cy, vx, vy, math.hypot(hx, hy), c * hx + s * hy, s * hx + c * hy)
-    if isinstance(ob, Segment):
-        hx, hy = (ob.x2 - ob.x1) / 2, (ob.y2 - ob.y1) / 2
-        return Mover(cx, cy, vx, vy, math.hypot(hx, hy), abs(hx), abs(hy))
-    dx = np.array([p[0] for p in ob.points]) - cx
-    dy = np.array([p[1] for p in ob.points]) - cy
-    rb = float(np.hypot(dx, dy).max())
-    return Mover(cx, cy, vx, vy, rb, float(np.abs(dx).max()), float(np.abs(dy).max()))
-
-
 def off_walls(c: float, v: float, e: float, half: float) -> tuple[float, float]:
     """(position, velocity) along one axis of a centre c moving at v whose half extent e
     crossed the wall at ±half: mirrored back inside (never past the opposite wall) and the
@@ -91,7 +73,63 @@ def off_walls(c: float, v: float, e: float, half: float) -> tuple[float, float]:
     return c, v
 
 
-class ReferenceNav:
+def unicycle(
+    x: float, y: float, yaw: float, v: float, w: float, dt: float
+) -> tuple[float, float, float]:
+    """Pose after driving the arc of constant (v, ω) for dt seconds — the closed form.
+
+    The chord of the arc has length v·dt·sinc(ω·dt/2) and points along the mean heading
+    yaw + ω·dt/2; this equals (v/ω)(sin(yaw+ω dt) − sin yaw, cos yaw − cos(yaw+ω dt)) and
+    stays exact as ω → 0.
+    """
+    half = 0.5 * w * dt
+    chord = v * dt * (math.sin(half) / half if abs(half) > 1e-9 else 1.0 - half * half / 6.0)
+    heading = yaw + half
+    new_yaw = float(wrap(yaw + w * dt))
+    return x + chord * math.cos(heading), y + chord * math.sin(heading), new_yaw
+
+
+def cast_rays_np(
+    geom: Geometry, x: float, y: float, yaw: float, angles: np.ndarray, range_max: float
+) -> np.ndarray:
+    """Distance along each beam to the first surface, capped at ``range_max``; 0 if the
+    origin is inside an obstacle: what ``kernels.cast_beams`` computes, vectorised over the
+    beams; float64[n]."""
+    theta = yaw + np.asarray(angles, dtype=np.float64)
+    dx, dy = np.cos(theta), np.sin(theta)
+    hw, hh = geom.half
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tx = np.where(dx > 0, (hw - x) / dx, np.where(dx < 0, (-hw - x) / dx, np.inf))
+        ty = np.where(dy > 0, (hh - y) / dy, np.where(dy < 0, (-hh - y) / dy, np.inf))
+    t = np.minimum(np.minimum(tx, ty), range_max)
+    t = np.maximum(t, 0.0)
+    if len(geom.circles):  # ray-circle by the quadratic
+        mx, my = x - geom.circles[:, 0], y - geom.circles[:, 1]
+        b = dx[:, None] * mx + dy[:, None] * my
+        c = mx * mx + my * my - geom.circles[:, 2] ** 2
+        disc = b * b - c
+        hit_t = np.where(c <= 0, 0.0, -b - np.sqrt(np.maximum(disc, 0.0)))
+        ok = (disc >= 0) & ((c <= 0) | (b <= 0))
+        t = np.minimum(t, np.where(ok, hit_t, np.inf).min(axis=1))
+    segs = all_segments(geom)
+    if len(segs):  # ray-segment by 2-D cross products
+        ax, ay = segs[:, 0], segs[:, 1]
+        ex, ey = segs[:, 2] - ax, segs[:, 3] - ay
+        wx, wy = ax - x, ay - y
+        denom = dx[:, None] * ey - dy[:, None] * ex
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tt = (wx * ey - wy * ex) / denom
+            ss = (wx * dy[:, None] - wy * dx[:, None]) / denom
+        ok = (np.abs(denom) > 1e-15) & (tt >= 0) & (ss >= -1e-12) & (ss <= 1 + 1e-12)
+        t = np.minimum(t, np.where(ok, tt, np.inf).min(axis=1))
+    if len(geom.boxes) or (geom.seg_poly >= 0).any():  # origins inside solids see nothing
+        inside = clearance_np(geom, np.array([[x, y]]), walls=False)[0] <= 0
+        if inside:
+            t[:] = 0.0
+    return t
+
+
+class OracleNav:
     """One env: ``reset(start, goal)`` then ``step(action)`` → (obs, reward, outcome, info)."""
 
     def __init__(
@@ -108,7 +146,7 @@ class ReferenceNav:
     ) -> None:
         """``goal_range`` None: observation version 1 (the arena's diagonal scales the goal)."""
         if lidar.noise_std > 0:
-            raise ValueError("ReferenceNav: noise-free LiDAR only")
+            raise ValueError("OracleNav: noise-free LiDAR only")
         self.world, self.robot, self.lidar = world, robot, lidar
         self.weights = reward.vector()
         self.geodesic = reward.weights.get("path_progress", 0.0) != 0.0
@@ -126,7 +164,7 @@ class ReferenceNav:
         self.start_obstacles = placed.obstacles
         self.geom = compile_world(placed)
         self.static = compile_world(placed, static_only=True)
-        self.movers = [mover_of(ob) for ob in placed.obstacles if ob.velocity is not None]
+        self.movers = [Mover(*body_row(ob)) for ob in placed.obstacles if ob.velocity is not None]
 
     def reset(
         self, start: Pose, goal: Point, obstacles: Sequence[Obstacle] | None = None
@@ -152,7 +190,7 @@ class ReferenceNav:
                 out.append(ob)
                 continue
             m = next(movers)
-            cx, cy = mover_centre(ob)
+            cx, cy = body_centre(ob)
             out.append(translated(ob, m.x - cx, m.y - cy, (m.vx, m.vy)))
         return out
 
