@@ -57,26 +57,20 @@ from lab.sim.movers import move_bodies
 
 
 @kernel
-def _sense(
-    i,
-    state,
-    circles,
-    boxes,
-    segs,
-    seg_poly,
-    counts,
-    arena,
-    params,
-    cos_a,
-    sin_a,
-    noise,
-    scratch,
-    ranges_out,
-    obs_out,
-):
+def _sense(i, state, scene, setup, out):
     """Cast the LiDAR and write env i's ranges and observation (the previous action only
-    when ``obs_out`` has room for it); returns (clearance to anything, noise-free nearest
+    when ``out.obs`` has room for it); returns (clearance to anything, noise-free nearest
     range)."""
+    circles, boxes, segs, seg_poly = scene.circles, scene.boxes, scene.segs, scene.seg_poly
+    counts, arena = scene.counts, scene.arena
+    params, cos_a, sin_a, noise, scratch = (
+        setup.params,
+        setup.cos_a,
+        setup.sin_a,
+        setup.noise,
+        setup.scratch,
+    )
+    ranges_out, obs_out = out.ranges, out.obs
     n = cos_a.shape[0]
     x, y, yaw = state[i, S_X], state[i, S_Y], state[i, S_YAW]
     hw, hh = arena[i, 0], arena[i, 1]
@@ -131,77 +125,28 @@ def _sense(
 
 
 @kernel
-def observe_batch(
-    idx,
-    state,
-    circles,
-    boxes,
-    segs,
-    seg_poly,
-    counts,
-    arena,
-    params,
-    cos_a,
-    sin_a,
-    noise,
-    scratch,
-    ranges_out,
-    obs_out,
-):
+def observe_batch(idx, state, scene, setup, out):
     """Observation of the envs listed in ``idx`` (after a reset)."""
     for i in idx:
-        _sense(
-            i,
-            state,
-            circles,
-            boxes,
-            segs,
-            seg_poly,
-            counts,
-            arena,
-            params,
-            cos_a,
-            sin_a,
-            noise,
-            scratch,
-            ranges_out,
-            obs_out,
-        )
+        _sense(i, state, scene, setup, out)
 
 
 @kernel
-def step_batch(
-    active,
-    actions,
-    state,
-    circles,
-    boxes,
-    segs,
-    seg_poly,
-    circ_body,
-    box_body,
-    seg_body,
-    bodies,
-    counts,
-    arena,
-    field,
-    grid,
-    params,
-    weights,
-    cos_a,
-    sin_a,
-    noise,
-    scratch,
-    ranges_out,
-    obs_out,
-    terms_out,
-    reward_out,
-    outcome_out,
-):
+def step_batch(active, actions, state, scene, setup, out):
     """One control period for every env with ``active[i]``: obstacles move, the robot drives
     the exact arc of (v, ω) — checked for contact every half radius along the way — then
-    the LiDAR, the goal test, the reward terms and the outcome. ``field``/``grid`` hold each
-    env's geodesic distance field and its (nx, ny); read only when path_progress weighs."""
+    the LiDAR, the goal test, the reward terms and the outcome. ``scene.field``/``grid`` hold
+    each env's geodesic distance field and its (nx, ny); read only when path_progress weighs."""
+    circles, boxes, segs, seg_poly = scene.circles, scene.boxes, scene.segs, scene.seg_poly
+    circ_body, box_body, seg_body, bodies = (
+        scene.circ_body,
+        scene.box_body,
+        scene.seg_body,
+        scene.bodies,
+    )
+    counts, arena, field, grid = scene.counts, scene.arena, scene.field, scene.grid
+    params, weights = setup.params, setup.weights
+    terms_out, reward_out, outcome_out = out.terms, out.rewards, out.outcomes
     vmin, vmax, wmax, radius, dt = (
         params[P_VMIN],
         params[P_VMAX],
@@ -260,23 +205,7 @@ def step_batch(
         state[i, S_A0], state[i, S_A1] = a0, a1
         state[i, S_PATH] += travelled
         state[i, S_STEPS] += 1.0
-        clear, nearest = _sense(
-            i,
-            state,
-            circles,
-            boxes,
-            segs,
-            seg_poly,
-            counts,
-            arena,
-            params,
-            cos_a,
-            sin_a,
-            noise,
-            scratch,
-            ranges_out,
-            obs_out,
-        )
+        clear, nearest = _sense(i, state, scene, setup, out)
         collided = collided or clear <= radius
         gx, gy = state[i, S_GX], state[i, S_GY]
         d = math.hypot(gx - x, gy - y)

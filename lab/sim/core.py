@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from lab.sim.batch_arrays import Outputs, Scene, Setup
 from lab.sim.batch_kernels import observe_batch, step_batch
 from lab.sim.episodes import choose_start_goal
 from lab.sim.geodesic import CROSSED, MOVE_LENGTH, MOVES, build_field, field_distance, free_mask
@@ -27,6 +28,9 @@ from lab.sim.kernels import (
     S_GY,
     S_PATH,
     S_STEPS,
+    S_X,
+    S_Y,
+    S_YAW,
     STATE_COLS,
     T_PATH,
     wrap,
@@ -132,6 +136,31 @@ class BatchSim:
             self.lidar, self.obs_version, self.goal_range, self.previous_action, diagonal
         )
 
+    def scene(self) -> Scene:
+        """The obstacle and field arrays as the kernels take them (current allocations)."""
+        return Scene(
+            self.circles,
+            self.boxes,
+            self.segs,
+            self.seg_poly,
+            self.circ_body,
+            self.box_body,
+            self.seg_body,
+            self.bodies,
+            self.counts,
+            self.arena,
+            self.field,
+            self.grid,
+        )
+
+    def setup(self) -> Setup:
+        """The shared parameters, this step's noise and the workspace, as the kernels take them."""
+        return Setup(self.params, self.weights, self.cos_a, self.sin_a, self.noise, self.scratch)
+
+    def outputs(self) -> Outputs:
+        """The arrays the kernels write."""
+        return Outputs(self.ranges, self.obs, self.terms, self.rewards, self.outcomes)
+
     def _alloc(self, cap: tuple[int, int, int, int]) -> None:
         """(Re)allocate the padded geometry arrays for capacities (C, O, S, M), keeping rows."""
         b = self.num_envs
@@ -194,21 +223,7 @@ class BatchSim:
             self._begin(i, rng, opts)
         self._draw_noise(idx, rngs)
         observe_batch(
-            np.asarray(idx, dtype=np.int64),
-            self.state,
-            self.circles,
-            self.boxes,
-            self.segs,
-            self.seg_poly,
-            self.counts,
-            self.arena,
-            self.params,
-            self.cos_a,
-            self.sin_a,
-            self.noise,
-            self.scratch,
-            self.ranges,
-            self.obs,
+            np.asarray(idx, dtype=np.int64), self.state, self.scene(), self.setup(), self.outputs()
         )
 
     def _begin(self, i: int, rng: np.random.Generator, options: Mapping[str, Any]) -> None:
@@ -287,34 +302,7 @@ class BatchSim:
         if self.lidar.noise_std > 0:
             idx = np.flatnonzero(active)
             self._draw_noise(idx, [rngs[i] for i in idx])
-        step_batch(
-            active,
-            actions,
-            self.state,
-            self.circles,
-            self.boxes,
-            self.segs,
-            self.seg_poly,
-            self.circ_body,
-            self.box_body,
-            self.seg_body,
-            self.bodies,
-            self.counts,
-            self.arena,
-            self.field,
-            self.grid,
-            self.params,
-            self.weights,
-            self.cos_a,
-            self.sin_a,
-            self.noise,
-            self.scratch,
-            self.ranges,
-            self.obs,
-            self.terms,
-            self.rewards,
-            self.outcomes,
-        )
+        step_batch(active, actions, self.state, self.scene(), self.setup(), self.outputs())
 
     def set_world(self, i: int, world: World) -> None:
         """Replace env i's world mid-episode, keeping the robot and goal where they are (and
@@ -341,7 +329,7 @@ class BatchSim:
         return out
 
     def pose(self, i: int) -> tuple[float, float, float]:
-        return float(self.state[i, 0]), float(self.state[i, 1]), float(self.state[i, 2])
+        return float(self.state[i, S_X]), float(self.state[i, S_Y]), float(self.state[i, S_YAW])
 
     def goal(self, i: int) -> tuple[float, float]:
         return float(self.state[i, S_GX]), float(self.state[i, S_GY])

@@ -11,6 +11,7 @@ import gymnasium as gym
 import numpy as np
 
 from lab.sim.core import OUTCOMES
+from lab.sim.kernels import OUT_COLLISION, OUT_GOAL, OUT_TIMEOUT
 from lab.sim.nav_spec import DEFAULT_SPEC, NavSpec
 from lab.sim.observation import ObservationSpec
 from lab.sim.render import draw_env
@@ -220,8 +221,8 @@ class NavEnv(gym.Env):
         return (
             sim.obs[0].copy(),
             float(sim.rewards[0]),
-            code == 1 or code == 2,
-            code == 3,
+            code in (OUT_GOAL, OUT_COLLISION),
+            code == OUT_TIMEOUT,
             self._info(OUTCOMES[code]),
         )
 
@@ -237,14 +238,13 @@ class NavEnv(gym.Env):
 
     def _info(self, outcome: str | None) -> dict[str, Any]:
         sim = self.sim
-        x, y, yaw, _, _, distance, path, *_ = sim.state[0].tolist()
         return {
             "outcome": outcome,
             "ranges": sim.ranges[0].copy(),
-            "path_length": path,
+            "path_length": sim.path_length(0),
             "shortest_path": float(sim.shortest[0]),
-            "distance_to_goal": distance,
-            "pose": (x, y, yaw),
+            "distance_to_goal": sim.distance_to_goal(0),
+            "pose": sim.pose(0),
             "reward_terms": dict(zip(TERM_NAMES, sim.terms[0].tolist(), strict=True)),
         }
 

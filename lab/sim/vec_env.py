@@ -14,6 +14,7 @@ from gymnasium.vector.utils import batch_space
 
 from lab.sim.core import OUTCOMES
 from lab.sim.env import _OPTION_KEYS, action_space, check_actions, observation_space
+from lab.sim.kernels import OUT_COLLISION, OUT_GOAL, OUT_NONE, OUT_TIMEOUT
 from lab.sim.nav_spec import DEFAULT_SPEC, NavSpec
 from lab.sim.observation import ObservationSpec
 from lab.sim.render import draw_env
@@ -201,10 +202,10 @@ class NavVecEnv(gym.vector.VectorEnv):
         if self.render_mode is not None:
             for i in np.flatnonzero(active).tolist():
                 self._paths[i].append(sim.pose(i)[:2])
-        codes = np.where(active, sim.outcomes, 0).astype(np.int8)
+        codes = np.where(active, sim.outcomes, OUT_NONE).astype(np.int8)
         rewards = np.where(active, sim.rewards, 0.0)
-        terminated = (codes == 1) | (codes == 2)
-        truncated = codes == 3
+        terminated = (codes == OUT_GOAL) | (codes == OUT_COLLISION)
+        truncated = codes == OUT_TIMEOUT
         done = terminated | truncated
         obs = sim.obs.copy()
         infos = self._infos(codes)

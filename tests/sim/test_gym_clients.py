@@ -15,6 +15,7 @@ from gymnasium.vector import AutoresetMode
 
 import lab.sim
 from lab.sim import ENV_ID, NavEnv, NavVecEnv, TimeoutOutcome
+from lab.sim.kernels import P_MAXSTEPS
 
 
 def test_check_env_on_the_made_env_and_with_rendering() -> None:
@@ -59,7 +60,7 @@ def test_make_vec_returns_the_batched_env() -> None:
         ENV_ID, num_envs=64, vectorization_mode="vector_entry_point", world="cluttered"
     )
     assert isinstance(venv.unwrapped, NavVecEnv) and venv.num_envs == 64
-    assert venv.unwrapped.sim.params[11] == 500  # the registered episode limit
+    assert venv.unwrapped.sim.params[P_MAXSTEPS] == 500  # the registered episode limit
     obs, _ = venv.reset(seed=0)
     assert obs.shape == (64, 41)
     single, _ = NavEnv("cluttered").reset(seed=3)

@@ -1,0 +1,52 @@
+"""The arrays a batched kernel call reads and writes, grouped by what they hold.
+
+``step_batch`` and ``observe_batch`` take these NamedTuples (numba compiles a NamedTuple of
+arrays like a struct) instead of two dozen positional arrays whose order every caller had to
+repeat. ``BatchSim`` owns the arrays and hands out fresh tuples of them (`scene`, `setup`,
+`outputs`), so an array it reallocates is the one the next call sees. Column layouts: the
+``S_*``, ``P_*`` and ``T_*`` constants of ``kernels.py`` and the rows of ``geometry.py``.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+
+class Scene(NamedTuple):
+    """Every env's obstacles, padded to the batch's capacities, and its geodesic field."""
+
+    circles: np.ndarray  # [B, C, 3] x, y, r
+    boxes: np.ndarray  # [B, O, 6] cx, cy, cos yaw, sin yaw, half width, half height
+    segs: np.ndarray  # [B, S, 4] x1, y1, x2, y2
+    seg_poly: np.ndarray  # [B, S] the polygon a segment bounds (-1: a bare wall)
+    circ_body: np.ndarray  # [B, C] the moving body a shape belongs to (-1: static)
+    box_body: np.ndarray  # [B, O]
+    seg_body: np.ndarray  # [B, S]
+    bodies: np.ndarray  # [B, M, 7] centre, velocity, bounding radius, half extents
+    counts: np.ndarray  # [B, 4] circles, boxes, segments, bodies in use
+    arena: np.ndarray  # [B, 2] half width, half height
+    field: np.ndarray  # [B, ny, nx] geodesic distance to the goal (read when it weighs)
+    grid: np.ndarray  # [B, 2] each field's (nx, ny)
+
+
+class Setup(NamedTuple):
+    """What every env of the batch shares, this step's LiDAR noise, and workspace."""
+
+    params: np.ndarray  # [P_*] robot, LiDAR and episode parameters
+    weights: np.ndarray  # [T_*] reward weights
+    cos_a: np.ndarray  # [n] cos of each beam's angle in the robot frame
+    sin_a: np.ndarray  # [n]
+    noise: np.ndarray  # [B, n] range noise added to hits
+    scratch: np.ndarray  # [3, n] ray directions and hit distances of one cast
+
+
+class Outputs(NamedTuple):
+    """What a call writes for each env it touches."""
+
+    ranges: np.ndarray  # [B, n] float32, metres
+    obs: np.ndarray  # [B, n + 5] (n + 3 without the previous action) float32
+    terms: np.ndarray  # [B, T] reward terms
+    rewards: np.ndarray  # [B]
+    outcomes: np.ndarray  # [B] int8, OUT_* codes
