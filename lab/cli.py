@@ -5,8 +5,8 @@ Each subcommand is a pair of functions: ``_add_<name>(subparsers)`` declares its
 bad flags) are raised as ``ValueError``/``FileNotFoundError`` by the engine and printed as one
 clear line with exit code 2, never as a bare traceback; so is any other ``OSError`` (a full disk
 during training: the run's status says "failed", the message says why). The engine names a bad
-argument by its parameter (``lab.server.errors.ParameterError``); `flag_of` turns that name into
-the flag the user typed.
+argument by its parameter (``lab.server.errors.ParameterError``); ``lab.cli_errors`` turns that
+name into the flag the user typed.
 
 `lab train` and `lab tune` treat SIGTERM (``kill``, a scheduler's stop) like Ctrl-C
 (:mod:`lab.server.signals`): the run is marked "interrupted" with its metric files flushed (a
@@ -23,6 +23,8 @@ import math
 import signal
 import sys
 from collections.abc import Callable, Sequence
+
+from lab.cli_errors import user_message
 
 POLICY_HELP = "checkpoint .pt, run folder or id (its best), or shipped policy name (lab policies)"
 
@@ -367,24 +369,6 @@ COMMANDS: dict[str, tuple[Callable, Callable]] = {
 }
 
 
-# Engine parameters whose flag is not "--" + the name with "-" for "_".
-FLAG_OF_PARAMETER = {"worlds": "--world"}
-
-
-def flag_of(parameter: str) -> str:
-    """The flag that sets engine parameter ``parameter`` (``num_envs`` -> ``--num-envs``)."""
-    return FLAG_OF_PARAMETER.get(parameter, "--" + parameter.replace("_", "-"))
-
-
-def _user_message(err: Exception) -> str:
-    """The error as a CLI user reads it: a bad engine parameter named by its flag."""
-    from lab.server.errors import ParameterError  # loaded already: the engine raised ``err``
-
-    if isinstance(err, ParameterError):
-        return f"{flag_of(err.parameter)}: {err.problem}"
-    return str(err)
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lab", description=__doc__.splitlines()[0])
     parser.add_argument("-v", "--verbose", action="store_true", help="log at DEBUG level")
@@ -404,7 +388,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return run(args)
     except (ValueError, OSError) as err:  # OSError: a missing file, a full disk, a refused port
-        print(f"lab {args.command}: error: {_user_message(err)}", file=sys.stderr)
+        print(f"lab {args.command}: error: {user_message(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as stop:
         from lab.server.signals import Terminated

@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 import lab.server
-from lab.cli import build_parser, flag_of, main
+from lab.cli import build_parser, main
+from lab.cli_errors import flag_of
 from lab.server import evaluate
 from lab.server.errors import ParameterError
 from lab.server.runs import create_runs
