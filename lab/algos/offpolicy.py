@@ -19,6 +19,7 @@ from torch import nn
 
 from lab.algos.base import Agent, Callback, LoopStep, make_adam, seeded_build, target_copy
 from lab.algos.buffers import Batch, ReplayBuffer
+from lab.algos.components import DeterministicActorNet, check_components
 from lab.algos.hparams import hparam
 from lab.algos.networks import CriticEnsemble
 from lab.algos.precision import add_bf16_copies, bf16_compute
@@ -47,9 +48,11 @@ class OffPolicyConfig:
 
 class OffPolicyAgent(Agent):
     """Base for replay-buffer agents. ``actor``, ``critic`` and ``buffer`` may be passed in;
-    otherwise they are built from the config, seeded by ``seed``. Target networks are copies."""
+    otherwise they are built from the config, seeded by ``seed``. Target networks are copies.
+    Either way actor and critic are checked against their protocols (lab.algos.components)."""
 
     n_critics: int = 2
+    actor_protocol: type = DeterministicActorNet  # what a passed-in actor must provide
 
     def __init__(
         self,
@@ -68,6 +71,9 @@ class OffPolicyAgent(Agent):
         self.actor = actor or seeded_build(seed, self._make_actor)
         self.critic = critic or seeded_build(
             seed + 1, lambda: CriticEnsemble(self.obs_dim, self.act_dim, cfg.hidden, self.n_critics)
+        )
+        check_components(
+            self.actor, self.critic, self.actor_protocol, self.obs_dim, self.act_dim, self.n_critics
         )
         if cfg.bf16:
             add_bf16_copies(self.actor)

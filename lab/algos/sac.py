@@ -11,6 +11,7 @@ from torch import nn
 
 from lab.algos.base import frozen, make_adam, soft_update
 from lab.algos.buffers import Batch
+from lab.algos.components import GaussianActorNet
 from lab.algos.hparams import hparam
 from lab.algos.networks import SquashedGaussianActor
 from lab.algos.offpolicy import OffPolicyAgent, OffPolicyConfig
@@ -41,6 +42,7 @@ class SAC(OffPolicyAgent):
 
     name = "sac"
     Config = SACConfig
+    actor_protocol = GaussianActorNet
     n_critics = 2
 
     def __init__(
