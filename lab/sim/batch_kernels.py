@@ -138,12 +138,6 @@ def step_batch(active, actions, state, scene, setup, out):
     the LiDAR, the goal test, the reward terms and the outcome. ``scene.field``/``grid`` hold
     each env's geodesic distance field and its (nx, ny); read only when path_progress weighs."""
     circles, boxes, segs, seg_poly = scene.circles, scene.boxes, scene.segs, scene.seg_poly
-    circ_body, box_body, seg_body, bodies = (
-        scene.circ_body,
-        scene.box_body,
-        scene.seg_body,
-        scene.bodies,
-    )
     counts, arena, field, grid = scene.counts, scene.arena, scene.field, scene.grid
     params, weights = setup.params, setup.weights
     terms_out, reward_out, outcome_out = out.terms, out.rewards, out.outcomes
@@ -165,22 +159,7 @@ def step_batch(active, actions, state, scene, setup, out):
         hw, hh = arena[i, 0], arena[i, 1]
         nc, nb, ns, nm = counts[i, 0], counts[i, 1], counts[i, 2], counts[i, 3]
         if nm > 0:
-            move_bodies(
-                circles[i],
-                circ_body[i],
-                nc,
-                boxes[i],
-                box_body[i],
-                nb,
-                segs[i],
-                seg_body[i],
-                ns,
-                bodies[i],
-                nm,
-                hw,
-                hh,
-                dt,
-            )
+            move_bodies(scene, i, dt)
         x0, y0, yaw0 = state[i, S_X], state[i, S_Y], state[i, S_YAW]
         n_sub = max(1, int(math.ceil(abs(v) * dt / (0.5 * radius))))  # noqa: RUF046 (numba: float)
         collided = False

@@ -15,11 +15,17 @@ from lab.sim.jit import kernel
 
 
 @kernel
-def _contact(
-    px, py, rb, m, circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm
-):
-    """Deepest overlap of body m's bounding circle at (px, py) with any other shape:
+def _contact(scene, i, m, px, py, rb):
+    """Deepest overlap of env i's body m's bounding circle at (px, py) with any other shape:
     (overlap depth > 0 if touching, unit normal pointing towards the body)."""
+    circles, circ_body, boxes, box_body = (
+        scene.circles[i],
+        scene.circ_body[i],
+        scene.boxes[i],
+        scene.box_body[i],
+    )
+    segs, seg_body, bodies = scene.segs[i], scene.seg_body[i], scene.bodies[i]
+    nc, nb, ns, nm = scene.counts[i, 0], scene.counts[i, 1], scene.counts[i, 2], scene.counts[i, 3]
     depth, nx, ny = 0.0, 0.0, 0.0
     for j in range(nc):
         if circ_body[j] < 0:
@@ -59,14 +65,21 @@ def _contact(
 
 
 @kernel
-def move_bodies(
-    circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm, hw, hh, dt
-):
-    """Advance moving obstacles: reflect off walls (exact extents) and off other shapes
-    (bounding circle vs exact shape); a blocked body stays put and bounces — reflected off the
-    contact normal when it was heading into it, else turned back, so it never retries the same
-    blocked move. A body that starts in contact may leave it (moves that reduce its overlap
-    are allowed)."""
+def move_bodies(scene, i, dt):
+    """Advance env i's moving obstacles (``scene``: a ``batch_arrays.Scene``) by ``dt``:
+    reflect off walls (exact extents) and off other shapes (bounding circle vs exact shape);
+    a blocked body stays put and bounces — reflected off the contact normal when it was
+    heading into it, else turned back, so it never retries the same blocked move. A body that
+    starts in contact may leave it (moves that reduce its overlap are allowed)."""
+    circles, circ_body, boxes, box_body = (
+        scene.circles[i],
+        scene.circ_body[i],
+        scene.boxes[i],
+        scene.box_body[i],
+    )
+    segs, seg_body, bodies = scene.segs[i], scene.seg_body[i], scene.bodies[i]
+    nc, nb, ns, nm = scene.counts[i, 0], scene.counts[i, 1], scene.counts[i, 2], scene.counts[i, 3]
+    hw, hh = scene.arena[i, 0], scene.arena[i, 1]
     for m in range(nm):
         ox, oy, vx, vy = bodies[m, 0], bodies[m, 1], bodies[m, 2], bodies[m, 3]
         rb, ex, ey = bodies[m, 4], bodies[m, 5], bodies[m, 6]
@@ -79,16 +92,11 @@ def move_bodies(
             y, vy = max(2.0 * (hh - ey) - y, -hh + ey), -abs(vy)
         elif y - ey < -hh:
             y, vy = min(2.0 * (-hh + ey) - y, hh - ey), abs(vy)
-        depth, nx, ny = _contact(
-            x, y, rb, m, circles, circ_body, nc, boxes, box_body, nb, segs, seg_body, ns, bodies, nm
-        )
+        depth, nx, ny = _contact(scene, i, m, x, y, rb)
         if depth > 0.0:
             # A body placed in contact (the editor allows it) may move out of it: only a
             # move that leaves it no less deep than where it was is blocked.
-            before = _contact(
-                ox, oy, rb, m, circles, circ_body, nc, boxes, box_body, nb, segs, seg_body,
-                ns, bodies, nm,
-            )[0]  # fmt: skip
+            before = _contact(scene, i, m, ox, oy, rb)[0]
             if depth < before:
                 depth = 0.0
         if depth > 0.0:
