@@ -8,7 +8,7 @@ Gymnasium autoreset handling (via :class:`~lab.algos.loop.EnvLoop`), counters an
 from __future__ import annotations
 
 from abc import abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -19,6 +19,8 @@ from torch import nn
 
 from lab.algos.base import Agent, Callback, LoopStep, make_adam, seeded_build, target_copy
 from lab.algos.buffers import Batch, ReplayBuffer
+from lab.algos.components import DeterministicActorNet, check_components
+from lab.algos.hparams import hparam
 from lab.algos.loop import Transition
 from lab.algos.networks import CriticEnsemble
 from lab.algos.nstep import NStepWindow
@@ -36,23 +38,25 @@ class OffPolicyConfig:
     optimiser and checkpoints stay float32) — faster on CPUs with AMX. ``n_step`` > 1 learns
     from n-step returns (:mod:`lab.algos.nstep`; 1 is the papers' one-step target)."""
 
-    hidden: tuple[int, ...] = (256, 256)
-    learning_rate: float = 3e-4
-    buffer_size: int = 1_000_000
-    batch_size: int = 256
-    gamma: float = 0.99
-    tau: float = 0.005
-    learning_starts: int = 10_000
-    gradient_steps: int = 1
+    hidden: tuple[int, ...] = hparam((256, 256), gt=0)  # units per hidden layer
+    learning_rate: float = hparam(3e-4, gt=0)
+    buffer_size: int = hparam(1_000_000, gt=0)
+    batch_size: int = hparam(256, gt=0)
+    gamma: float = hparam(0.99, gt=0, le=1)
+    tau: float = hparam(0.005, gt=0, le=1)  # 1: targets are copies
+    learning_starts: int = hparam(10_000, ge=0)  # 0: no random warm-up
+    gradient_steps: int = hparam(1, gt=0)
     bf16: bool = False
-    n_step: int = field(default=1, metadata={"bounds": (1, 100)})
+    n_step: int = hparam(1, ge=1, le=100)  # 1: the papers' one-step target
 
 
 class OffPolicyAgent(Agent):
     """Base for replay-buffer agents. ``actor``, ``critic`` and ``buffer`` may be passed in;
-    otherwise they are built from the config, seeded by ``seed``. Target networks are copies."""
+    otherwise they are built from the config, seeded by ``seed``. Target networks are copies.
+    Either way actor and critic are checked against their protocols (lab.algos.components)."""
 
     n_critics: int = 2
+    actor_protocol: type = DeterministicActorNet  # what a passed-in actor must provide
 
     def __init__(
         self,
@@ -71,6 +75,9 @@ class OffPolicyAgent(Agent):
         self.actor = actor or seeded_build(seed, self._make_actor)
         self.critic = critic or seeded_build(
             seed + 1, lambda: CriticEnsemble(self.obs_dim, self.act_dim, cfg.hidden, self.n_critics)
+        )
+        check_components(
+            self.actor, self.critic, self.actor_protocol, self.obs_dim, self.act_dim, self.n_critics
         )
         if cfg.bf16:
             add_bf16_copies(self.actor)

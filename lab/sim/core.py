@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from lab.sim.batch_arrays import Outputs, Scene, Setup
 from lab.sim.batch_kernels import observe_batch, step_batch
 from lab.sim.episodes import choose_start_goal
 from lab.sim.geodesic import CROSSED, MOVE_LENGTH, MOVES, build_field, field_distance, free_mask
@@ -28,35 +28,23 @@ from lab.sim.kernels import (
     S_GY,
     S_PATH,
     S_STEPS,
+    S_X,
+    S_Y,
+    S_YAW,
     STATE_COLS,
     T_PATH,
+    wrap,
 )
 from lab.sim.lidar import LidarSpec
 from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec, check_obs_settings
 from lab.sim.planning import shortest_path_length
 from lab.sim.rewards import TERM_NAMES, RewardSpec
-from lab.sim.robot import RobotSpec, wrap_angle
+from lab.sim.robot import RobotSpec
 from lab.sim.shapes import Obstacle, Point, Pose, WorldError, translated
 from lab.sim.world import World
 
 OUTCOMES = (None, "goal", "collision", "timeout")
 _LAYOUT_TRIES = 20
-
-
-def resolve_world(world: str | Path | Mapping[str, Any] | World) -> World:
-    """A World from a preset name, a JSON file path, a version-1 dict or a World."""
-    if isinstance(world, World):
-        return world
-    if isinstance(world, Mapping):
-        return World.from_dict(dict(world))
-    if isinstance(world, str) and world in World.presets():
-        return World.preset(world)
-    if isinstance(world, str | Path):
-        return World.from_json(Path(world))
-    raise WorldError(
-        f"world: must be a preset name {World.presets()}, a path, a dict or a "
-        f"World, got {type(world).__name__}"
-    )
 
 
 class BatchSim:
@@ -148,6 +136,31 @@ class BatchSim:
             self.lidar, self.obs_version, self.goal_range, self.previous_action, diagonal
         )
 
+    def scene(self) -> Scene:
+        """The obstacle and field arrays as the kernels take them (current allocations)."""
+        return Scene(
+            self.circles,
+            self.boxes,
+            self.segs,
+            self.seg_poly,
+            self.circ_body,
+            self.box_body,
+            self.seg_body,
+            self.bodies,
+            self.counts,
+            self.arena,
+            self.field,
+            self.grid,
+        )
+
+    def setup(self) -> Setup:
+        """The shared parameters, this step's noise and the workspace, as the kernels take them."""
+        return Setup(self.params, self.weights, self.cos_a, self.sin_a, self.noise, self.scratch)
+
+    def outputs(self) -> Outputs:
+        """The arrays the kernels write."""
+        return Outputs(self.ranges, self.obs, self.terms, self.rewards, self.outcomes)
+
     def _alloc(self, cap: tuple[int, int, int, int]) -> None:
         """(Re)allocate the padded geometry arrays for capacities (C, O, S, M), keeping rows."""
         b = self.num_envs
@@ -210,27 +223,13 @@ class BatchSim:
             self._begin(i, rng, opts)
         self._draw_noise(idx, rngs)
         observe_batch(
-            np.asarray(idx, dtype=np.int64),
-            self.state,
-            self.circles,
-            self.boxes,
-            self.segs,
-            self.seg_poly,
-            self.counts,
-            self.arena,
-            self.params,
-            self.cos_a,
-            self.sin_a,
-            self.noise,
-            self.scratch,
-            self.ranges,
-            self.obs,
+            np.asarray(idx, dtype=np.int64), self.state, self.scene(), self.setup(), self.outputs()
         )
 
     def _begin(self, i: int, rng: np.random.Generator, options: Mapping[str, Any]) -> None:
         """Env i's world (procedural ones regenerated), start, goal and shortest path."""
         if options.get("world") is not None:
-            self.worlds[i] = resolve_world(options["world"])
+            self.worlds[i] = World.resolve(options["world"])
         world = self.worlds[i]
         if world is None:
             raise WorldError("world: no world given")
@@ -258,7 +257,7 @@ class BatchSim:
         self.load_world(i, episode_world)
         row = self.state[i]
         row[:] = 0.0
-        row[:3] = start.x, start.y, wrap_angle(start.yaw)
+        row[:3] = start.x, start.y, wrap(start.yaw)
         row[S_GX], row[S_GY] = goal.x, goal.y
         row[S_DPREV] = math.hypot(goal.x - start.x, goal.y - start.y)
         self.shortest[i] = length
@@ -303,34 +302,7 @@ class BatchSim:
         if self.lidar.noise_std > 0:
             idx = np.flatnonzero(active)
             self._draw_noise(idx, [rngs[i] for i in idx])
-        step_batch(
-            active,
-            actions,
-            self.state,
-            self.circles,
-            self.boxes,
-            self.segs,
-            self.seg_poly,
-            self.circ_body,
-            self.box_body,
-            self.seg_body,
-            self.bodies,
-            self.counts,
-            self.arena,
-            self.field,
-            self.grid,
-            self.params,
-            self.weights,
-            self.cos_a,
-            self.sin_a,
-            self.noise,
-            self.scratch,
-            self.ranges,
-            self.obs,
-            self.terms,
-            self.rewards,
-            self.outcomes,
-        )
+        step_batch(active, actions, self.state, self.scene(), self.setup(), self.outputs())
 
     def set_world(self, i: int, world: World) -> None:
         """Replace env i's world mid-episode, keeping the robot and goal where they are (and
@@ -357,7 +329,7 @@ class BatchSim:
         return out
 
     def pose(self, i: int) -> tuple[float, float, float]:
-        return float(self.state[i, 0]), float(self.state[i, 1]), float(self.state[i, 2])
+        return float(self.state[i, S_X]), float(self.state[i, S_Y]), float(self.state[i, S_YAW])
 
     def goal(self, i: int) -> tuple[float, float]:
         return float(self.state[i, S_GX]), float(self.state[i, S_GY])

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -13,9 +12,11 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 from gymnasium.vector.utils import batch_space
 
-from lab.sim.core import OUTCOMES, resolve_world
-from lab.sim.env import _OPTION_KEYS, action_space, build_sim, check_actions, observation_space
-from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec
+from lab.sim.core import OUTCOMES
+from lab.sim.env import _OPTION_KEYS, action_space, check_actions, observation_space
+from lab.sim.kernels import OUT_COLLISION, OUT_GOAL, OUT_NONE, OUT_TIMEOUT
+from lab.sim.nav_spec import DEFAULT_SPEC, NavSpec
+from lab.sim.observation import ObservationSpec
 from lab.sim.render import draw_env
 from lab.sim.rewards import TERM_NAMES
 from lab.sim.robot import RobotSpec
@@ -66,20 +67,20 @@ class NavVecEnv(gym.vector.VectorEnv):
         worlds: WorldLike | Sequence[WorldLike] | None = None,
         seed: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-        robot: str | RobotSpec = "burger",
-        lidar_beams: int = 36,
-        lidar_fov: float = 2.0 * math.pi,
-        lidar_range: tuple[float, float] = (0.12, 3.5),
-        lidar_noise_std: float = 0.0,
-        reward: str | Mapping[str, float] = "default",
-        max_episode_steps: int | None = 500,
-        dt: float = 0.1,
-        goal_radius: float = 0.3,
-        allow_reverse: bool = False,
+        robot: str | RobotSpec = DEFAULT_SPEC.robot,
+        lidar_beams: int = DEFAULT_SPEC.lidar_beams,
+        lidar_fov: float = DEFAULT_SPEC.lidar_fov,
+        lidar_range: tuple[float, float] = DEFAULT_SPEC.lidar_range,
+        lidar_noise_std: float = DEFAULT_SPEC.lidar_noise_std,
+        reward: str | Mapping[str, float] = DEFAULT_SPEC.reward,
+        max_episode_steps: int | None = DEFAULT_SPEC.max_episode_steps,
+        dt: float = DEFAULT_SPEC.dt,
+        goal_radius: float = DEFAULT_SPEC.goal_radius,
+        allow_reverse: bool = DEFAULT_SPEC.allow_reverse,
         shortest_path: bool = True,
-        previous_action: bool = True,
-        obs_version: int = OBS_VERSION,
-        goal_range: float = GOAL_RANGE,
+        previous_action: bool = DEFAULT_SPEC.previous_action,
+        obs_version: int = DEFAULT_SPEC.obs_version,
+        goal_range: float = DEFAULT_SPEC.goal_range,
         render_mode: str | None = None,
         world: WorldLike | None = None,
     ) -> None:
@@ -87,32 +88,31 @@ class NavVecEnv(gym.vector.VectorEnv):
             raise ValueError(f"num_envs: must be a positive integer, got {num_envs!r}")
         self.autoreset_mode = parse_autoreset_mode(autoreset_mode)
         self.num_envs = num_envs
-        self.sim = build_sim(
-            num_envs,
-            robot,
-            lidar_beams,
-            lidar_fov,
-            lidar_range,
-            lidar_noise_std,
-            reward,
-            max_episode_steps,
-            dt,
-            goal_radius,
-            allow_reverse,
-            shortest_path,
-            previous_action,
-            obs_version,
-            goal_range,
+        self.nav_spec = NavSpec(
+            robot=robot,
+            allow_reverse=allow_reverse,
+            lidar_beams=lidar_beams,
+            lidar_fov=lidar_fov,
+            lidar_range=lidar_range,
+            lidar_noise_std=lidar_noise_std,
+            reward=reward,
+            max_episode_steps=max_episode_steps,
+            dt=dt,
+            goal_radius=goal_radius,
+            previous_action=previous_action,
+            obs_version=obs_version,
+            goal_range=goal_range,
         )
+        self.sim = self.nav_spec.build_sim(num_envs, shortest_path)
         if world is not None and worlds is not None:
             raise ValueError("world: give either world (NavEnv's name) or worlds, not both")
         worlds = world if world is not None else worlds if worlds is not None else "cluttered"
         if isinstance(worlds, Sequence) and not isinstance(worlds, str):
             if len(worlds) != num_envs:
                 raise ValueError(f"worlds: got {len(worlds)} worlds for num_envs={num_envs}")
-            resolved = [resolve_world(w) for w in worlds]
+            resolved = [World.resolve(w) for w in worlds]
         else:
-            resolved = [resolve_world(worlds)] * num_envs
+            resolved = [World.resolve(worlds)] * num_envs
         self.sim.worlds[:] = resolved
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: must be None or 'rgb_array', got {render_mode!r}")
@@ -202,10 +202,10 @@ class NavVecEnv(gym.vector.VectorEnv):
         if self.render_mode is not None:
             for i in np.flatnonzero(active).tolist():
                 self._paths[i].append(sim.pose(i)[:2])
-        codes = np.where(active, sim.outcomes, 0).astype(np.int8)
+        codes = np.where(active, sim.outcomes, OUT_NONE).astype(np.int8)
         rewards = np.where(active, sim.rewards, 0.0)
-        terminated = (codes == 1) | (codes == 2)
-        truncated = codes == 3
+        terminated = (codes == OUT_GOAL) | (codes == OUT_COLLISION)
+        truncated = codes == OUT_TIMEOUT
         done = terminated | truncated
         obs = sim.obs.copy()
         infos = self._infos(codes)
@@ -285,7 +285,7 @@ class NavVecEnv(gym.vector.VectorEnv):
 
     def set_world(self, i: int, world: WorldLike) -> None:
         """Swap env i's world between steps, keeping its robot and goal where they are."""
-        self.sim.set_world(i, resolve_world(world))
+        self.sim.set_world(i, World.resolve(world))
 
 
 def parse_autoreset_mode(mode: AutoresetMode | str) -> AutoresetMode:
