@@ -2,11 +2,12 @@
 
 ``NavEnv`` is registered as ``lab/MaplessNav-v0`` (``gymnasium.make``) and ``NavVecEnv`` as its
 vector entry point (``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``). The
-registered episode limit, 500 steps, is the env's own ``max_episode_steps`` (truncations report
-``info["outcome"] == "timeout"``); the spec's TimeLimit of the same length only makes it visible
-to tools that read ``env.spec.max_episode_steps``. A shorter limit of your own (``gymnasium.make``'s
-``max_episode_steps``, a ``TimeLimit``) is a wrapper the env cannot see: wrap ``TimeoutOutcome``
-around it to have its truncations reported as "timeout" too.
+registered episode limit, 500 steps, is the env's own ``max_episode_steps``; the spec's TimeLimit
+of the same length makes it visible to tools that read ``env.spec.max_episode_steps``. Every
+truncation reports ``info["outcome"] == "timeout"``: the env's own limit, ``gymnasium.make``'s
+``max_episode_steps`` and a ``gymnasium.wrappers.TimeLimit`` of your own around the env or its
+wrappers (the env sees it coming, ``lab.sim.time_limit``). For other wrappers that truncate, wrap
+``TimeoutOutcome`` outside them.
 """
 
 from gymnasium.envs.registration import register, registry

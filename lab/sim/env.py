@@ -16,6 +16,7 @@ from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec
 from lab.sim.render import draw_env
 from lab.sim.rewards import TERM_NAMES, RewardSpec
 from lab.sim.robot import RobotSpec, resolve_robot
+from lab.sim.time_limit import time_limit_truncates
 from lab.sim.world import World
 
 _OPTION_KEYS = {"start", "goal", "world"}
@@ -124,7 +125,9 @@ class NavEnv(gym.Env):
     ## Episode end
     ``terminated`` when the robot is within ``goal_radius`` of the goal or its footprint
     touches an obstacle or wall (exact geometry, the same shapes the rays see; a collision
-    wins over reaching the goal); ``truncated`` after ``max_episode_steps``. Contact is checked
+    wins over reaching the goal); ``truncated`` after ``max_episode_steps``, or when a
+    ``gymnasium.wrappers.TimeLimit`` around the env (yours, ``gymnasium.make``'s) truncates:
+    every such step reports ``info["outcome"] = "timeout"`` (lab.sim.time_limit). Contact is checked
     at the end of each step and every half robot radius along the arc, so a long ``dt`` cannot
     tunnel through a thin wall. Moving obstacles do not dodge the robot: being hit is a
     collision too.
@@ -260,6 +263,8 @@ class NavEnv(gym.Env):
         if self.render_mode is not None:
             self._path.append(self.pose[:2])
         code = int(sim.outcomes[0])
+        if code == 0 and time_limit_truncates(self):
+            code = 3  # a TimeLimit around the env ends the episode now: a timeout
         return (
             sim.obs[0].copy(),
             float(sim.rewards[0]),
@@ -306,8 +311,9 @@ def check_actions(action: Any, shape: tuple[int, ...]) -> np.ndarray:
 
 class TimeoutOutcome(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Reports ``info["outcome"] = "timeout"`` for any truncation that the env itself did not
-    explain: put it outside your own ``TimeLimit`` (or any wrapper that truncates), which the
-    env cannot see. Records its (no) arguments, so a spec that lists it can be remade."""
+    explain. A ``TimeLimit``'s truncations need no wrapper (the env foresees them,
+    lab.sim.time_limit); put this one outside any other wrapper that truncates. Records its
+    (no) arguments, so a spec that lists it can be remade."""
 
     def __init__(self, env: gym.Env) -> None:
         gym.utils.RecordConstructorArgs.__init__(self)

@@ -40,10 +40,9 @@ def test_make_with_the_documented_kwargs(tmp_path) -> None:
             lidar_beams=24,
             lidar_noise_std=0.0,
             reward={"goal": 1.0, "collision": -1.0},
-            max_episode_steps=5,  # gymnasium's TimeLimit, outside the env
+            max_episode_steps=5,  # gymnasium's TimeLimit, outside the env: reports "timeout"
             dt=0.1,
         )
-        env = lab.sim.TimeoutOutcome(env)  # reports that TimeLimit's truncations
         obs, info = env.reset(seed=3)
         assert obs.shape == (29,) and env.unwrapped.beam_angles.shape == (24,)
         for _ in range(5):

@@ -46,12 +46,84 @@ def test_the_registered_limit_truncates_as_a_timeout() -> None:
     assert (steps, truncated, info["outcome"]) == (500, True, "timeout")
 
 
-def test_a_users_own_time_limit_reports_timeout_through_timeout_outcome() -> None:
-    env = TimeoutOutcome(gym.wrappers.TimeLimit(gym.make(ENV_ID, world="empty"), 7))
+SPIN = np.array([-1.0, 1.0], np.float32)  # v = 0, full turn: spins in place, never ends itself
+PLACES = {"start": {"x": 0, "y": 0, "yaw": 0}, "goal": {"x": 1, "y": 1}}
+TimeLimit = gym.wrappers.TimeLimit
+
+
+@pytest.mark.parametrize(
+    "wrap",
+    [
+        lambda: TimeLimit(NavEnv("empty"), 7),  # around the bare env
+        lambda: TimeLimit(gym.make(ENV_ID, world="empty"), 7),  # around make's wrappers
+        lambda: gym.make(ENV_ID, world="empty", max_episode_steps=7),  # make's own TimeLimit
+        lambda: TimeLimit(TimeLimit(NavEnv("empty"), 30), 7),  # the shorter of two
+        lambda: TimeLimit(TimeoutOutcome(NavEnv("empty")), 7),  # around the project's wrapper
+        lambda: TimeoutOutcome(TimeLimit(gym.make(ENV_ID, world="empty"), 7)),
+        lambda: gym.wrappers.RecordEpisodeStatistics(TimeLimit(NavEnv("empty"), 7)),
+    ],
+    ids=["bare", "made", "make-limit", "nested", "outside-ours", "inside-ours", "under-stats"],
+)
+def test_a_users_own_time_limit_truncates_as_a_timeout(wrap) -> None:
+    env = wrap()
+    for episode in range(2):  # the wrapper's counter restarts with each reset
+        env.reset(seed=episode, options=PLACES)
+        steps = [env.step(SPIN) for _ in range(7)]
+        assert [s[4]["outcome"] for s in steps] == [None] * 6 + ["timeout"]
+        assert [s[3] for s in steps] == [False] * 6 + [True]
+        assert not any(s[2] for s in steps)
+
+
+def test_the_time_limit_must_be_the_caller() -> None:
+    """A step that bypasses the TimeLimit (env.unwrapped.step) is not its truncation."""
+    env = TimeLimit(NavEnv("empty"), 3)
+    env.reset(seed=0, options=PLACES)
+    env.step(SPIN)
+    env.step(SPIN)  # the limit would truncate the next step taken through it
+    _, _, _, truncated, info = env.unwrapped.step(SPIN)
+    assert (truncated, info["outcome"]) == (False, None)
+    assert env.step(SPIN)[4]["outcome"] == "timeout"
+
+
+def test_reaching_the_goal_on_the_limits_last_step_is_a_goal() -> None:
+    forward = np.array([1.0, 0.0], np.float32)
+    places = {"start": {"x": 0, "y": 0, "yaw": 0}, "goal": {"x": 1, "y": 0}}
+    env = NavEnv("empty")
+    env.reset(seed=0, options=places)
+    steps = 1
+    while not env.step(forward)[2]:
+        steps += 1
+    limited = TimeLimit(NavEnv("empty"), steps)
+    limited.reset(seed=0, options=places)
+    for _ in range(steps - 1):
+        assert limited.step(forward)[4]["outcome"] is None
+    _, _, terminated, truncated, info = limited.step(forward)
+    assert (terminated, truncated, info["outcome"]) == (True, True, "goal")
+
+
+def test_a_users_time_limit_wrapped_around_timeout_outcome_re_makes_from_its_spec() -> None:
+    env = TimeoutOutcome(TimeLimit(gym.make(ENV_ID, world="empty"), 7))
     assert gym.make(env.spec).spec == env.spec  # the wrapper records its arguments
-    env.reset(seed=0, options={"start": {"x": 0, "y": 0, "yaw": 0}, "goal": {"x": 1, "y": 1}})
-    outcomes = [env.step(np.array([-1.0, 1.0], np.float32))[4]["outcome"] for _ in range(7)]
-    assert outcomes == [None] * 6 + ["timeout"]
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"vectorization_mode": "sync", "max_episode_steps": 7},  # make's TimeLimit in each env
+        {"vectorization_mode": "sync", "wrappers": [lambda e: TimeLimit(e, 7)]},
+        {"vectorization_mode": "vector_entry_point", "max_episode_steps": 7},  # NavVecEnv's own
+    ],
+    ids=["sync-make-limit", "sync-own-limit", "batched"],
+)
+def test_make_vec_truncations_are_timeouts(kwargs) -> None:
+    venv = gym.make_vec(ENV_ID, num_envs=2, world="empty", **kwargs)
+    venv.reset(seed=0, options=PLACES)
+    for _ in range(6):
+        _, _, _, truncated, infos = venv.step(np.stack([SPIN, SPIN]))
+        assert not truncated.any()
+    _, _, terminated, truncated, infos = venv.step(np.stack([SPIN, SPIN]))
+    assert truncated.all() and not terminated.any()
+    assert list(infos["outcome"]) == ["timeout", "timeout"]
 
 
 def test_make_vec_returns_the_batched_env() -> None:
@@ -94,12 +166,31 @@ def test_non_finite_actions_are_refused(bad) -> None:
         ("NextStep", AutoresetMode.NEXT_STEP),
         ("same_step", AutoresetMode.SAME_STEP),
         ("sameStep", AutoresetMode.SAME_STEP),
+        ("Same_Step", AutoresetMode.SAME_STEP),
+        ("SameStep", AutoresetMode.SAME_STEP),
         ("disabled", AutoresetMode.DISABLED),
         (AutoresetMode.SAME_STEP, AutoresetMode.SAME_STEP),
     ],
 )
 def test_autoreset_mode_accepts_values_and_names_in_any_case(given, mode) -> None:
     assert NavVecEnv(1, "empty", autoreset_mode=given).autoreset_mode is mode
+
+
+@pytest.mark.parametrize("given", ["same_step", "Same_Step", AutoresetMode.SAME_STEP])
+def test_make_vec_passes_the_autoreset_mode_on(given) -> None:
+    venv = gym.make_vec(
+        ENV_ID,
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        autoreset_mode=given,
+        max_episode_steps=3,
+    )
+    assert venv.metadata["autoreset_mode"] is AutoresetMode.SAME_STEP
+    venv.reset(seed=0, options=PLACES)
+    for _ in range(3):
+        _, _, _, truncated, infos = venv.step(np.stack([SPIN, SPIN]))
+    assert truncated.all() and list(infos["outcome"]) == ["timeout"] * 2
+    assert "final_obs" in infos  # SAME_STEP: the episode's end and the next start at once
 
 
 def test_an_unknown_autoreset_mode_lists_the_allowed() -> None:
