@@ -36,6 +36,15 @@ def notify(
         c.add_notification(title, body, auto_close_seconds=seconds, color="red" if error else None)
 
 
+def user_message(err: BaseException) -> str:
+    """The text a user reads for ``err``: its message as written. (A KeyError's ``str`` is
+    the repr of its argument, quotes included; other messages may end in a quote of their own,
+    like ``use "cpu"``, which stays.)"""
+    if isinstance(err, KeyError) and len(err.args) == 1:
+        return str(err.args[0])
+    return str(err)
+
+
 def guarded(
     server: viser.ViserServer, what: str
 ) -> Callable[[Callable[[Any], None]], Callable[[Any], None]]:
@@ -50,7 +59,7 @@ def guarded(
                 fn(event)
             except USER_ERRORS as err:
                 log.info("%s: %s", what, err)
-                notify(server, what, str(err).strip("'\""), client=client, error=True)
+                notify(server, what, user_message(err), client=client, error=True)
             except Exception as err:
                 log.exception("%s failed", what)
                 notify(server, what, f"{type(err).__name__}: {err}", client=client, error=True)
