@@ -8,10 +8,11 @@ from lab.server.checkpoint import (
     StochasticPolicy,
     checkpoint_config,
     checkpoint_observation,
+    device_choices,
     load_checkpoint,
     load_policy,
 )
-from lab.server.config import ConfigError, ExperimentConfig, load_config
+from lab.server.config import ConfigError, ExperimentConfig, load_config, train_device
 from lab.server.evaluate import SPIN_TURNS, EvalResult, evaluate
 from lab.server.export import export_onnx
 from lab.server.fan import Fan, sampling_policy, trajectory_fan
@@ -54,6 +55,7 @@ __all__ = [
     "checkpoint_observation",
     "create_run",
     "create_runs",
+    "device_choices",
     "evaluate",
     "export_onnx",
     "find_runs",
@@ -71,6 +73,7 @@ __all__ = [
     "shipped_policy",
     "stress_map",
     "train_config",
+    "train_device",
     "train_run",
     "trained_world",
     "trajectory_fan",

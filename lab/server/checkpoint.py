@@ -121,6 +121,14 @@ def load_policy(path: str | Path, deterministic: bool = True, device: str | None
     return StochasticPolicy(agent if target is None else agent.to(target), policy.metadata)
 
 
+def device_choices() -> tuple[str, ...]:
+    """The device settings to offer someone choosing where a policy runs (the lab's Device
+    dropdown): "cpu", "auto", "cuda" — offered without a GPU too, where choosing it says what
+    torch sees (`load_policy`'s ConfigError) — and "cuda:N" for each further GPU torch sees."""
+    gpus = torch.cuda.device_count() if torch.cuda.is_available() else 0
+    return ("cpu", "auto", "cuda", *(f"cuda:{i}" for i in range(1, gpus)))
+
+
 def build_agent(cfg: ExperimentConfig):
     """A fresh agent for ``cfg``'s algorithm, spaces (from an env of its settings: the
     navigation env or its Gymnasium env) and seed."""

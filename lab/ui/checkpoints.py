@@ -27,6 +27,14 @@ or turn on random start/goal).
 world (a background thread; lab.server's ``evaluate``) and reports the outcome rates. The
 report belongs to one checkpoint: another policy driving clears it (and drops the result of an
 evaluation still running for the previous one), as it zeroes the playback's outcome counters.
+
+"Device" says where the policy's forward passes run — playback (and the stress map and fan,
+which drive the player's policy) and "Evaluate here": "cpu" (the default), "auto" (CUDA when
+torch sees a GPU), "cuda", or "cuda:N" for each further GPU (lab.server's ``device_choices``,
+resolved by ``train_device`` as ``[train] device`` is). Changing it reloads the policy driving
+on that device, the robot carrying on where it is. A device this machine lacks, or a policy that
+fails to move there, changes nothing: the error names "Device" and what torch sees, the
+dropdown goes back, and the policy keeps running where it ran.
 """
 
 from __future__ import annotations
@@ -41,9 +49,11 @@ import viser
 from lab.server import (
     Run,
     checkpoint_config,
+    device_choices,
     evaluate,
     load_policy,
     shipped_policies,
+    train_device,
     trained_world,
 )
 from lab.ui.checkpoint_slider import CheckpointSlider
@@ -80,6 +90,8 @@ class CheckpointPanel:
         self._driving_run: Run | None = None  # the run self.path belongs to
         self.last_result: dict[str, Any] | None = None  # the last "Evaluate here" rates
         self._syncing = False
+        self._device_setting = "cpu"  # the Device dropdown's accepted value
+        self.device_name = "cpu"  # where the policy runs (the setting resolved)
         gui = server.gui
         folder = gui.add_folder("Policy")
         with folder:
@@ -95,6 +107,13 @@ class CheckpointPanel:
             self.jump = gui.add_button_group("Jump to", ("Latest", "Best"), visible=False)
             self.follow = gui.add_checkbox("Follow latest", True, disabled=True)
             self.deterministic = gui.add_checkbox("Deterministic", True)
+            self.device = gui.add_dropdown(
+                "Device",
+                device_choices(),
+                initial_value=self._device_setting,
+                hint="Where the policy runs (playback, Evaluate here): auto = CUDA if torch "
+                "sees a GPU",
+            )
             self.episodes = gui.add_number("Eval episodes", 20, step=1)
             self.eval_button = gui.add_button("Evaluate here", icon=viser.Icon.CHART_BAR)
             self.eval_md = gui.add_markdown("")
@@ -102,6 +121,7 @@ class CheckpointPanel:
         self.jump.on_click(guarded(server, "Checkpoint")(self._on_jump))
         self.follow.on_update(guarded(server, "Follow latest")(self._on_follow))
         self.deterministic.on_update(guarded(server, "Deterministic")(lambda _: self._reload()))
+        self.device.on_update(guarded(server, "Device")(self._on_device))
         self.eval_button.on_click(guarded(server, "Evaluate")(self._on_evaluate))
         #: Drive the newest checkpoint for the lab (a refusal is told in every tab).
         self._drive_newest = guarded(server, "Checkpoint")(
@@ -225,6 +245,32 @@ class CheckpointPanel:
         if self.path is not None:
             self._drive(self.path, self._label, self._driving_run)
 
+    def _on_device(self, _: Any) -> None:
+        """Run the policy on the chosen device from now on, or change nothing (module doc)."""
+        if self._syncing:
+            return
+        setting = self.device.value
+        try:
+            target = str(train_device(setting, key="Device"))  # a missing GPU: named here
+            previous, self.device_name = self.device_name, target
+            try:
+                self._reload()
+            except Exception as err:
+                self.device_name = previous
+                name = self.path.name if self.path is not None else "the policy"
+                raise ValueError(
+                    f"Device: {name} could not run on {target} ({type(err).__name__}: {err}); "
+                    f"it keeps running on {previous}"
+                ) from err
+        except Exception:
+            self._syncing = True  # the dropdown names where the policy still runs
+            try:
+                self.device.value = self._device_setting
+            finally:
+                self._syncing = False
+            raise
+        self._device_setting = setting
+
     def load(self, path: Path | None, label: str) -> None:
         """Drive with the checkpoint at ``path`` of the run shown (None: stand still) and say
         so in the panel. A checkpoint the player refuses raises a ValueError naming it and what
@@ -254,7 +300,7 @@ class CheckpointPanel:
                 "its policies cannot drive in the arena"
             )
         deterministic = bool(self.deterministic.value)
-        policy = load_policy(path, deterministic=deterministic)
+        policy = load_policy(path, deterministic=deterministic, device=self.device_name)
         env_kwargs = config.env_kwargs()
         name = f"{run.id if run else 'shipped'}:{path.name}"
         try:
@@ -268,7 +314,7 @@ class CheckpointPanel:
         self.path, self._label, self._driving_run = path, label, run
         mode = "deterministic" if deterministic else "stochastic"
         shown = label if run else f"{label} (trained on `{trained_world(config)}`)"
-        self.driving_md.content = f"Driving: {source} · {shown} · {mode}"
+        self.driving_md.content = f"Driving: {source} · {shown} · {mode} · on {self.device_name}"
 
     def _changed_to(self, path: Path | None) -> None:
         """Another policy drives from now on: what was said about the last one is stale."""
@@ -285,16 +331,17 @@ class CheckpointPanel:
         n = self.episodes.value
         if n != int(n) or not 1 <= n <= MAX_EVAL_EPISODES:
             raise ValueError(f"Eval episodes: must be a whole number in 1..{MAX_EVAL_EPISODES}")
-        path, world, client = self.path, self._doc.world, event.client
-        self.eval_md.content = f"Evaluating {int(n)} episodes…"
+        path, world, client, device = self.path, self._doc.world, event.client, self.device_name
+        self.eval_md.content = f"Evaluating {int(n)} episodes on {device}…"
         threading.Thread(
-            target=self._evaluate, args=(path, world, int(n), client), daemon=True
+            target=self._evaluate, args=(path, world, int(n), client, device), daemon=True
         ).start()
 
-    def _evaluate(self, path: Path, world: Any, episodes: int, client: Any) -> None:
+    def _evaluate(self, path: Path, world: Any, episodes: int, client: Any, device: str) -> None:
         try:
+            policy = load_policy(path, device=device)
             res = evaluate(
-                load_policy(path), world, episodes=episodes, seed=0, config=checkpoint_config(path)
+                policy, world, episodes=episodes, seed=0, config=checkpoint_config(path)
             ).to_dict()
         except Exception as err:  # reported in the tab; the lab carries on
             log.exception("evaluation failed")
@@ -304,7 +351,7 @@ class CheckpointPanel:
         if path != self.path:  # another policy drives now: this result is not about it
             return
         self.eval_md.content = (
-            f"**{path.name}** here, {res['episodes']} episodes (deterministic): "
+            f"**{path.name}** here, {res['episodes']} episodes (deterministic, on {device}): "
             f"goal {res['success_rate']:.0%} · collision {res['collision_rate']:.0%} · "
             f"timeout {res['timeout_rate']:.0%} · SPL {res['spl']:.2f}"
         )

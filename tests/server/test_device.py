@@ -102,3 +102,13 @@ def test_load_policy_on_a_device() -> None:
     if NO_GPU:
         with pytest.raises(ConfigError, match="device: 'cuda' requested"):
             load_policy(path, device="cuda")
+
+
+def test_device_choices_offer_each_gpu_torch_sees(monkeypatch) -> None:
+    from lab.server import device_choices
+
+    if NO_GPU:
+        assert device_choices() == ("cpu", "auto", "cuda")
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 3)
+    assert device_choices() == ("cpu", "auto", "cuda", "cuda:1", "cuda:2")
