@@ -10,6 +10,11 @@ The LiDAR rays are one line-segments node in the world frame, not a child of the
 frame drawn between two steps places the robot between their poses, and a ray fixed to it
 would swing its hit point up to a metre past a wall; drawn from the robot to the points the
 scan really hit (`ray_segments`) they start at the robot and end on the walls in every frame.
+The robot's pose travels the way the rays' points do, as a prop: the robot is a batched mesh
+of one instance (``batched_positions``/``batched_wxyzs``). A page applies a node's pose
+(``position``/``wxyz``) in the frame the message arrives but a prop one painted frame later
+(through React), so a robot moved by its pose was painted a frame ahead of its rays, which then
+started up to ~8 cm behind it (tests/e2e/test_rays_browser.py reads the painted frames).
 
 Nodes are updated in place where possible: moving an obstacle changes its node's pose, only a
 changed shape (a new size) re-sends its mesh, and a marker or colour that stays as it was is not
@@ -96,8 +101,8 @@ class SceneView:
         self._rays_visible = True
         self._label: viser.LabelHandle | None = None
         self._robot_radius = 0.0
+        self._robot: viser.BatchedGlbHandle | None = None
         scene.set_up_direction("+z")
-        self._robot = scene.add_frame("/robot", show_axes=False)
         self._start = self._marker("start", START_COLOR, _arrow_mesh(0.12))
         self._goal = self._marker("goal", GOAL_COLOR, _disk_mesh(0.3))
 
@@ -216,13 +221,19 @@ class SceneView:
     ) -> None:
         """Place the robot at ``pose`` (x, y, yaw) and draw its rays from ``ranges`` (m), the
         scan taken at ``scan_pose`` (default ``pose``), as `ray_segments`: called inside the
-        frame's ``server.atomic()``, robot and rays reach the page together and agree."""
-        if radius != self._robot_radius:
-            self._robot_radius = radius
-            self._scene.add_mesh_trimesh("/robot/body", robot_mesh(radius), **NO_SHADOWS)
+        frame's ``server.atomic()``, robot and rays reach the page together, as props both,
+        and the page paints them in the same frame (module docstring)."""
         x, y, yaw = pose
-        self._robot.position = (x, y, 0.0)
-        self._robot.wxyz = yaw_quaternion(yaw)
+        position = np.array([[x, y, 0.0]], dtype=np.float32)
+        wxyz = np.array([yaw_quaternion(yaw)], dtype=np.float32)
+        if self._robot is None or radius != self._robot_radius:
+            self._robot_radius = radius
+            self._robot = self._scene.add_batched_meshes_trimesh(
+                "/robot", robot_mesh(radius), wxyz, position, lod="off", **NO_SHADOWS
+            )
+        else:
+            self._robot.batched_positions = position
+            self._robot.batched_wxyzs = wxyz
         if ranges is not None and beam_angles is not None:
             points = ray_segments((x, y), scan_pose or pose, ranges, beam_angles)
             colors = ray_colors(ranges, *range_limits)

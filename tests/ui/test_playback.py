@@ -86,7 +86,7 @@ def test_every_frame_draws_the_rays_from_the_robot_to_where_the_scan_hit(app: La
     def checking(frame: Frame) -> None:  # runs on the playback thread, which holds its lock
         render(frame)
         rays = node(app, "/rays").points
-        robot = node(app, "/robot").position
+        robot = node(app, "/robot").batched_positions[0]
         x, y, yaw = env.pose  # the step whose scan this frame shows
         ranges = np.asarray(app.player._info["ranges"], dtype=np.float64)
         angles = np.asarray(env.beam_angles) + yaw

@@ -48,10 +48,10 @@ def test_the_arena_floor_and_every_obstacle_are_drawn(app: LabApp) -> None:
 def test_the_robot_its_heading_start_goal_and_rays_coloured_by_range(app: LabApp) -> None:
     app.player.step_once()
     x, y, yaw = app.player.env.pose
-    robot = node(app, "/robot")
-    assert tuple(robot.position[:2]) == pytest.approx((x, y), abs=1e-5)
-    assert np.allclose(robot.wxyz, yaw_quaternion(yaw), atol=1e-5)
-    node(app, "/robot/body")  # the TurtleBot3-like model (test_robot_model.py), one node
+    robot = node(app, "/robot")  # the TurtleBot3-like model (test_robot_model.py), one node
+    assert robot.batched_positions.shape == (1, 3)  # its pose a prop, as the rays' points are
+    assert tuple(robot.batched_positions[0, :2]) == pytest.approx((x, y), abs=1e-5)
+    assert np.allclose(robot.batched_wxyzs[0], yaw_quaternion(yaw), atol=1e-5)
 
     gx, gy = app.player.env.goal
     goal = node(app, "/world/goal")

@@ -99,9 +99,7 @@ def test_serve_opens_playing_trains_and_stops_cleanly_on_ctrl_c(serve, tmp_path:
     with WireClient(url) as page:
         page.wait_for(lambda: page.shows("Driving: shipped policy · cluttered.pt"), 30, "policy")
         assert page.element("Preset")["value"] == "empty"  # the world it was asked for
-        page.wait_for(lambda: "/robot" in page.positions, 10, "the robot")
-        before = page.positions["/robot"]
-        page.wait_for(lambda: page.positions["/robot"] != before, 10, "the robot to drive")
+        page.wait_for(lambda: page.moves.get("/robot", 0) >= 3, 10, "the robot to drive")
 
         page.set("Parallel envs", 1)
         page.click("Start")

@@ -3,8 +3,8 @@ the lab only from outside (``lab serve`` in a subprocess) or that send what a pa
 
 It speaks viser 1.1's wire format (lab/ui/wire_protocol.py).
 The client keeps what a page would show: every GUI element's props (with "value", and a
-markdown's text in "_markdown", updated as they change) and the latest position of every scene
-node.
+markdown's text in "_markdown", updated as they change) and how many pose updates each batched
+scene node (the robot) was sent.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ class WireClient:
             self._ws = connect(url.replace("http://", "ws://", 1), origin=origin, max_size=None,
                                subprotocols=[f"viser-v{viser.__version__}"])  # fmt: skip
         self.gui: dict[str, dict[str, Any]] = {}  # uuid -> type, props, value
-        self.positions: dict[str, tuple[float, ...]] = {}  # scene node name -> latest position
+        self.moves: dict[str, int] = {}  # batched node name -> instance pose updates received
         self.messages: list[tuple[float, dict[str, Any]]] | None = [] if record else None
         self.send(CAMERA)  # viser registers a page (and runs its handlers) from its first camera
 
@@ -98,8 +98,8 @@ class WireClient:
             self.gui[m["uuid"]] = {"type": kind, **m["props"], "value": m.get("value")}
         elif kind == "GuiRemoveMessage":
             self.gui.pop(m["uuid"], None)
-        elif kind == "SetPositionMessage":
-            self.positions[m["name"]] = tuple(m["position"])
+        elif kind == "SceneNodeUpdateMessage" and "batched_positions" in m["updates"]:
+            self.moves[m["name"]] = self.moves.get(m["name"], 0) + 1  # (the robot's pose)
         elif kind == "RegisterCommandMessage":
             self.commands[m["props"]["label"]] = m["uuid"]
         elif kind in ("SetCameraPositionMessage", "SetCameraLookAtMessage"):
