@@ -101,11 +101,12 @@ def phase(page: Page, app: LabApp, seconds: float, clicks: int) -> dict:
     }
 
 
-def measure(label: str, seconds: float, clicks: int) -> dict:
+def measure(label: str, seconds: float, clicks: int, shipped: Path | None = None) -> dict:
+    load_before = [round(v, 2) for v in os.getloadavg()]
     runs = Path(tempfile.mkdtemp()) / "runs"
     port = random.randint(20000, 40000)  # viser moves up from it when taken
     server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
-    app = LabApp(server, World.preset("cluttered"), runs_dir=runs, shipped_policy=None)
+    app = LabApp(server, World.preset("cluttered"), runs_dir=runs, shipped_policy=shipped)
     app.start()
     try:
         with sync_playwright() as p:
@@ -129,6 +130,8 @@ def measure(label: str, seconds: float, clicks: int) -> dict:
         "label": label,
         "what": "two headless Chromium tabs (SwiftShader), shipped policy playing at 1x",
         "cpus": os.cpu_count(),
+        "load_avg_1m_5m_15m_before": list(load_before),
+        "load_avg_1m_5m_15m_after": [round(v, 2) for v in os.getloadavg()],
         "idle": idle,
         "training": training,
     }
@@ -140,8 +143,15 @@ def main() -> None:
     parser.add_argument("-o", "--out", type=Path, required=True, help="JSON file to write")
     parser.add_argument("--seconds", type=float, default=8.0, help="frame-count window (s)")
     parser.add_argument("--clicks", type=int, default=6, help="clicks per phase")
+    parser.add_argument(
+        "--shipped",
+        type=Path,
+        default=None,
+        help="the policy that drives (default: the lab's own; a checkout from before the "
+        "policies were package data needs its experiments/policies/default.pt)",
+    )
     args = parser.parse_args()
-    result = measure(args.label, args.seconds, args.clicks)
+    result = measure(args.label, args.seconds, args.clicks, args.shipped)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
