@@ -4,7 +4,9 @@ Each subcommand is a pair of functions: ``_add_<name>(subparsers)`` declares its
 ``_run_<name>(args)`` calls into the package. Errors the user can fix (bad paths, bad configs,
 bad flags) are raised as ``ValueError``/``FileNotFoundError`` by the engine and printed as one
 clear line with exit code 2, never as a bare traceback; so is any other ``OSError`` (a full disk
-during training: the run's status says "failed", the message says why).
+during training: the run's status says "failed", the message says why). The engine names a bad
+argument by its parameter (``lab.server.errors.ParameterError``); ``lab.cli_errors`` turns that
+name into the flag the user typed.
 
 `lab train` and `lab tune` treat SIGTERM (``kill``, a scheduler's stop) like Ctrl-C
 (:mod:`lab.server.signals`): the run is marked "interrupted" with its metric files flushed (a
@@ -21,6 +23,8 @@ import math
 import signal
 import sys
 from collections.abc import Callable, Sequence
+
+from lab.cli_errors import user_message
 
 POLICY_HELP = "checkpoint .pt, run folder or id (its best), or shipped policy name (lab policies)"
 
@@ -384,7 +388,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return run(args)
     except (ValueError, OSError) as err:  # OSError: a missing file, a full disk, a refused port
-        print(f"lab {args.command}: error: {err}", file=sys.stderr)
+        print(f"lab {args.command}: error: {user_message(err)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt as stop:
         from lab.server.signals import Terminated

@@ -8,10 +8,11 @@ from lab.server.checkpoint import (
     StochasticPolicy,
     checkpoint_config,
     checkpoint_observation,
+    device_choices,
     load_checkpoint,
     load_policy,
 )
-from lab.server.config import ConfigError, ExperimentConfig, load_config
+from lab.server.config import ConfigError, ExperimentConfig, load_config, train_device
 from lab.server.evaluate import SPIN_TURNS, EvalResult, evaluate
 from lab.server.export import export_onnx
 from lab.server.fan import Fan, sampling_policy, trajectory_fan
@@ -26,12 +27,21 @@ from lab.server.policies import (
     trained_world,
 )
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
+from lab.server.run_status import (
+    LIVE_STATUSES,
+    RESUMABLE_STATUSES,
+    TERMINAL_STATUSES,
+    RunStatus,
+)
 from lab.server.runs import Run, create_run, create_runs, find_runs, list_runs, sanitize_name
 from lab.server.stress import GridSpec, Rollouts, StressMap, goal_map, rollouts, stress_map
 from lab.server.training import train_config, train_run
 
 __all__ = [
+    "LIVE_STATUSES",
+    "RESUMABLE_STATUSES",
     "SPIN_TURNS",
+    "TERMINAL_STATUSES",
     "ConfigError",
     "EvalResult",
     "ExperimentConfig",
@@ -44,6 +54,7 @@ __all__ = [
     "Progress",
     "Rollouts",
     "Run",
+    "RunStatus",
     "ShippedPolicy",
     "StochasticPolicy",
     "StressMap",
@@ -54,6 +65,7 @@ __all__ = [
     "checkpoint_observation",
     "create_run",
     "create_runs",
+    "device_choices",
     "evaluate",
     "export_onnx",
     "find_runs",
@@ -71,6 +83,7 @@ __all__ = [
     "shipped_policy",
     "stress_map",
     "train_config",
+    "train_device",
     "train_run",
     "trained_world",
     "trajectory_fan",
