@@ -129,8 +129,7 @@ class Curve:
 
     def first(self, threshold: float, budget_s: float = math.inf) -> tuple[float, int] | None:
         """(seconds, steps) of the first evaluation at or above `threshold` within `budget_s`
-        of training: the final evaluation can come after the budget (a PPO update in flight
-        when it ran out), and a threshold first met there was not met within the budget."""
+        (the final evaluation can come later, a PPO update in flight: that does not count)."""
         for seconds, steps, success in self.points:
             if seconds <= budget_s and success >= threshold - 1e-9:
                 return seconds, steps
