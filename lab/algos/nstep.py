@@ -45,14 +45,14 @@ class NStepWindow:
         """Take one vector step; return the n-step transitions it completes as
         (obs, actions, returns, next_obs, terminated, discount), or None if there are none."""
         out: list[tuple[Any, ...]] = []
-        for e in np.flatnonzero(valid):
+        for e in np.flatnonzero(valid):  # copies: a vector env may reuse its arrays next step
             window = self.pending[e]
-            window.append((obs[e], actions[e], float(rewards[e])))
+            window.append((obs[e].clone(), actions[e].clone(), float(rewards[e])))
             if terminated[e] or truncated[e]:
                 while window:
-                    out.append(self._emit(window, next_obs[e], bool(terminated[e])))
+                    out.append(self._emit(window, next_obs[e].copy(), bool(terminated[e])))
             elif len(window) == self.n:
-                out.append(self._emit(window, next_obs[e], False))
+                out.append(self._emit(window, next_obs[e].copy(), False))
         if not out:
             return None
         o, a, ret, nxt, term, disc = zip(*out, strict=True)

@@ -49,6 +49,19 @@ def test_window_emits_n_step_returns_then_flushes_at_the_episode_end():
     assert window.pending == [[]]
 
 
+def test_the_window_keeps_copies_of_arrays_the_env_reuses():
+    """A vector env may write the next step into the same arrays: pending entries must not
+    change with them."""
+    window = NStepWindow(2, 0.5, num_envs=1)
+    obs, nxt = torch.zeros(1, 1), np.zeros((1, 1), np.float32)
+    flags = np.array([False])
+    window.add(np.array([True]), obs, obs, np.array([1.0]), nxt, flags, flags)
+    obs += 1.0
+    nxt += 1.0
+    emitted = window.add(np.array([True]), obs, obs, np.array([1.0]), nxt, flags, flags)
+    assert emitted[0].tolist() == [[0.0]]
+
+
 def test_truncation_flushes_without_terminal_flag_and_clear_forgets():
     window = NStepWindow(4, 0.9, num_envs=1)
     one_env_step(window, 0, 1.0)
