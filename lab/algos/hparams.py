@@ -10,8 +10,8 @@ The Configs stay plain parameter records (constructing one checks nothing); whoe
 values from outside — lab.server's experiment configs, UI forms, tuning trials — checks them
 against `declared_range` and names the field and this range in its error. For a field of
 numbers (``hidden``) the range applies to every element. ``hparam(None)`` declares a field that
-takes any finite number. A field may instead carry ``metadata={"bounds": (low, high)}``, the
-closed interval ``[low, high]``.
+takes any finite number. Every number field of the shipped algorithms' Configs declares one
+(tests/server/test_hparam_ranges.py holds them to it).
 """
 
 from __future__ import annotations
@@ -76,12 +76,6 @@ def hparam(
 
 
 def declared_range(field: dataclasses.Field) -> Range | None:
-    """The range a Config field declares (``hparam`` or ``bounds`` metadata), or None."""
-    declared = field.metadata.get(RANGE_KEY)
-    if declared is not None:
-        return declared
-    bounds = field.metadata.get("bounds")
-    if bounds is not None:
-        low, high = bounds
-        return Range(ge=low, le=high)
-    return None
+    """The range a Config field declares with `hparam`, or None (a flag, or a field that
+    declares nothing: then any value of its type is allowed)."""
+    return field.metadata.get(RANGE_KEY)

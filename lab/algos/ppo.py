@@ -9,7 +9,7 @@ statistics are part of the checkpoint and of the exported policy.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import torch
@@ -19,6 +19,7 @@ from torch import nn
 
 from lab.algos.base import Agent, Callback, LoopStep, make_adam, seeded_build
 from lab.algos.buffers import RolloutBuffer
+from lab.algos.hparams import hparam
 from lab.algos.networks import GaussianActorCritic
 from lab.algos.normalize import RunningMeanStd
 
@@ -38,24 +39,24 @@ class PPOConfig:
     normalised action range, the paper's; SB3 calls it the same): a smaller σ explores less
     wildly where a clipped action range makes σ = 1 mostly saturate."""
 
-    hidden: tuple[int, ...] = (64, 64)
-    learning_rate: float = 3e-4
-    n_steps: int = 2048
-    batch_size: int = 64
-    n_epochs: int = 10
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    clip_range_vf: float | None = None
-    ent_coef: float = 0.0
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    adam_eps: float = 1e-5
+    hidden: tuple[int, ...] = hparam((64, 64), gt=0)  # units per hidden layer
+    learning_rate: float = hparam(3e-4, gt=0)
+    n_steps: int = hparam(2048, gt=0)  # per env
+    batch_size: int = hparam(64, gt=0)
+    n_epochs: int = hparam(10, gt=0)
+    gamma: float = hparam(0.99, gt=0, le=1)
+    gae_lambda: float = hparam(0.95, ge=0, le=1)  # 0: one-step TD advantages, 1: Monte Carlo
+    clip_range: float = hparam(0.2, gt=0)
+    clip_range_vf: float | None = hparam(None, gt=0)  # None: the value update is not clipped
+    ent_coef: float = hparam(0.0, ge=0)  # 0: no entropy bonus
+    vf_coef: float = hparam(0.5, gt=0)
+    max_grad_norm: float = hparam(0.5, gt=0)
+    adam_eps: float = hparam(1e-5, gt=0)
     normalize_advantage: bool = True
     normalize_obs: bool = True
     normalize_reward: bool = True
     anneal_lr: bool = False
-    log_std_init: float = field(default=0.0, metadata={"bounds": (-5.0, 2.0)})
+    log_std_init: float = hparam(0.0, ge=-5.0, le=2.0)  # 0: σ = 1 (the paper's)
 
 
 def gaussian_log_prob(x: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:

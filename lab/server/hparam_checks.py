@@ -2,11 +2,8 @@
 from the field's annotation, the range the field declares (lab.algos.hparams). The algorithms'
 dataclasses do not validate (they are plain parameter records), so a bad value from a TOML
 file, a UI form or a tuning trial would otherwise surface as a torch error deep inside training.
-
-A numeric field that declares no range (PPO's, until ``PPOConfig`` declares them) gets the rule
-this module used for every field before ranges were declared, guessed from its default: > 0
-where the default is > 0, >= 0 where it is 0, (0, 1] for ``gamma``/``gae_lambda``, > 0 when
-given for ``clip_range_vf``.
+Nothing here guesses a range: a field that declares none (a user's own algorithm's) takes any
+value of its type.
 """
 
 from __future__ import annotations
@@ -18,17 +15,13 @@ from typing import Any
 from lab.algos.hparams import Range, declared_range
 from lab.server.config_sections import ConfigError, check_integer, check_number
 
-# The guessed rule for fields without a declared range (see the module docstring).
-_UNIT_INTERVAL = {"gamma", "gae_lambda"}
-_POSITIVE_WHEN_GIVEN = {"clip_range_vf"}
-
 
 def check_hparam(key: str, value: Any, field: dataclasses.Field, hint: Any) -> Any:
     """``value`` checked against Config ``field`` (its annotation ``hint``): of the annotated
     type (ints may stand in for floats, whole floats for ints) and within the field's range.
     Lists (network sizes) are checked element by element; an optional field (default None)
     needs a value of its other type, as TOML has no null. Raises ConfigError naming ``key``."""
-    allowed = declared_range(field) or _guessed_range(field)
+    allowed = declared_range(field)
     if typing.get_origin(hint) in (tuple, list):
         if not isinstance(value, list | tuple):
             raise ConfigError(f"{key}: must be a list like {list(field.default)!r}, got {value!r}")
@@ -63,21 +56,3 @@ def _check_type(key: str, value: Any, kind: Any) -> Any:
     if not isinstance(value, kind):
         raise ConfigError(f"{key}: must be {kind.__name__}, got {value!r}")
     return value
-
-
-def _guessed_range(field: dataclasses.Field) -> Range | None:
-    """The range of a field that declares none, from its name and default."""
-    default = field.default
-    if isinstance(default, tuple | list) and default:
-        default = default[0]
-    if field.name in _UNIT_INTERVAL:
-        return Range(gt=0, le=1)
-    if default is None:
-        return Range(gt=0) if field.name in _POSITIVE_WHEN_GIVEN else None
-    if isinstance(default, bool) or not isinstance(default, int | float):
-        return None
-    if default > 0:
-        return Range(gt=0)
-    if default == 0:
-        return Range(ge=0)
-    return None

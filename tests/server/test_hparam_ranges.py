@@ -12,8 +12,7 @@ import pytest
 from lab.algos import ALGORITHMS
 from lab.algos.hparams import Range, declared_range, hparam
 from lab.server import ConfigError, ExperimentConfig
-
-OFF_POLICY = ("ddpg", "td3", "sac")
+from lab.server.hparam_checks import check_hparam
 
 
 @pytest.mark.parametrize(
@@ -23,10 +22,15 @@ OFF_POLICY = ("ddpg", "td3", "sac")
         {"name": "ddpg", "exploration_noise": 0},
         {"name": "td3", "exploration_noise": 0.0, "policy_noise": 0.0, "noise_clip": 0},
         {"name": "sac", "tau": 1, "gamma": 1.0, "target_entropy": -5.5},
+        {"name": "ppo", "ent_coef": 0, "gae_lambda": 0, "gamma": 1, "clip_range_vf": 0.2},
+        {"name": "ppo", "log_std_init": -5.0, "gae_lambda": 1.0},
+        {"name": "ppo", "log_std_init": 2},
     ],
 )
 def test_legitimate_edge_values_are_accepted(algo: dict, tiny_dict: dict) -> None:
-    cfg = ExperimentConfig.from_dict({**tiny_dict, "algo": {**tiny_dict["algo"], **algo}})
+    # The tiny experiment's schedule (its off-policy one, or a PPO rollout that fits it).
+    schedule = {"n_steps": 50, "batch_size": 40} if algo["name"] == "ppo" else tiny_dict["algo"]
+    cfg = ExperimentConfig.from_dict({**tiny_dict, "algo": {**schedule, **algo}})
     for key, value in algo.items():
         if key != "name":
             assert cfg.algo.hparams[key] == value
@@ -45,8 +49,12 @@ def test_legitimate_edge_values_are_accepted(algo: dict, tiny_dict: dict) -> Non
             {"name": "ppo", "log_std_init": 3.0},
             "algo.log_std_init: must be in [-5.0, 2.0], got 3.0",
         ),
-        ({"name": "ppo", "gae_lambda": 0}, "algo.gae_lambda: must be in (0, 1], got 0"),
+        ({"name": "ppo", "gae_lambda": 1.5}, "algo.gae_lambda: must be in [0, 1], got 1.5"),
         ({"name": "ppo", "n_steps": 0}, "algo.n_steps: must be > 0, got 0"),
+        ({"name": "ppo", "ent_coef": -0.01}, "algo.ent_coef: must be >= 0, got -0.01"),
+        ({"name": "ppo", "clip_range_vf": 0}, "algo.clip_range_vf: must be > 0, got 0"),
+        ({"name": "ppo", "hidden": [64, -1]}, "algo.hidden[1]: must be > 0, got -1"),
+        ({"name": "ppo", "gamma": 0}, "algo.gamma: must be in (0, 1], got 0"),
     ],
 )
 def test_out_of_range_values_name_the_key_and_the_range(algo: dict, message: str) -> None:
@@ -55,8 +63,8 @@ def test_out_of_range_values_name_the_key_and_the_range(algo: dict, message: str
     assert str(err.value).startswith(message), str(err.value)
 
 
-@pytest.mark.parametrize("name", OFF_POLICY)
-def test_every_off_policy_number_declares_its_range(name: str) -> None:
+@pytest.mark.parametrize("name", sorted(ALGORITHMS))
+def test_every_number_field_declares_its_range(name: str) -> None:
     config = ALGORITHMS[name].Config
     hints = typing.get_type_hints(config)
     for field in dataclasses.fields(config):
@@ -80,3 +88,17 @@ def test_hparam_is_a_dataclass_field_with_its_default() -> None:
 
     assert Config().n == 3
     assert declared_range(dataclasses.fields(Config)[0]) == Range(gt=0)
+
+
+def test_a_field_that_declares_no_range_is_not_guessed_from_its_default() -> None:
+    """A user's own Config field without `hparam` takes any value of its type: the old rule
+    (> 0 because the default is > 0) refused legitimate settings."""
+
+    @dataclasses.dataclass
+    class Config:
+        offset: float = 1.0
+
+    (field,) = dataclasses.fields(Config)
+    assert check_hparam("algo.offset", -2, field, float) == -2
+    with pytest.raises(ConfigError, match=r"algo\.offset: "):
+        check_hparam("algo.offset", "x", field, float)
