@@ -21,7 +21,7 @@ from gymnasium import spaces
 from gymnasium.vector import VectorEnv
 from torch import nn
 
-from lab.algos.loop import EnvLoop
+from lab.algos.loop import EnvLoop, Transition
 from lab.algos.normalize import RunningMeanStd
 from lab.algos.optim import FusedAdam
 from lab.algos.policy import Policy
@@ -33,11 +33,15 @@ from lab.algos.spaces import ActionScaler, box_dims
 class LoopStep:
     """What ``learn`` hands its callback after every vector step.
 
-    ``obs`` are the observations the ``actions`` were taken in (env bounds); the rest is the
-    vector env's output, untouched. ``metrics`` holds losses from updates made during this step
-    ({} if none). ``checkpointable`` is True when ``agent.state_dict()`` taken now continues
-    bit-exactly after ``load_state_dict``: at every step for all four algorithms (PPO saves its
-    partial rollout in its state); an algorithm that cannot save mid-way says False there.
+    ``obs`` are the observations the ``actions`` were taken in (env bounds); ``rewards``,
+    ``terminated``, ``truncated`` and ``infos`` are the vector env's output, untouched.
+    ``valid`` (``[B]`` bool) is False where the step was no transition of an episode — a
+    NEXT_STEP autoreset step, whose action was ignored and whose reward is 0 — as the
+    `~lab.algos.loop.EnvLoop` found it under either autoreset mode: count episode lengths and
+    returns over it, never re-derive it. ``metrics`` holds losses from updates made during this
+    step ({} if none). ``checkpointable`` is True when ``agent.state_dict()`` taken now
+    continues bit-exactly after ``load_state_dict``: at every step for all four algorithms (PPO
+    saves its partial rollout in its state); an algorithm that cannot save mid-way says False.
     """
 
     step: int
@@ -46,9 +50,19 @@ class LoopStep:
     rewards: np.ndarray
     terminated: np.ndarray
     truncated: np.ndarray
+    valid: np.ndarray
     infos: dict[str, Any]
     metrics: dict[str, float]
     checkpointable: bool
+
+    @classmethod
+    def of(
+        cls, step: int, transition: Transition, metrics: dict[str, float], *, checkpointable: bool
+    ) -> LoopStep:
+        """The callback's view of the `EnvLoop` ``transition`` after ``step`` env steps."""
+        t = transition
+        return cls(step, t.obs, t.actions, t.rewards, t.terminated, t.truncated, t.valid,
+                   t.infos, metrics, checkpointable)  # fmt: skip
 
 
 Callback = Callable[[LoopStep], bool | None]

@@ -11,7 +11,9 @@ Gymnasium 1.x vector envs reset finished sub-envs automatically, in one of two m
   final observation is in ``infos["final_obs"]``. Every step is a valid transition.
 
 Either way :class:`EnvLoop` hands back, per step, the observation the action was taken in, the
-true next observation of that transition, and which entries are valid.
+true next observation of that transition, and which entries are valid. It is the one place
+that knows the modes: the learn loops pass ``valid`` on in their ``LoopStep``, and whoever
+counts episodes or steps (lab.server's Recorder) reads it instead of re-deriving it.
 """
 
 from __future__ import annotations
@@ -57,17 +59,23 @@ class EnvLoop:
         self.obs = np.asarray(obs, dtype=np.float32)
         self.reset_pending[:] = False
 
+    @property
+    def live(self) -> np.ndarray:
+        """``[B]`` bool: True where the next ``step``'s action makes a transition from
+        :attr:`obs`; False for a NEXT_STEP env whose next step is its reset (the action is
+        ignored there). Always all True under SAME_STEP."""
+        return ~self.reset_pending
+
     def step(self, actions: np.ndarray) -> Transition:
         """Step all envs with ``actions`` and advance the current observation."""
+        valid = self.live
         obs, rewards, terminated, truncated, infos = self.envs.step(actions)
         obs = np.asarray(obs, dtype=np.float32)
         terminated, truncated = np.asarray(terminated, bool), np.asarray(truncated, bool)
         if self.mode is AutoresetMode.NEXT_STEP:
-            valid = ~self.reset_pending
             next_obs = obs
             self.reset_pending = terminated | truncated
         else:
-            valid = np.ones(len(obs), dtype=bool)
             next_obs = obs.copy()
             done = terminated | truncated
             if done.any():

@@ -146,10 +146,7 @@ class OffPolicyAgent(Agent):
             if done.any():
                 self._on_episode_end(torch.from_numpy(done))
             if callback is not None:
-                info = LoopStep(
-                    self.num_steps, step.obs, step.actions, step.rewards, step.terminated,
-                    step.truncated, step.infos, metrics, checkpointable=True,
-                )  # fmt: skip
+                info = LoopStep.of(self.num_steps, step, metrics, checkpointable=True)
                 if callback(info) is False:
                     break
 

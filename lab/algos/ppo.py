@@ -145,7 +145,7 @@ class PPO(Agent):
         cfg = self.cfg
         while self.num_steps < total_steps:
             raw = torch.from_numpy(loop.obs)
-            valid = torch.from_numpy(~loop.reset_pending)
+            valid = torch.from_numpy(loop.live)  # the step's Transition.valid, known before it
             if cfg.normalize_obs:
                 self.obs_rms.update(raw[valid])
             obs = self._norm_obs(raw)
@@ -180,10 +180,7 @@ class PPO(Agent):
                 metrics = self._update(last_value)
                 self.rollout.t = 0
             if callback is not None:
-                info = LoopStep(
-                    self.num_steps, step.obs, step.actions, step.rewards, step.terminated,
-                    step.truncated, step.infos, metrics, checkpointable=True,
-                )  # fmt: skip
+                info = LoopStep.of(self.num_steps, step, metrics, checkpointable=True)
                 if callback(info) is False:
                     break
 

@@ -35,7 +35,6 @@ class Recorder:
         self.train_log = CsvLog(run_path / "train.csv", TRAIN_BASE_COLUMNS)
         self.ret = np.zeros(num_envs, np.float64)
         self.length = np.zeros(num_envs, np.int64)
-        self.pending_reset = np.zeros(num_envs, bool)
         self.log_every = log_every
         self.nav = nav
         self.next_log = next_log
@@ -56,17 +55,25 @@ class Recorder:
             self.recent_success.extend(o == "goal" for o in outcomes)
         self.episodes = episodes
 
-    def record(self, step: int, rewards, terminated, truncated, infos: dict[str, Any]) -> None:
-        """Account one vector step (NEXT_STEP autoreset steps carry no transition: skipped)."""
-        if self.pending_reset.any():
-            live = ~self.pending_reset
-            self.ret += np.where(live, rewards, 0.0)
-            self.length += live
-        else:  # the common case: every env is mid-episode
+    def record(
+        self,
+        step: int,
+        rewards: np.ndarray,
+        terminated: np.ndarray,
+        truncated: np.ndarray,
+        valid: np.ndarray,
+        infos: dict[str, Any],
+    ) -> None:
+        """Account one vector step: a `LoopStep`'s arrays. Entries where ``valid`` is False (a
+        NEXT_STEP autoreset step: no transition) add nothing; the agent's env loop decided
+        that, under whichever autoreset mode the env uses, so it is not re-derived here."""
+        if valid.all():  # the common case: every env made a step of its episode
             self.ret += rewards
             self.length += 1
-        done = terminated | truncated
-        self.pending_reset = done
+        else:
+            self.ret += np.where(valid, rewards, 0.0)
+            self.length += valid
+        done = (terminated | truncated) & valid
         if not done.any():
             return
         outcomes = infos.get("outcome")

@@ -29,7 +29,7 @@ from typing import Any
 
 import torch
 
-from lab.algos import make_agent
+from lab.algos import LoopStep, make_agent
 from lab.server.checkpoint import load_checkpoint, save_checkpoint
 from lab.server.config import ExperimentConfig, train_device
 from lab.server.evaluate import evaluate
@@ -145,9 +145,9 @@ class _Trainer:
 
     # -- the learn callback -------------------------------------------------------------------
 
-    def __call__(self, ls) -> bool:
+    def __call__(self, ls: LoopStep) -> bool:
         rec = self.recorder
-        rec.record(ls.step, ls.rewards, ls.terminated, ls.truncated, ls.infos)
+        rec.record(ls.step, ls.rewards, ls.terminated, ls.truncated, ls.valid, ls.infos)
         if ls.metrics:
             rec.add_metrics(ls.step, ls.metrics)
         rec.maybe_log(ls.step)

@@ -153,8 +153,9 @@ def test_gym_episodes_without_an_outcome_are_terminated_or_timeout(tmp_path):
     nav_dir = tmp_path / "nav"
     nav_dir.mkdir()
     nav = Recorder(nav_dir, num_envs=2, log_every=100, step=0, next_log=100)
+    valid = np.ones(2, bool)
     for rec in (gym, nav):
-        rec.record(1, np.ones(2), np.array([True, False]), np.array([False, True]), {})
+        rec.record(1, np.ones(2), np.array([True, False]), np.array([False, True]), valid, {})
         rec.flush()
     assert pd.read_csv(tmp_path / "episodes.csv")["outcome"].tolist() == ["terminated", "timeout"]
     assert pd.read_csv(nav_dir / "episodes.csv")["outcome"].tolist() == ["collision", "timeout"]

@@ -142,17 +142,17 @@ def test_ppo_run_end_to_end(tmp_path, tiny_dict):
 
 
 def test_checkpoints_and_evaluations_wait_for_a_checkpointable_step(tmp_path, tiny_config):
-    from types import SimpleNamespace
-
+    from lab.algos import LoopStep
     from lab.server.training import _Trainer
 
     trainer = _Trainer(create_run(tiny_config, runs_dir=tmp_path), TrainHooks())
     trainer.setup(resume=False)
     zeros, no = np.zeros(4), np.zeros(4, bool)
 
-    def step(n: int, ok: bool) -> SimpleNamespace:
-        return SimpleNamespace(step=n, rewards=zeros, terminated=no, truncated=no, infos={},
-                               metrics={}, checkpointable=ok)  # fmt: skip
+    def step(n: int, ok: bool) -> LoopStep:
+        arrays = {"obs": zeros, "actions": zeros, "rewards": zeros}
+        flags = {"terminated": no, "truncated": no, "valid": ~no}
+        return LoopStep(n, **arrays, **flags, infos={}, metrics={}, checkpointable=ok)
 
     trainer(step(400, False))
     assert trainer.run.checkpoints() == [] and trainer.run.evals().empty
@@ -174,10 +174,11 @@ def test_nan_loss_raises_training_diverged(tmp_path):
 def test_episode_rows_skip_autoreset_steps(tmp_path):
     rec = Recorder(tmp_path, num_envs=2, log_every=10, step=0, next_log=10)
     f, t = np.array([False, False]), np.array([True, False])
-    rec.record(2, np.array([1.0, 2.0]), f, f, {})
+    live, env0_resets = np.array([True, True]), np.array([False, True])
+    rec.record(2, np.array([1.0, 2.0]), f, f, live, {})
     outcomes = np.array(["goal", None], dtype=object)
-    rec.record(4, np.array([3.0, 1.0]), t, f, {"outcome": outcomes, "_outcome": t})
-    rec.record(6, np.array([0.0, 1.0]), f, np.array([False, True]), {})  # env 0 autoresets
+    rec.record(4, np.array([3.0, 1.0]), t, f, live, {"outcome": outcomes, "_outcome": t})
+    rec.record(6, np.array([0.0, 1.0]), f, np.array([False, True]), env0_resets, {})
     rec.flush()
     rows = pd.read_csv(tmp_path / "episodes.csv").to_dict("records")
     assert rows == [
