@@ -24,20 +24,31 @@ import torch
 
 from lab.algos.base import soft_update
 from lab.algos.buffers import Batch
-from lab.algos.precision import bf16_compute
 from lab.algos.sac import SAC
 
 HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
 relu_backward = torch.ops.aten.threshold_backward
 
 
-def _operands(layer: torch.nn.Module, bf16: bool) -> tuple[torch.Tensor, torch.Tensor]:
-    return layer.working if bf16 and layer.working is not None else (layer.weight, layer.bias)
+def _operands(layer: torch.nn.Module, bf16: bool) -> list[torch.Tensor]:
+    """The (weight, bias) the layer computes with: its bf16 working copies or its parameters."""
+    if bf16 and layer.working is not None:
+        return [t.detach() for t in layer.working.operands(layer.weight, layer.bias)]
+    return [layer.weight, layer.bias]
+
+
+def _set_grads(layer: torch.nn.Module, weight_grad: torch.Tensor, bias_grad: torch.Tensor) -> None:
+    """The float32 parameters' gradients (where bf16 ones were computed, cast as autograd does)."""
+    layer.weight.grad, layer.bias.grad = weight_grad.float(), bias_grad.float()
+
+
+def _trunk(agent: SAC) -> list[torch.nn.Module]:
+    return [m for m in agent.actor.trunk if isinstance(m, torch.nn.Linear)]
 
 
 def _actor_forward(agent: SAC, obs: torch.Tensor, dtype: torch.dtype, bf16: bool):
     """a ~ tanh(N(mu, sigma)), log pi(a|s), and what the backward pass needs."""
-    trunk = [_operands(m, bf16) for m in agent.actor.trunk if isinstance(m, torch.nn.Linear)]
+    trunk = [_operands(m, bf16) for m in _trunk(agent)]
     x = obs.to(dtype)
     acts = [x]
     for w, b in trunk:
@@ -84,14 +95,15 @@ def manual_update(agent: SAC, batch: Batch, bf16: bool) -> None:
     q, acts, h = _critic_forward(critic, batch.obs, batch.actions, dtype)
     dq = ((q - y) * (2.0 / n)).unsqueeze(-1)  # d/dq of sum_i mean_B (q_i - y)^2
     w_out = critic[-1][0]
-    critic[-1][0].grad, critic[-1][1].grad = h.transpose(1, 2) @ dq, dq.sum(1, keepdim=True)
+    _set_grads(agent.critic.layers[-1], h.transpose(1, 2) @ dq, dq.sum(1, keepdim=True))
     g = relu_backward((dq * w_out.transpose(1, 2)).to(dtype), acts[-1], 0)
     for i in range(len(critic) - 2, -1, -1):
-        w, b = critic[i]
-        w.grad, b.grad = acts[i].transpose(1, 2) @ g, g.sum(1, keepdim=True)
+        w = critic[i][0]
+        _set_grads(agent.critic.layers[i], acts[i].transpose(1, 2) @ g, g.sum(1, keepdim=True))
         if i > 0:
             g = relu_backward(g @ w.transpose(1, 2), acts[i], 0)
     agent.critic_optim.step()
+    critic = [_operands(m, bf16) for m in agent.critic.layers]  # the stepped critic
 
     a, log_prob, (trunk, a_acts, a_h, log_std_raw, std, eps) = _actor_forward(
         agent, batch.obs, dtype, bf16
@@ -111,8 +123,8 @@ def manual_update(agent: SAC, batch: Batch, bf16: bool) -> None:
     head.weight.grad, head.bias.grad = d_out.t() @ a_h, d_out.sum(0)
     g = relu_backward((d_out @ head.weight).to(dtype), a_acts[-1], 0)
     for i in range(len(trunk) - 1, -1, -1):
-        w, b = trunk[i]
-        w.grad, b.grad = g.t() @ a_acts[i], g.sum(0)
+        w = trunk[i][0]
+        _set_grads(_trunk(agent)[i], g.t() @ a_acts[i], g.sum(0))
         if i > 0:
             g = relu_backward(g @ w, a_acts[i], 0)
     agent.actor_optim.step()
@@ -148,7 +160,7 @@ def _best_ms(step: Callable[[], None], rounds: int = 9, per_round: int = 20) -> 
 def measure(bf16: bool) -> dict[str, float | str]:
     auto, manual = _agent(bf16), _agent(bf16)
     for _ in range(3):  # the same batches and noise: the two must land on the same weights
-        with bf16_compute(bf16):
+        with auto.precision.compute():
             auto._update(auto.buffer.sample(256, auto.generator))
         manual_update(manual, manual.buffer.sample(256, manual.generator), bf16)
     diff = max(
@@ -160,7 +172,7 @@ def measure(bf16: bool) -> dict[str, float | str]:
     )
 
     def auto_step() -> None:
-        with bf16_compute(bf16):
+        with auto.precision.compute():
             auto._update(auto.buffer.sample(256, auto.generator))
 
     def manual_step() -> None:

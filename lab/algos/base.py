@@ -25,7 +25,7 @@ from lab.algos.loop import EnvLoop, Transition
 from lab.algos.normalize import RunningMeanStd
 from lab.algos.optim import FusedAdam
 from lab.algos.policy import Policy
-from lab.algos.precision import bf16_pairs, refresh_bf16_copies, without_bf16_copies
+from lab.algos.precision import float32_copy
 from lab.algos.spaces import ActionScaler, box_dims
 
 
@@ -81,9 +81,8 @@ def clone_state(obj: Any) -> Any:
 
 @contextmanager
 def frozen(module: nn.Module) -> Iterator[None]:
-    """Temporarily stop gradients into ``module``'s parameters (e.g. the critic in actor loss),
-    and into their bfloat16 working copies in bf16 updates."""
-    params = [*module.parameters(), *bf16_pairs(module)[1]]
+    """Temporarily stop gradients into ``module``'s parameters (e.g. the critic in actor loss)."""
+    params = list(module.parameters())
     for p in params:
         p.requires_grad_(False)
     try:
@@ -95,23 +94,18 @@ def frozen(module: nn.Module) -> Iterator[None]:
 
 def target_copy(module: nn.Module) -> nn.Module:
     """A target network: a copy of ``module`` that takes no gradients."""
-    target = copy.deepcopy(module).requires_grad_(False)
-    for c in bf16_pairs(target)[1]:
-        c.requires_grad_(False)
-    return target
+    return copy.deepcopy(module).requires_grad_(False)
 
 
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
-    """Polyak averaging θ' ← τ θ + (1 − τ) θ' (in float32; bf16 copies follow)."""
+    """Polyak averaging θ' ← τ θ + (1 − τ) θ'."""
     with torch.no_grad():
         torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
-    refresh_bf16_copies(target)
 
 
 def make_adam(module: nn.Module, lr: float, eps: float = 1e-8) -> FusedAdam:
-    """Adam with the fused multi-tensor kernel: one call updates all of a network's params
-    (and, in bf16 updates, takes the gradients of its bfloat16 working copies)."""
-    return FusedAdam(module.parameters(), lr=lr, eps=eps, bf16=bf16_pairs(module))
+    """Adam with the fused multi-tensor kernel: one call updates all of a network's params."""
+    return FusedAdam(module.parameters(), lr=lr, eps=eps)
 
 
 class Agent(ABC):
@@ -313,9 +307,7 @@ class Agent(ABC):
             "num_steps": self.num_steps,
             **parts,
         }
-        return Policy(
-            without_bf16_copies(copy.deepcopy(net)).cpu(), metadata, deterministic=deterministic
-        )
+        return Policy(float32_copy(net).cpu(), metadata, deterministic=deterministic)
 
 
 def seeded_build(seed: int, build: Callable[[], Any]) -> Any:

@@ -24,7 +24,7 @@ from lab.algos.hparams import hparam
 from lab.algos.loop import Transition
 from lab.algos.networks import CriticEnsemble
 from lab.algos.nstep import NStepWindow
-from lab.algos.precision import add_bf16_copies, bf16_compute
+from lab.algos.precision import UpdatePrecision
 
 
 @dataclass
@@ -79,9 +79,8 @@ class OffPolicyAgent(Agent):
         check_components(
             self.actor, self.critic, self.actor_protocol, self.obs_dim, self.act_dim, self.n_critics
         )
-        if cfg.bf16:
-            add_bf16_copies(self.actor)
-            add_bf16_copies(self.critic)
+        self.precision = UpdatePrecision(cfg.bf16)
+        self.precision.prepare(self.actor, self.critic)  # their copies (the targets) follow
         self.critic_target = target_copy(self.critic)
         self.actor_optim = make_adam(self.actor, cfg.learning_rate)
         self.critic_optim = make_adam(self.critic, cfg.learning_rate)
@@ -138,7 +137,7 @@ class OffPolicyAgent(Agent):
                 for _ in range(cfg.gradient_steps):
                     batch = self.buffer.sample(cfg.batch_size, self.generator)
                     batch = Batch(*(t.to(self.device) for t in batch))  # CPU: the same
-                    with bf16_compute(cfg.bf16):
+                    with self.precision.compute():
                         out = self._update(batch)
                     self.num_updates += 1
                 metrics = {k: float(v) for k, v in out.items()}

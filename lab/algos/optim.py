@@ -1,14 +1,19 @@
-"""Adam with a lean ``step()``, which also runs the float32-master step of bf16 updates."""
+"""Adam with a lean ``step()``: ``torch.optim.Adam(fused=True)``'s update with less Python."""
 
 from __future__ import annotations
 
 import functools
 import logging
 from collections.abc import Callable, Iterable
+from itertools import chain
 from typing import Any
 
 import torch
 from torch import nn
+from torch.autograd.graph import increment_version
+
+# The registries of global step hooks, which torch's own step wrapper reads the same way.
+from torch.optim.optimizer import _global_optimizer_post_hooks, _global_optimizer_pre_hooks
 
 log = logging.getLogger(__name__)
 
@@ -48,18 +53,6 @@ def direct_step_available() -> bool:
     return ok
 
 
-def _copy_all(dst: list[torch.Tensor], src: list[torch.Tensor]) -> None:
-    """``dst[i].copy_(src[i])`` for all i: one ``torch._foreach_copy_`` call where this torch
-    has it (private, so guarded), else a loop."""
-    foreach = getattr(torch, "_foreach_copy_", None)
-    with torch.no_grad():
-        if foreach is not None:
-            foreach(dst, src)
-        else:
-            for d, s in zip(dst, src, strict=True):
-                d.copy_(s)
-
-
 def _fused_step(
     group: dict[str, Any],
     params: list[torch.Tensor],
@@ -80,6 +73,15 @@ def _fused_step(
     )  # fmt: skip
 
 
+def _adam_algorithm() -> Callable[..., float | None]:
+    """``torch.optim.Adam.step`` beneath the hook-running wrapper torch puts around an
+    optimiser class's ``step`` once one exists (marked ``hooked``; it keeps the inner function
+    as ``__wrapped__``, as ``functools.wraps`` does): ``FusedAdam.step`` has run the step hooks
+    already, so its fallback must not run them a second time."""
+    step = torch.optim.Adam.step
+    return step.__wrapped__ if getattr(step, "hooked", False) else step
+
+
 class FusedAdam(torch.optim.Adam):
     """``torch.optim.Adam(fused=True)``: the same update bit for bit, the same ``state_dict``.
 
@@ -89,14 +91,18 @@ class FusedAdam(torch.optim.Adam):
     the same two kernels directly: ``torch._foreach_add_`` on the step counters, then
     ``torch._fused_adam_`` — private ops, so only when :func:`direct_step_available` finds
     them working in this torch (``direct=False`` forces the public path). Anything unusual
-    (a closure, several parameter groups, amsgrad, a
-    parameter without a gradient) goes through ``Adam.step()`` unchanged. Optimizer step hooks
-    are not supported.
+    (a closure, several parameter groups, amsgrad, a parameter without a gradient) goes
+    through ``Adam.step()``'s algorithm unchanged.
 
-    ``bf16=(masters, copies)`` (see :func:`~lab.algos.precision.bf16_pairs`) names float32
-    parameters whose gradients arrive on their bfloat16 working copies: ``step()`` copies those
-    gradients into float32 ``.grad`` buffers of the masters, steps, and copies the masters back
-    into the copies; ``zero_grad`` clears the copies' gradients too.
+    Step hooks work: ``step()`` runs the global and this optimiser's pre- and post-hooks
+    (``register_optimizer_step_pre_hook``, ``register_step_pre_hook``, ...) in torch's order,
+    as the wrapper torch puts around an optimiser's ``step`` does. That wrapper is left out
+    (`_patch_step_function`) because of the profiler record it opens: inside it the fused
+    kernel took 50-80 µs more per step on 256-wide networks (measured interleaved, 250 against
+    320 µs for a twin critic), ~2% of an update.
+
+    It knows nothing of precision: in bf16 updates (:mod:`lab.algos.precision`) the float32
+    parameters receive float32 gradients through autograd like any others.
     """
 
     def __init__(
@@ -104,15 +110,12 @@ class FusedAdam(torch.optim.Adam):
         params: Iterable[nn.Parameter],
         lr: float,
         eps: float = 1e-8,
-        bf16: tuple[list[nn.Parameter], list[torch.Tensor]] = ([], []),
         direct: bool | None = None,
     ) -> None:
         super().__init__(params, lr=lr, eps=eps, fused=True)
         self.direct = (
             direct_step_available() if direct is None else direct and direct_step_available()
         )
-        self._masters, self._copies = bf16
-        self._grad_buffers = [torch.zeros_like(p) for p in self._masters]
         self._state_lists: tuple[list[torch.Tensor], ...] | None = None
 
     def add_param_group(self, param_group: dict[str, Any]) -> None:
@@ -123,43 +126,55 @@ class FusedAdam(torch.optim.Adam):
         super().load_state_dict(state_dict)
         self._state_lists = None
 
+    def _patch_step_function(self) -> None:
+        """Torch's version wraps the class's ``step`` in the profiler record described above;
+        ``step`` runs the hooks itself, so only the name ``zero_grad`` profiles under is set."""
+        self._zero_grad_profile_name = f"Optimizer.zero_grad#{type(self).__name__}.zero_grad"
+
     def zero_grad(self, set_to_none: bool = True) -> None:
+        """As ``Optimizer.zero_grad``, without its profiler record for the common case."""
         if not set_to_none:
             super().zero_grad(set_to_none=False)
-            for c in self._copies:
-                if c.grad is not None:
-                    c.grad.zero_()
             return
-        for p in (*self._params(), *self._copies):
-            p.grad = None
+        for group in self.param_groups:
+            for p in group["params"]:
+                p.grad = None
 
-    def _params(self) -> list[nn.Parameter]:
-        return [p for group in self.param_groups for p in group["params"]]
+    def step(self, closure: Callable[[], float] | None = None) -> float | None:  # type: ignore[override]
+        """Adam's update between the step hooks. A pre-hook may return new ``(args, kwargs)``
+        for the step (``args`` starts with the optimiser, as torch passes them)."""
+        args: tuple[Any, ...] = (self,) if closure is None else (self, closure)
+        kwargs: dict[str, Any] = {}
+        for hook in chain(
+            _global_optimizer_pre_hooks.values(), self._optimizer_step_pre_hooks.values()
+        ):
+            result = hook(self, args, kwargs)
+            if result is not None:
+                args, kwargs = result
+        loss = self._update(*args[1:], **kwargs)
+        for hook in chain(
+            self._optimizer_step_post_hooks.values(), _global_optimizer_post_hooks.values()
+        ):
+            hook(self, args, kwargs)
+        return loss
 
     @torch.no_grad()
-    def step(self, closure: Callable[[], float] | None = None) -> float | None:  # type: ignore[override]
-        self._take_bf16_grads()
+    def _update(self, closure: Callable[[], float] | None = None) -> float | None:
+        """The update itself: the direct kernels, or ``Adam.step()``'s algorithm."""
         group = self.param_groups[0]
         grads = [p.grad for p in group["params"]]
         fast = self.direct and self._state_lists is not None and closure is None
         if not fast or group["amsgrad"] or len(self.param_groups) > 1 or None in grads:
-            loss = super().step(closure)
+            loss = _adam_algorithm()(self, closure)
             self._find_state()
         else:
             _fused_step(group, group["params"], grads, *self._state_lists)
             loss = None
-        if self._copies:
-            _copy_all(self._copies, self._masters)
+        # The fused kernel updates in place without bumping the parameters' version counters
+        # (every other in-place torch op does): bump them, so autograd's checks and whatever
+        # caches on versions (lab.algos.precision's working copies) see the update.
+        increment_version([p for g in self.param_groups for p in g["params"]])
         return loss
-
-    def _take_bf16_grads(self) -> None:
-        """Each master whose bfloat16 copy has a gradient gets it as its float32 ``.grad``."""
-        have = [i for i, c in enumerate(self._copies) if c.grad is not None]
-        if have:
-            buffers = [self._grad_buffers[i] for i in have]
-            _copy_all(buffers, [self._copies[i].grad for i in have])
-            for i, b in zip(have, buffers, strict=True):
-                self._masters[i].grad = b
 
     def _find_state(self) -> None:
         """After ``Adam.step()``: the state lists for the direct path, once all params have
@@ -170,7 +185,3 @@ class FusedAdam(torch.optim.Adam):
             self._state_lists = tuple(
                 [s[k] for s in states] for k in ("exp_avg", "exp_avg_sq", "step")
             )
-
-
-# The direct path is the point: skip the profiling/hook wrapper Optimizer puts around step().
-FusedAdam.step.hooked = True  # type: ignore[attr-defined]

@@ -12,7 +12,7 @@ from gymnasium.vector import AutoresetMode
 
 from lab.algos import ALGORITHMS, LoopStep, Policy, load_policy_state, make_agent
 from lab.algos.optim import FusedAdam
-from lab.algos.precision import bf16_compute, bf16_pairs
+from lab.algos.precision import Bf16Layer
 from tests.algos.conftest import ALGOS, FAST, IdentityEnv
 
 
@@ -183,17 +183,20 @@ def test_bf16_updates_keep_float32_heads_weights_and_checkpoints(name, pendulum)
     state = agent.state_dict()
     assert all(t.dtype == torch.float32 for _, t in float_tensors(state["components"]))
     obs, act = torch.zeros(4, 3), torch.zeros(4, 1)
-    with bf16_compute():
+    with agent.precision.compute():
         q = agent.critic(obs, act)
         hidden = agent.critic.layers[0](torch.cat([obs, act], -1))
     assert q.dtype == torch.float32 and hidden.dtype == torch.bfloat16
     assert agent.critic.layers[0](torch.cat([obs, act], -1)).dtype == torch.float32
-    # The working copies are the float32 weights rounded, also in the target after soft updates.
+    # bf16 layers compute with their float32 weights rounded, also the target's after soft updates.
     for net in (agent.actor, agent.critic, agent.critic_target):
-        masters, copies = bf16_pairs(net)
-        assert len(masters) == 4
-        for m, c in zip(masters, copies, strict=True):
-            assert torch.equal(c, m.detach().to(torch.bfloat16))
+        layers = [m for m in net.modules() if isinstance(m, Bf16Layer) and m.working is not None]
+        assert len(layers) == 2
+        with agent.precision.compute():
+            for layer in layers:
+                _, weight, bias = layer.operands(torch.zeros(1))
+                assert torch.equal(weight, layer.weight.detach().to(torch.bfloat16))
+                assert torch.equal(bias, layer.bias.detach().to(torch.bfloat16))
     # A bf16-trained checkpoint loads into a float32 agent and exports a float32 policy.
     plain = build(name, envs, seed=5)
     plain.load_state_dict(roundtrip(state))
@@ -201,7 +204,7 @@ def test_bf16_updates_keep_float32_heads_weights_and_checkpoints(name, pendulum)
     np.testing.assert_array_equal(
         plain.act(obs, deterministic=True), agent.act(obs, deterministic=True)
     )
-    assert not bf16_pairs(agent.policy())[1]
+    assert not [m for m in agent.policy().modules() if getattr(m, "working", None) is not None]
     exported = plain.policy().export_state()
     assert all(t.dtype == torch.float32 for _, t in float_tensors(exported["layers"]))
     np.testing.assert_array_equal(agent.policy().act(obs), plain.policy().act(obs))
