@@ -1,9 +1,10 @@
-"""What an off-policy agent needs of the actor and critic it is given, as ``typing.Protocol``s.
+"""What an agent needs of the networks it is given, as ``typing.Protocol``s.
 
 Components are passed in (``make_agent("td3", ..., critic=MyCritic())``) so parts can be
-swapped; these protocols are the contract, and `check_components` holds a passed-in (or
-default) actor and critic to it when the agent is built, with one error naming the component,
-what it lacks and what a call returned — not a shape error deep inside the first update.
+swapped; these protocols are the contract, and `check_components` (off-policy actor and
+critic) and `check_actor_critic` (PPO's model) hold a passed-in (or default) network to it when
+the agent is built, with one error naming the component, what it lacks and what a call
+returned — not a shape error deep inside the first update.
 
 - DDPG / TD3 actor (`DeterministicActorNet`): ``actor(obs [B, d]) -> actions [B, a]`` in
   [-1, 1], and ``policy_head() -> (nn.Sequential, squash)`` for the exported policy.
@@ -11,8 +12,11 @@ what it lacks and what a call returned — not a shape error deep inside the fir
   log_prob [B])``.
 - Critic (`CriticEnsembleNet`): ``critic(obs, actions, members=None) -> Q [n, B]`` for its
   ``n`` members (``members=1``: the first alone, ``[1, B]``).
+- PPO model (`GaussianActorCriticNet`): ``distribution(obs) -> (mean [B, a], log_std [B, a])``
+  of the pre-clip Gaussian, ``value(obs) -> V [B]``, ``policy_head()`` and the parameter
+  ``log_std [a]`` (the exported policy's noise).
 
-The defaults in ``lab.algos.networks`` satisfy them. PPO's actor-critic is not covered here.
+The defaults in ``lab.algos.networks`` satisfy them.
 """
 
 from __future__ import annotations
@@ -50,11 +54,25 @@ class CriticEnsembleNet(Protocol):
     ) -> torch.Tensor: ...
 
 
-# The methods each protocol adds to nn.Module's __call__ (for the error message).
-_METHODS = {
-    DeterministicActorNet: ("policy_head",),
-    GaussianActorNet: ("policy_head", "sample"),
+@runtime_checkable
+class GaussianActorCriticNet(Protocol):
+    """PPO's policy and value function: a Gaussian with a state-independent log σ, and V(s)."""
+
+    log_std: torch.Tensor
+
+    def distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]: ...
+
+    def value(self, obs: torch.Tensor) -> torch.Tensor: ...
+
+    def policy_head(self) -> tuple[nn.Sequential, str]: ...
+
+
+# What each protocol adds to nn.Module's __call__ (for the error message; "()": a method).
+_MEMBERS = {
+    DeterministicActorNet: ("policy_head()",),
+    GaussianActorNet: ("policy_head()", "sample()"),
     CriticEnsembleNet: (),
+    GaussianActorCriticNet: ("distribution()", "value()", "policy_head()", "log_std"),
 }
 
 
@@ -73,12 +91,7 @@ def check_components(
         ("actor", actor, actor_protocol),
         ("critic", critic, CriticEnsembleNet),
     ):
-        if not isinstance(module, protocol):
-            missing = [m for m in _METHODS[protocol] if not callable(getattr(module, m, None))]
-            raise TypeError(
-                f"{name}: {type(module).__name__} is not a {protocol.__name__} "
-                f"(lab.algos.components): no {', '.join(missing)}()"
-            )
+        _check_members(name, module, protocol)
     obs, act = _zeros(actor, obs_dim), _zeros(actor, act_dim)
     _expect("actor", actor, lambda: actor(obs), (2, act_dim), "actor(obs [2, d])")
     if actor_protocol is GaussianActorNet:
@@ -88,6 +101,37 @@ def check_components(
     obs, act = _zeros(critic, obs_dim), _zeros(critic, act_dim)
     _expect("critic", critic, lambda: critic(obs, act), (n_critics, 2), "critic(obs, act)")
     _expect("critic", critic, lambda: critic(obs, act, members=1), (1, 2), "members=1")
+
+
+def check_actor_critic(model: nn.Module, obs_dim: int, act_dim: int) -> None:
+    """Raise a TypeError naming ``model`` when it lacks a member of `GaussianActorCriticNet` or
+    returns the wrong shape for a probe batch of two zero observations (as
+    `check_components`)."""
+    _check_members("model", model, GaussianActorCriticNet)
+    obs = _zeros(model, obs_dim)
+    for i, part in enumerate(("mean", "log_std")):
+        what = f"model.distribution(obs [2, d])[{i}] ({part})"
+        _expect("model", model, lambda i=i: model.distribution(obs)[i], (2, act_dim), what)
+    _expect("model", model, lambda: model.value(obs), (2,), "model.value(obs [2, d])")
+    if tuple(model.log_std.shape) != (act_dim,):
+        raise TypeError(
+            f"model: log_std must have shape [{act_dim}], got {list(model.log_std.shape)}"
+        )
+
+
+def _check_members(name: str, module: nn.Module, protocol: type) -> None:
+    """A TypeError naming what ``module`` lacks of ``protocol``."""
+    if isinstance(module, protocol):
+        return
+    missing = [
+        m
+        for m in _MEMBERS[protocol]
+        if not (callable(getattr(module, m[:-2], None)) if m.endswith("()") else hasattr(module, m))
+    ]
+    raise TypeError(
+        f"{name}: {type(module).__name__} is not a {protocol.__name__} "
+        f"(lab.algos.components): no {', '.join(missing)}"
+    )
 
 
 def _zeros(module: nn.Module, dim: int) -> torch.Tensor:

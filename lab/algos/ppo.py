@@ -19,6 +19,7 @@ from torch import nn
 
 from lab.algos.base import Agent, Callback, LoopStep, make_adam, seeded_build
 from lab.algos.buffers import RolloutBuffer
+from lab.algos.components import check_actor_critic
 from lab.algos.hparams import hparam
 from lab.algos.networks import GaussianActorCritic
 from lab.algos.normalize import RunningMeanStd
@@ -66,7 +67,8 @@ def gaussian_log_prob(x: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor
 
 
 class PPO(Agent):
-    """Clipped-surrogate PPO with GAE. ``model`` (policy + value) may be passed in."""
+    """Clipped-surrogate PPO with GAE. ``model`` (policy + value) may be passed in; it is
+    checked against `~lab.algos.components.GaussianActorCriticNet` when the agent is built."""
 
     name = "ppo"
     Config = PPOConfig
@@ -78,7 +80,7 @@ class PPO(Agent):
         *,
         num_envs: int = 1,
         seed: int = 0,
-        model: GaussianActorCritic | None = None,
+        model: nn.Module | None = None,
         **hparams: Any,
     ) -> None:
         super().__init__(observation_space, action_space, num_envs=num_envs, seed=seed, **hparams)
@@ -87,6 +89,7 @@ class PPO(Agent):
             seed,
             lambda: GaussianActorCritic(self.obs_dim, self.act_dim, cfg.hidden, cfg.log_std_init),
         )
+        check_actor_critic(self.model, self.obs_dim, self.act_dim)
         self.optim = make_adam(self.model, cfg.learning_rate, eps=cfg.adam_eps)
         self.rollout = RolloutBuffer(cfg.n_steps, num_envs, self.obs_dim, self.act_dim)
         self.obs_rms = RunningMeanStd((self.obs_dim,))

@@ -9,8 +9,18 @@ from gymnasium import spaces
 from torch import nn
 
 from lab.algos import make_agent
-from lab.algos.components import CriticEnsembleNet, DeterministicActorNet, GaussianActorNet
-from lab.algos.networks import CriticEnsemble, DeterministicActor, SquashedGaussianActor
+from lab.algos.components import (
+    CriticEnsembleNet,
+    DeterministicActorNet,
+    GaussianActorCriticNet,
+    GaussianActorNet,
+)
+from lab.algos.networks import (
+    CriticEnsemble,
+    DeterministicActor,
+    GaussianActorCritic,
+    SquashedGaussianActor,
+)
 
 OBS = spaces.Box(-1.0, 1.0, (3,))
 ACT = spaces.Box(-1.0, 1.0, (2,))
@@ -70,3 +80,49 @@ def test_conforming_components_are_used_as_given() -> None:
     agent = make_agent("sac", OBS, ACT, hidden=(8,), actor=actor, critic=critic)
     assert agent.actor is actor and agent.critic is critic and actor.training
     assert isinstance(DeterministicActor(3, 2), DeterministicActorNet)
+
+
+class NoValueModel(nn.Module):
+    """A Gaussian policy without the value function PPO's update needs."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.pi = nn.Linear(3, 2)
+        self.log_std = nn.Parameter(torch.zeros(2))
+
+    def distribution(self, obs):
+        mean = self.pi(obs)
+        return mean, self.log_std.expand_as(mean)
+
+    def policy_head(self):
+        return nn.Sequential(self.pi), "clip"
+
+
+class ScalarValueModel(NoValueModel):
+    """Has value(), but returns [B, 1] where PPO expects [B]."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.v = nn.Linear(3, 1)
+
+    def value(self, obs):
+        return self.v(obs)
+
+
+@pytest.mark.parametrize(
+    ("model", "message"),
+    [
+        (NoValueModel(), r"^model: NoValueModel is not a GaussianActorCriticNet .*: no value\(\)$"),
+        (ScalarValueModel(), r"^model: model\.value\(obs \[2, d\]\) must return shape \[2\]"),
+        (GaussianActorCritic(4, 2, (8,)), r"^model: model\.distribution\(obs \[2, d\]\)\[0\]"),
+    ],
+)
+def test_a_ppo_model_that_breaks_its_contract_is_named(model, message) -> None:
+    with pytest.raises(TypeError, match=message):
+        make_agent("ppo", OBS, ACT, hidden=(8,), model=model)
+
+
+def test_a_conforming_ppo_model_is_used_as_given() -> None:
+    model = GaussianActorCritic(3, 2, (8,))
+    assert isinstance(model, GaussianActorCriticNet)
+    assert make_agent("ppo", OBS, ACT, hidden=(8,), model=model).model is model
