@@ -21,11 +21,11 @@ from gymnasium import spaces
 from gymnasium.vector import VectorEnv
 from torch import nn
 
-from lab.algos.loop import EnvLoop
+from lab.algos.loop import EnvLoop, Transition
 from lab.algos.normalize import RunningMeanStd
 from lab.algos.optim import FusedAdam
 from lab.algos.policy import Policy
-from lab.algos.precision import bf16_pairs, refresh_bf16_copies, without_bf16_copies
+from lab.algos.precision import float32_copy
 from lab.algos.spaces import ActionScaler, box_dims
 
 
@@ -33,11 +33,15 @@ from lab.algos.spaces import ActionScaler, box_dims
 class LoopStep:
     """What ``learn`` hands its callback after every vector step.
 
-    ``obs`` are the observations the ``actions`` were taken in (env bounds); the rest is the
-    vector env's output, untouched. ``metrics`` holds losses from updates made during this step
-    ({} if none). ``checkpointable`` is True when ``agent.state_dict()`` taken now continues
-    bit-exactly after ``load_state_dict``: at every step for all four algorithms (PPO saves its
-    partial rollout in its state); an algorithm that cannot save mid-way says False there.
+    ``obs`` are the observations the ``actions`` were taken in (env bounds); ``rewards``,
+    ``terminated``, ``truncated`` and ``infos`` are the vector env's output, untouched.
+    ``valid`` (``[B]`` bool) is False where the step was no transition of an episode — a
+    NEXT_STEP autoreset step, whose action was ignored and whose reward is 0 — as the
+    `~lab.algos.loop.EnvLoop` found it under either autoreset mode: count episode lengths and
+    returns over it, never re-derive it. ``metrics`` holds losses from updates made during this
+    step ({} if none). ``checkpointable`` is True when ``agent.state_dict()`` taken now
+    continues bit-exactly after ``load_state_dict``: at every step for all four algorithms (PPO
+    saves its partial rollout in its state); an algorithm that cannot save mid-way says False.
     """
 
     step: int
@@ -46,9 +50,19 @@ class LoopStep:
     rewards: np.ndarray
     terminated: np.ndarray
     truncated: np.ndarray
+    valid: np.ndarray
     infos: dict[str, Any]
     metrics: dict[str, float]
     checkpointable: bool
+
+    @classmethod
+    def of(
+        cls, step: int, transition: Transition, metrics: dict[str, float], *, checkpointable: bool
+    ) -> LoopStep:
+        """The callback's view of the `EnvLoop` ``transition`` after ``step`` env steps."""
+        t = transition
+        return cls(step, t.obs, t.actions, t.rewards, t.terminated, t.truncated, t.valid,
+                   t.infos, metrics, checkpointable)  # fmt: skip
 
 
 Callback = Callable[[LoopStep], bool | None]
@@ -67,9 +81,8 @@ def clone_state(obj: Any) -> Any:
 
 @contextmanager
 def frozen(module: nn.Module) -> Iterator[None]:
-    """Temporarily stop gradients into ``module``'s parameters (e.g. the critic in actor loss),
-    and into their bfloat16 working copies in bf16 updates."""
-    params = [*module.parameters(), *bf16_pairs(module)[1]]
+    """Temporarily stop gradients into ``module``'s parameters (e.g. the critic in actor loss)."""
+    params = list(module.parameters())
     for p in params:
         p.requires_grad_(False)
     try:
@@ -81,23 +94,18 @@ def frozen(module: nn.Module) -> Iterator[None]:
 
 def target_copy(module: nn.Module) -> nn.Module:
     """A target network: a copy of ``module`` that takes no gradients."""
-    target = copy.deepcopy(module).requires_grad_(False)
-    for c in bf16_pairs(target)[1]:
-        c.requires_grad_(False)
-    return target
+    return copy.deepcopy(module).requires_grad_(False)
 
 
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
-    """Polyak averaging θ' ← τ θ + (1 − τ) θ' (in float32; bf16 copies follow)."""
+    """Polyak averaging θ' ← τ θ + (1 − τ) θ'."""
     with torch.no_grad():
         torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
-    refresh_bf16_copies(target)
 
 
 def make_adam(module: nn.Module, lr: float, eps: float = 1e-8) -> FusedAdam:
-    """Adam with the fused multi-tensor kernel: one call updates all of a network's params
-    (and, in bf16 updates, takes the gradients of its bfloat16 working copies)."""
-    return FusedAdam(module.parameters(), lr=lr, eps=eps, bf16=bf16_pairs(module))
+    """Adam with the fused multi-tensor kernel: one call updates all of a network's params."""
+    return FusedAdam(module.parameters(), lr=lr, eps=eps)
 
 
 class Agent(ABC):
@@ -299,9 +307,7 @@ class Agent(ABC):
             "num_steps": self.num_steps,
             **parts,
         }
-        return Policy(
-            without_bf16_copies(copy.deepcopy(net)).cpu(), metadata, deterministic=deterministic
-        )
+        return Policy(float32_copy(net).cpu(), metadata, deterministic=deterministic)
 
 
 def seeded_build(seed: int, build: Callable[[], Any]) -> Any:
