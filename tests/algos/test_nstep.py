@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from conftest import CounterEnv
 from gymnasium.vector import AutoresetMode
 from test_api import build
 
 from lab.algos.nstep import NStepWindow
+from tests.algos.conftest import CounterEnv
 
 MODES = [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP]
 
