@@ -15,21 +15,17 @@ from lab.sim.jit import kernel
 
 
 @kernel
-def _shapes(scene, i):
-    """Env i's shape arrays (circles, boxes, segments and the body each belongs to), its
-    bodies and the four counts (circles, boxes, segments, bodies)."""
-    c = scene.counts[i]
-    return (
-        scene.circles[i], scene.circ_body[i], scene.boxes[i], scene.box_body[i],
-        scene.segs[i], scene.seg_body[i], scene.bodies[i], c[0], c[1], c[2], c[3],
-    )  # fmt: skip
-
-
-@kernel
 def _contact(scene, i, m, px, py, rb):
     """Deepest overlap of env i's body m's bounding circle at (px, py) with any other shape:
     (overlap depth > 0 if touching, unit normal pointing towards the body)."""
-    circles, circ_body, boxes, box_body, segs, seg_body, bodies, nc, nb, ns, nm = _shapes(scene, i)
+    circles, circ_body, boxes, box_body = (
+        scene.circles[i],
+        scene.circ_body[i],
+        scene.boxes[i],
+        scene.box_body[i],
+    )
+    segs, seg_body, bodies = scene.segs[i], scene.seg_body[i], scene.bodies[i]
+    nc, nb, ns, nm = scene.counts[i, 0], scene.counts[i, 1], scene.counts[i, 2], scene.counts[i, 3]
     depth, nx, ny = 0.0, 0.0, 0.0
     for j in range(nc):
         if circ_body[j] < 0:
@@ -75,7 +71,14 @@ def move_bodies(scene, i, dt):
     a blocked body stays put and bounces — reflected off the contact normal when it was
     heading into it, else turned back, so it never retries the same blocked move. A body that
     starts in contact may leave it (moves that reduce its overlap are allowed)."""
-    circles, circ_body, boxes, box_body, segs, seg_body, bodies, nc, nb, ns, nm = _shapes(scene, i)
+    circles, circ_body, boxes, box_body = (
+        scene.circles[i],
+        scene.circ_body[i],
+        scene.boxes[i],
+        scene.box_body[i],
+    )
+    segs, seg_body, bodies = scene.segs[i], scene.seg_body[i], scene.bodies[i]
+    nc, nb, ns, nm = scene.counts[i, 0], scene.counts[i, 1], scene.counts[i, 2], scene.counts[i, 3]
     hw, hh = scene.arena[i, 0], scene.arena[i, 1]
     for m in range(nm):
         ox, oy, vx, vy = bodies[m, 0], bodies[m, 1], bodies[m, 2], bodies[m, 3]
