@@ -164,8 +164,8 @@ def _run_tune(args: argparse.Namespace) -> int:
         bars[0].set_postfix_str(f"pruned {p.pruned} failed {p.failed} best {best} ETA {eta}")
 
     try:
-        with sigterm_interrupts(), logging_redirect_tqdm():
-            final = t.tune(settings, on_progress=show)
+        with sigterm_interrupts() as sigterm, logging_redirect_tqdm():
+            final = t.tune(settings, on_progress=show, sigterm=sigterm)
     finally:
         for bar in bars:
             bar.close()

@@ -21,30 +21,77 @@ class Terminated(KeyboardInterrupt):
     """A SIGTERM, raised as a KeyboardInterrupt so that it unwinds like Ctrl-C."""
 
 
-@contextlib.contextmanager
-def sigterm_interrupts() -> Iterator[None]:
-    """While the block runs, a SIGTERM raises `Terminated` in the main thread; repeats within
-    `REPEAT_IGNORED_S` of it are ignored, so that a second signal cannot cut the clean-up the
-    first one started. A later one raises again: Python may run a signal handler inside a
-    weakref callback or a finaliser, whose exceptions it only prints ("Exception ignored
-    in ..."), and a process that ignored every SIGTERM after such a swallowed one would never
-    stop (a tune worker trained on as an orphan). The previous handler is back afterwards.
-    Off the main thread nothing changes (Python delivers signals only there)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    first: list[float] = []
+class SigtermGate:
+    """Where, inside `sigterm_interrupts`, a SIGTERM may raise `Terminated`.
 
-    def raise_terminated(signum: int, _frame: FrameType | None) -> None:
-        now = time.monotonic()
-        if first and now - first[-1] < REPEAT_IGNORED_S:
-            return
-        first.append(now)
+    Open (the default) it raises at once. Inside ``closed()`` it is held back and raised when
+    the gate opens again: at the end of the outermost ``closed()`` block or on entry to an
+    ``open()`` block. A tune worker runs Optuna's bookkeeping closed (an exception raised
+    while Optuna writes a trial's state, or inside a storage transaction, left the trial
+    RUNNING, its SQLite lock held, and the worker alive) and only training open."""
+
+    def __init__(self) -> None:
+        self._closed = 0
+        self._pending: int | None = None
+        self._raised: list[float] = []
+
+    @contextlib.contextmanager
+    def closed(self) -> Iterator[None]:
+        """Hold SIGTERMs back while the block runs; raise a held one after it."""
+        self._closed += 1
+        try:
+            yield
+        finally:
+            self._closed -= 1
+        self._raise_pending()
+
+    @contextlib.contextmanager
+    def open(self) -> Iterator[None]:
+        """Let SIGTERMs raise while the block runs, even inside ``closed()``; a held one
+        raises on entry."""
+        outer, self._closed = self._closed, 0
+        try:
+            self._raise_pending()
+            yield
+        finally:
+            self._closed = outer
+
+    def _raise_pending(self) -> None:
+        if self._closed == 0 and self._pending is not None:
+            signum, self._pending = self._pending, None
+            self._raise(signum)
+
+    def _raise(self, signum: int) -> None:
+        self._raised.append(time.monotonic())
         raise Terminated(signum)
 
-    previous = signal.signal(signal.SIGTERM, raise_terminated)
+    def handle(self, signum: int, _frame: FrameType | None) -> None:
+        """The SIGTERM handler: raise, hold back, or ignore a repeat (see `sigterm_interrupts`)."""
+        if self._raised and time.monotonic() - self._raised[-1] < REPEAT_IGNORED_S:
+            return
+        if self._closed:
+            self._pending = signum
+            return
+        self._raise(signum)
+
+
+@contextlib.contextmanager
+def sigterm_interrupts() -> Iterator[SigtermGate]:
+    """While the block runs, a SIGTERM raises `Terminated` in the main thread, where the
+    yielded `SigtermGate` allows it; repeats within `REPEAT_IGNORED_S` of a raise are
+    ignored, so that a second signal cannot cut the clean-up the first one started. A later
+    one raises again: Python may run a signal handler inside a weakref callback or a
+    finaliser, whose exceptions it only prints ("Exception ignored in ..."), and a process
+    that ignored every SIGTERM after such a swallowed one would never stop (a tune worker
+    trained on as an orphan). The previous handler is back afterwards. Off the main thread
+    nothing changes (Python delivers signals only there)."""
+    gate = SigtermGate()
+    if threading.current_thread() is not threading.main_thread():
+        yield gate
+        return
+    previous = signal.signal(signal.SIGTERM, gate.handle)
     try:
-        yield
+        yield gate
     finally:
         signal.signal(signal.SIGTERM, previous)
 

@@ -84,3 +84,55 @@ def test_a_sigterm_swallowed_somewhere_does_not_disarm_later_ones(monkeypatch) -
         time.sleep(1.0)
         reached.append("not reached")
     assert reached == ["dropped", "still running"]
+
+
+def _sigterm_self() -> None:
+    """Send this process a SIGTERM and give the handler the next bytecode to run at."""
+    import os
+
+    os.kill(os.getpid(), signal.SIGTERM)
+    time.sleep(0.05)
+
+
+def test_a_closed_gate_holds_a_sigterm_back_until_the_outermost_block_ends() -> None:
+    """A tune worker stores a trial's state with the gate closed: a SIGTERM there must not cut
+    the storage write (it once left the trial RUNNING and the worker alive); it raises after."""
+    from lab.server import signals
+
+    reached = []
+    with pytest.raises(signals.Terminated), signals.sigterm_interrupts() as gate:
+        with gate.closed():
+            with gate.closed():
+                _sigterm_self()
+                reached.append("inner")
+            reached.append("outer")  # still closed: held back
+        reached.append("not reached")
+    assert reached == ["inner", "outer"]
+
+
+def test_an_open_block_inside_a_closed_one_raises_a_held_sigterm_on_entry() -> None:
+    """Training runs open inside the worker's closed loop: a SIGTERM held back while Optuna
+    asked for the trial raises as training starts, so the trial is failed, not run."""
+    from lab.server import signals
+
+    reached = []
+    with signals.sigterm_interrupts() as gate, gate.closed():
+        _sigterm_self()
+        with pytest.raises(signals.Terminated), gate.open():
+            reached.append("not reached")
+        reached.append("closed again")
+        _sigterm_self()  # within REPEAT_IGNORED_S of the raise: ignored
+    assert reached == ["closed again"]
+
+
+def test_an_open_gate_raises_at_once() -> None:
+    from lab.server import signals
+
+    with (
+        pytest.raises(signals.Terminated),
+        signals.sigterm_interrupts() as gate,
+        gate.closed(),
+        gate.open(),
+    ):
+        _sigterm_self()
+        pytest.fail("the SIGTERM did not raise in the open block")

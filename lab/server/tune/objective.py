@@ -23,7 +23,7 @@ import logging
 import math
 import os
 import socket
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +31,7 @@ import optuna
 
 from lab.server import ExperimentConfig, TrainHooks, TrainingDiverged, create_run, train_run
 from lab.server.errors import ParameterError
+from lab.server.signals import SigtermGate
 from lab.server.tune.search_space import SearchSpace
 
 log = logging.getLogger(__name__)
@@ -92,6 +93,8 @@ class TrialObjective:
     base_seed: int
     runs_dir: Path
     session: str
+    #: Where a SIGTERM may raise: opened around training, closed around each report to Optuna.
+    sigterm: SigtermGate = field(default_factory=SigtermGate)
 
     def __call__(self, trial: optuna.Trial) -> float:
         params = self.space.sample(trial)
@@ -117,14 +120,17 @@ class TrialObjective:
             value = metrics.get(self.metric)
             if value is None or not math.isfinite(value):
                 return True
-            trial.report(float(value), step)
-            if trial.should_prune():
+            with self.sigterm.closed():
+                trial.report(float(value), step)
+                prune = trial.should_prune()
+            if prune:
                 pruned_at.append(step)
                 return False
             return True
 
         try:
-            result = train_run(run, hooks=TrainHooks(on_eval=on_eval))
+            with self.sigterm.open():
+                result = train_run(run, hooks=TrainHooks(on_eval=on_eval))
         except TrainingDiverged as err:
             trial.set_user_attr("diverged", True)
             trial.set_user_attr("diverged_step", int(err.step))

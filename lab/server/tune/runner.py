@@ -31,7 +31,7 @@ import optuna
 from optuna.storages import RDBStorage
 
 from lab.server.errors import ParameterError
-from lab.server.signals import Terminated, exit_with_parent, sigterm_interrupts
+from lab.server.signals import SigtermGate, Terminated, exit_with_parent, sigterm_interrupts
 from lab.server.tune.experiment import TuneExperiment, load_experiment
 from lab.server.tune.objective import (
     TrialObjective,
@@ -77,8 +77,14 @@ class TuneSettings:
 ProgressCallback = Callable[[StudyProgress], None]
 
 
-def tune(settings: TuneSettings, on_progress: ProgressCallback | None = None) -> StudyProgress:
-    """Run ``settings.trials`` trials of the study; returns the final progress snapshot."""
+def tune(
+    settings: TuneSettings,
+    on_progress: ProgressCallback | None = None,
+    sigterm: SigtermGate | None = None,
+) -> StudyProgress:
+    """Run ``settings.trials`` trials of the study; returns the final progress snapshot.
+    ``sigterm``: the gate of the caller's `sigterm_interrupts`, so that with ``jobs == 1`` a
+    SIGTERM raises only inside a trial's training (see `run_worker`)."""
     _check(settings)
     exp = load_experiment(settings.experiment)
     settings = _resolve(settings, exp)
@@ -127,7 +133,7 @@ def tune(settings: TuneSettings, on_progress: ProgressCallback | None = None) ->
             log.info("trial %d %s: %s", trial.number, trial.state.name.lower(), report().summary())
 
         report()
-        run_worker(settings, command, index=0, exp=exp, callbacks=[after_trial])
+        run_worker(settings, command, 0, exp=exp, callbacks=[after_trial], sigterm=sigterm)
     else:
         _run_workers(settings, command, report, storage)
     return report()
@@ -192,8 +198,14 @@ def run_worker(
     index: int,
     exp: TuneExperiment | None = None,
     callbacks: list[Callable[[optuna.Study, optuna.trial.FrozenTrial], None]] | None = None,
+    sigterm: SigtermGate | None = None,
 ) -> None:
-    """Load the study and run trials while the command has slots and time left."""
+    """Load the study and run trials while the command has slots and time left.
+
+    With ``sigterm`` (the gate of an enclosing `sigterm_interrupts`), a SIGTERM raises only
+    while a trial trains: one raised inside Optuna's own bookkeeping or a storage write left
+    the trial RUNNING and the process alive. One held back outside raises once the current
+    trial's state is stored, and the worker stops."""
     exp = exp or load_experiment(settings.experiment)
     study = optuna.load_study(
         study_name=settings.study,
@@ -211,9 +223,11 @@ def run_worker(
         base_seed=settings.seed,
         runs_dir=Path(settings.runs_dir),
         session=command.session,
+        sigterm=sigterm or SigtermGate(),
     )
-    while command.claim():
-        study.optimize(objective, n_trials=1, catch=(Exception,), callbacks=callbacks)
+    with objective.sigterm.closed():
+        while command.claim():
+            study.optimize(objective, n_trials=1, catch=(Exception,), callbacks=callbacks)
 
 
 def _run_workers(
@@ -275,8 +289,8 @@ def _worker_main(
     logging.basicConfig(level=log_level, format="%(levelname)s %(name)s: %(message)s")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     try:
-        with sigterm_interrupts():
+        with sigterm_interrupts() as gate:
             exit_with_parent(parent)
-            run_worker(settings, command, index)
+            run_worker(settings, command, index, sigterm=gate)
     except KeyboardInterrupt as stop:  # the trial is failed and its run interrupted by now
         sys.exit(128 + signal.SIGTERM if isinstance(stop, Terminated) else 130)
