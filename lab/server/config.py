@@ -218,6 +218,18 @@ class ExperimentConfig(Section):
             return make_env(self.env.id, self._gym_time_limit())
         return NavEnv(world=world if world is not None else self.make_world(), **self.env_kwargs())
 
+    def make_eval_vec_env(self, num_envs: int, world=None):
+        """``num_envs`` envs as evaluation drives them, in one NavVecEnv without autoreset
+        (each env reset alone, by its episode): ``make_eval_env``'s NavEnv, batched."""
+        if self.is_gym:
+            raise ValueError(f"env.id = {self.env.id!r} is a Gymnasium env: evaluate it env by env")
+        return NavVecEnv(
+            num_envs=num_envs,
+            worlds=world if world is not None else self.make_world(),
+            autoreset_mode="disabled",
+            **self.env_kwargs(),
+        )
+
     def _gym_time_limit(self) -> int | None:
         """env.max_episode_steps when the experiment gave it, else None (the env's own)."""
         given = "max_episode_steps" in self.env.model_fields_set

@@ -3,9 +3,11 @@
 A deterministic policy drives a fixed, seeded set of episodes: episode i runs in
 worlds[i % len(worlds)] after `reset(seed=episode_seed(seed, i))`, so the same seed always
 gives the same start/goal pairs (and procedural layouts) whatever the batch size. Episodes run
-in a pool of single NavEnvs stepped in lockstep, so the policy sees one batched forward pass
-per step while each episode keeps its own exact seed (a pool of 32 evaluates a 256×256 policy
-about twice as fast as 8: the forward pass, not the sim, is the cost).
+in a pool of ``num_envs`` envs stepped in lockstep, so the policy sees one batched forward pass
+per step while each episode keeps its own exact seed. For navigation the pool is one NavVecEnv
+without autoreset, each env reset alone with its episode's seed and world and stepped only
+while its episode runs: exactly the episodes of single NavEnvs, with one compiled step for the
+whole pool instead of one Python call per env (about 5× less wall-clock per evaluation).
 
 SPL follows Anderson et al. 2018: mean of S_i · l_i / max(p_i, l_i) with p_i the path driven
 (info["path_length"]) and l_i the shortest collision-free path to success: the sim's shortest
@@ -158,35 +160,59 @@ class _Slot:
         )
 
 
-class _NavSlot(_Slot):
-    """A NavEnv slot: episode i runs in worlds[i % len(worlds)], and spinning is tracked."""
+class _NavPool:
+    """The navigation pool: one NavVecEnv (autoreset disabled) whose env k runs one episode
+    at a time, reset alone with that episode's seed and world and stepped only while it runs,
+    so each episode is exactly the one a single NavEnv gives (`NavVecEnv`'s guarantee)."""
 
-    def __init__(self, env, worlds: list) -> None:
-        super().__init__(env)
-        self.worlds = worlds
+    def __init__(self, env, worlds: list[World]) -> None:
+        self.env, self.worlds, self.size = env, worlds, env.num_envs
+        self.index = np.full(self.size, -1)
+        self.seed = np.zeros(self.size, dtype=np.int64)
+        self.ret = np.zeros(self.size)
+        self.length = np.zeros(self.size, dtype=np.int64)
+        self.spin: list[_SpinTracker | None] = [None] * self.size
+        self.obs = np.zeros((self.size, *env.single_observation_space.shape), dtype=np.float32)
 
-    def _reset(self, index: int, seed: int) -> tuple[np.ndarray, dict[str, Any]]:
-        self.world_idx = index % len(self.worlds)
-        obs, info = self.env.reset(seed=seed, options={"world": self.worlds[self.world_idx]})
-        dist = float(info.get("distance_to_goal", math.inf))
-        self.spin = _SpinTracker(float(self.env.unwrapped.pose[2]), dist)
-        return obs, info
+    def start(self, k: int, index: int, seed: int) -> None:
+        seeds: list[int | None] = [None] * self.size
+        seeds[k] = seed
+        mask = np.zeros(self.size, dtype=np.bool_)
+        mask[k] = True
+        world = self.worlds[index % len(self.worlds)]
+        obs, info = self.env.reset(seed=seeds, options={"reset_mask": mask, "world": world})
+        self.obs[k] = obs[k]
+        self.index[k], self.seed[k], self.ret[k], self.length[k] = index, seed, 0.0, 0
+        self.spin[k] = _SpinTracker(float(info["pose"][k, 2]), float(info["distance_to_goal"][k]))
 
-    def observe(self, info: dict[str, Any]) -> None:
-        self.spin.update(float(info["pose"][2]), float(info["distance_to_goal"]))
+    def step(self, active: np.ndarray, actions: np.ndarray) -> list[tuple[int, EpisodeRecord]]:
+        """Step the active envs (``actions`` in their order); (env, record) of those that
+        ended, in env order."""
+        full = np.zeros((self.size, 2))
+        full[active] = actions
+        obs, rewards, terminated, truncated, info = self.env.step(full, active=active)
+        ended: list[tuple[int, EpisodeRecord]] = []
+        for k in np.flatnonzero(active).tolist():
+            self.obs[k] = obs[k]
+            self.ret[k] += rewards[k]
+            self.length[k] += 1
+            self.spin[k].update(float(info["pose"][k, 2]), float(info["distance_to_goal"][k]))
+            if terminated[k] or truncated[k]:
+                ended.append((k, self._record(k, info, bool(truncated[k]))))
+        return ended
 
-    def record(self, info: dict[str, Any], truncated: bool) -> EpisodeRecord:
-        outcome = info.get("outcome") or ("timeout" if truncated else "collision")
+    def _record(self, k: int, info: dict[str, Any], truncated: bool) -> EpisodeRecord:
+        outcome = info["outcome"][k] or ("timeout" if truncated else "collision")
         return EpisodeRecord(
-            index=self.index,
-            seed=self.seed,
-            world=self.world_idx,
+            index=int(self.index[k]),
+            seed=int(self.seed[k]),
+            world=int(self.index[k]) % len(self.worlds),
             outcome=str(outcome),
-            ret=self.ret,
-            length=self.length,
-            path_length=float(info.get("path_length", math.nan)),
-            shortest_path=float(info.get("shortest_path", math.nan)),
-            spun=self.spin.spun,
+            ret=float(self.ret[k]),
+            length=int(self.length[k]),
+            path_length=float(info["path_length"][k]),
+            shortest_path=float(info["shortest_path"][k]),
+            spun=self.spin[k].spun,
         )
 
 
@@ -223,16 +249,18 @@ def evaluate(
                 f"the policy runs Gymnasium env {cfg.env.id!r}, which has no worlds; leave it out",
             )
         slots = [_Slot(cfg.make_eval_env()) for _ in range(size)]
-    else:
-        world_list = resolve_worlds(worlds) if worlds is not None else cfg.make_eval_worlds()
-        slots = [_NavSlot(cfg.make_eval_env(world_list[0]), world_list) for _ in range(size)]
-    try:
-        records = _drive(policy, slots, episodes, seed)
-    finally:
-        for slot in slots:
-            slot.env.close()
-    if cfg.is_gym:
+        try:
+            records = _drive(policy, slots, episodes, seed)
+        finally:
+            for slot in slots:
+                slot.env.close()
         return summarise_gym(records)
+    world_list = resolve_worlds(worlds) if worlds is not None else cfg.make_eval_worlds()
+    pool = _NavPool(cfg.make_eval_vec_env(size, world_list[0]), world_list)
+    try:
+        records = _drive_nav(policy, pool, episodes, seed)
+    finally:
+        pool.env.close()
     return summarise(records, cfg.env.dt, cfg.env.goal_radius)
 
 
@@ -263,6 +291,27 @@ def _drive(policy: ActsOnBatch, slots: list[_Slot], episodes: int, seed: int) ->
                 next_index += 1
                 still.append(slot)
         active = still
+    return sorted(records, key=lambda r: r.index)
+
+
+def _drive_nav(policy: ActsOnBatch, pool: _NavPool, episodes: int, seed: int) -> list:
+    """`_drive` on the navigation pool: the same episodes, the same batches for the policy
+    (the running envs in pool order), one vector step per lockstep."""
+    records: list[EpisodeRecord] = []
+    active = np.zeros(pool.size, dtype=np.bool_)
+    for k in range(pool.size):
+        pool.start(k, k, episode_seed(seed, k))
+        active[k] = True
+    next_index = pool.size
+    while active.any():
+        actions = np.asarray(policy.act(pool.obs[active]))
+        for k, rec in pool.step(active, actions):
+            records.append(rec)
+            if next_index < episodes:
+                pool.start(k, next_index, episode_seed(seed, next_index))
+                next_index += 1
+            else:
+                active[k] = False
     return sorted(records, key=lambda r: r.index)
 
 

@@ -152,9 +152,8 @@ class NavVecEnv(gym.vector.VectorEnv):
             seed = self._seed
         if seed is not None or self._rngs is None:
             seeds = _env_seeds(seed, self.num_envs)
-            fresh = [seeding.np_random(s)[0] for s in seeds]
             self._rngs = [
-                fresh[i] if mask[i] or self._rngs is None else self._rngs[i]
+                seeding.np_random(seeds[i])[0] if mask[i] or self._rngs is None else self._rngs[i]
                 for i in range(self.num_envs)
             ]
         idx = np.flatnonzero(mask).tolist()

@@ -81,6 +81,32 @@ def test_same_seed_gives_the_same_episodes_whatever_the_batch(num_envs):
     assert [r.ret for r in other.records] != [r.ret for r in ref.records]
 
 
+def _single_env_episode(cfg: ExperimentConfig, world, seed: int) -> tuple[str, float, int]:
+    """One episode on its own NavEnv, driven by GoalSeeker: (outcome, return, length)."""
+    env = cfg.make_eval_env(world)
+    obs, _ = env.reset(seed=seed, options={"world": world})
+    ret, length, done = 0.0, 0, False
+    while not done:
+        obs, reward, terminated, truncated, info = env.step(GoalSeeker().act(obs[None])[0])
+        ret, length, done = ret + reward, length + 1, terminated or truncated
+    return info["outcome"] or "timeout", ret, length
+
+
+def test_the_pooled_episodes_are_those_of_single_navenvs():
+    """The pool (one NavVecEnv, envs reset one by one) runs episode i exactly as a NavEnv
+    reset with episode_seed(seed, i) in worlds[i % len] does: outcome, return, length."""
+    from lab.server.evaluate import episode_seed
+
+    cfg = ExperimentConfig.from_dict({"env": {"max_episode_steps": 150}})
+    worlds = ["cluttered", "random", "moving"]
+    res = evaluate(GoalSeeker(), worlds, episodes=9, seed=5, num_envs=4, config=cfg)
+    for r in res.records:
+        world = worlds[r.index % len(worlds)]
+        ref = _single_env_episode(cfg, world, episode_seed(5, r.index))
+        assert (r.outcome, r.ret, r.length) == ref, r
+    assert len({r.outcome for r in res.records}) > 1  # not a trivially uniform set
+
+
 def test_rates_sum_to_one_over_several_worlds():
     res = evaluate(GoalSeeker(), ["cluttered", "escape"], episodes=6, seed=0)
     assert res.success_rate + res.collision_rate + res.timeout_rate == pytest.approx(1.0)
