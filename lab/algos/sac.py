@@ -20,10 +20,14 @@ from lab.algos.offpolicy import OffPolicyAgent, OffPolicyConfig
 @dataclass
 class SACConfig(OffPolicyConfig):
     """The paper's values (appendix D): the shared off-policy defaults, α learned from
-    ``init_alpha`` = 1.0 towards the target entropy −|A| (``target_entropy=None``)."""
+    ``init_alpha`` = 1.0 towards the target entropy −|A| (``target_entropy=None``), actor and
+    α updated with every critic update. ``policy_delay`` = d updates them on every d-th
+    critic update only, as TD3 does its actor (Fujimoto et al. 2018): the actor's half of the
+    update's arithmetic is spent d times less often."""
 
     init_alpha: float = hparam(1.0, gt=0)
     target_entropy: float | None = hparam(None)  # None: −|A|
+    policy_delay: int = hparam(1, gt=0)  # 1: the paper's
 
 
 class Temperature(nn.Module):
@@ -79,6 +83,11 @@ class SAC(OffPolicyAgent):
         critic_loss.backward()
         self.critic_optim.step()
 
+        metrics = {"critic_loss": critic_loss.detach(), "alpha": alpha}
+        soft_update(self.critic_target, self.critic, cfg.tau)
+        if self.num_updates % cfg.policy_delay != 0:
+            return metrics
+
         # Policy: minimise E[α log π(a|s) − min_i Q_i(s, a)], a reparameterised.
         actions, log_prob = self.actor.sample(batch.obs, self.generator)
         with frozen(self.critic):
@@ -95,14 +104,7 @@ class SAC(OffPolicyAgent):
         self.alpha_optim.zero_grad(set_to_none=True)
         alpha_loss.backward()
         self.alpha_optim.step()
-
-        soft_update(self.critic_target, self.critic, cfg.tau)
-        return {
-            "critic_loss": critic_loss.detach(),
-            "actor_loss": actor_loss.detach(),
-            "alpha": alpha,
-            "entropy": -log_prob.detach().mean(),
-        }
+        return metrics | {"actor_loss": actor_loss.detach(), "entropy": -log_prob.detach().mean()}
 
     def _components(self) -> dict[str, Any]:
         return {

@@ -86,6 +86,33 @@ def test_twin_critics_start_and_stay_independent(name, pendulum):
     assert (after[0] - after[1]).abs().mean() > 1e-3
 
 
+def test_sac_policy_delay_updates_actor_and_temperature_on_every_dth_critic_update(pendulum):
+    """policy_delay = 2: every update moves the critics and their targets; the actor and α
+    move on updates 0, 2, 4, ... only (the num_updates count the agent keeps)."""
+    agent = build("sac", pendulum(1), policy_delay=2)
+    g = torch.Generator().manual_seed(0)
+    obs, actions, rewards, next_obs = (
+        torch.randn(32, *d, generator=g) for d in ((3,), (1,), (), (3,))
+    )
+    batch = Batch(
+        obs, actions.clamp(-1, 1), rewards, next_obs, torch.zeros(32), torch.full((32,), 0.99)
+    )
+    for n in range(4):
+        agent.num_updates = n
+        actor = [p.detach().clone() for p in agent.actor.parameters()]
+        log_alpha = agent.temperature.log_alpha.detach().clone()
+        critic = agent.critic.layers[0].weight.detach().clone()
+        target = agent.critic_target.layers[0].weight.detach().clone()
+        metrics = agent._update(batch)
+        moved = not all(
+            torch.equal(a, p) for a, p in zip(actor, agent.actor.parameters(), strict=True)
+        )
+        assert moved == (n % 2 == 0) == ("actor_loss" in metrics), n
+        assert torch.equal(log_alpha, agent.temperature.log_alpha) == (n % 2 == 1), n
+        assert not torch.equal(critic, agent.critic.layers[0].weight)
+        assert not torch.equal(target, agent.critic_target.layers[0].weight)
+
+
 def test_gae_by_hand():
     """GAE(λ) on a 3-step rollout with an episode end after step 1 (γ = 0.5, λ = 0.5)."""
     ro = RolloutBuffer(n_steps=3, num_envs=1, obs_dim=1, act_dim=1)
