@@ -24,7 +24,9 @@ from lab.server.bench_learn import (
     heldout_worlds,
     learner_config,
 )
+from lab.server.config import ExperimentConfig
 from lab.server.evaluate import evaluate
+from lab.server.warm_start import warm_start
 
 
 def main() -> None:
@@ -34,12 +36,18 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300_000)
     parser.add_argument("--every", type=int, default=32_768)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--init-from", help="start from this policy (train.init_from)")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    cfg = learner_config(f"lab:{args.experiment}", args.world)
+    cfg = learner_config(f"lab:{args.experiment}", args.world, args.init_from)
+    if args.init_from:  # the source's network, the experiment's other algorithm settings
+        own = ExperimentConfig.from_toml(args.experiment).algo.hparams
+        cfg = cfg.with_overrides({f"algo.{k}": v for k, v in own.items() if k != "hidden"})
     envs = cfg.make_train_envs(cfg.train.num_envs, args.seed)
     agent = make_agent(cfg.algo.name, envs.single_observation_space, envs.single_action_space,
                        num_envs=cfg.train.num_envs, seed=args.seed, **cfg.algo.hparams)  # fmt: skip
+    if args.init_from:
+        warm_start(agent, cfg, "runs")
     heldout = cfg.with_overrides({"env.max_episode_steps": HELDOUT_MAX_STEPS})
     worlds = heldout_worlds(args.world)
     trained_s = 0.0
