@@ -15,8 +15,8 @@ name is not one; ``--refresh`` re-measures files already shipped without changin
 
 A training checkpoint carries what a bit-exact resume needs: optimiser moments, the partial
 PPO rollout or replay buffer, RNG states. A shipped policy only has to drive — deterministically
-(`load_policy`) and stochastically (`load_policy(path, deterministic=False)`, which rebuilds
-the agent) — so the optimiser and rollout states are replaced by those of a freshly built agent
+(`load_policy`) and stochastically (`load_policy(path, deterministic=False)`) — and to seed a
+warm start, so the optimiser and rollout states are replaced by those of a freshly built agent
 of the same config (empty Adam moments, an empty rollout), and the torch RNG state is dropped.
 The network weights and observation/return normalisers are kept exactly. The result is
 still a valid checkpoint (`load_checkpoint` accepts it), a fraction of the size.

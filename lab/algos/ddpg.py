@@ -15,6 +15,7 @@ from lab.algos.hparams import hparam
 from lab.algos.networks import DeterministicActor
 from lab.algos.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from lab.algos.offpolicy import OffPolicyAgent, OffPolicyConfig
+from lab.algos.sampling import NoiseKind, noise_spec, perturb
 
 
 @dataclass
@@ -49,12 +50,10 @@ class DDPG(OffPolicyAgent):
         return DeterministicActor(self.obs_dim, self.act_dim, self.cfg.hidden)
 
     def _explore(self, obs: torch.Tensor) -> torch.Tensor:
-        actions = self.actor(obs)
-        noise = self.noise(actions.shape, self.generator).to(actions.device)  # drawn on the CPU
-        return (actions + noise).clamp(-1.0, 1.0)
+        return perturb(self.actor(obs), self.noise, self.generator)  # clip(μ(s) + n)
 
     def _policy_noise(self) -> dict[str, Any]:
-        return {"kind": "post", "std": [self.noise.std] * self.act_dim}
+        return noise_spec(NoiseKind.POST, [self.noise.std] * self.act_dim)
 
     def _on_episode_end(self, done: torch.Tensor) -> None:
         self.noise.reset(done)

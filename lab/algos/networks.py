@@ -15,8 +15,7 @@ import torch
 from torch import nn
 
 from lab.algos.precision import Bf16Layer
-
-LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SAC's clamp (Haarnoja et al. 2018 reference code)
+from lab.algos.sampling import LOG_STD_MAX, LOG_STD_MIN, gaussian, squash
 
 
 class Linear(Bf16Layer, nn.Linear):
@@ -94,12 +93,10 @@ class SquashedGaussianActor(nn.Module):
         2 (log 2 − u − softplus(−2u)) (Haarnoja et al. 2018, appendix C).
         """
         mean, log_std = self.distribution(obs)
-        # drawn on the generator's device (the CPU), then moved: the same numbers on every device
-        eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype).to(mean.device)
-        u = mean + log_std.exp() * eps
+        u, eps = gaussian(mean, log_std.exp(), generator)  # lab.algos.sampling: the one draw
         log_prob = (-0.5 * eps.square() - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
         log_prob = log_prob - (2 * (math.log(2) - u - nn.functional.softplus(-2 * u))).sum(-1)
-        return torch.tanh(u), log_prob
+        return squash(u, "tanh"), log_prob
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.tanh(self.distribution(obs)[0])

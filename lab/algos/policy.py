@@ -7,12 +7,8 @@ the env's action bounds. It needs nothing from the agent that made it, and ``exp
 
 ``metadata`` describes it: algorithm, observation/action shapes and bounds, ``obs_norm``
 (``{"mean", "var", "clip"}`` or None), ``squash`` ("tanh" or "clip") and ``noise`` — how a
-*stochastic* policy samples, in normalised units:
-
-* ``{"kind": "state"}`` — the MLP outputs [mean, log σ] (SAC): a = tanh(mean + σ ε);
-* ``{"kind": "pre", "std": [...]}`` — fixed σ before squashing (PPO): a = clip(mean + σ ε);
-* ``{"kind": "post", "std": [...]}`` — exploration noise after squashing (DDPG, TD3):
-  a = clip(tanh(mean) + σ ε).
+*stochastic* policy samples (``{"kind": "state" | "pre" | "post", "std": ...}``), which
+:mod:`lab.algos.sampling` defines and implements for the agents and this class alike.
 """
 
 from __future__ import annotations
@@ -23,7 +19,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from lab.algos.networks import LOG_STD_MAX, LOG_STD_MIN
+from lab.algos.sampling import SQUASHES, check_noise, sample_action, squash
 
 _ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh}
 
@@ -39,13 +35,17 @@ class Policy(nn.Module):
         for layer in net:
             if not isinstance(layer, nn.Linear) and _name(layer) not in _ACTIVATIONS:
                 raise ValueError(f"Policy: unsupported layer {layer!r}")
-        if metadata["squash"] not in ("tanh", "clip"):
+        if metadata["squash"] not in SQUASHES:
             raise ValueError(f"Policy: unknown squash {metadata['squash']!r}")
+        self.act_dim = int(np.prod(metadata["action_shape"]))
+        try:
+            check_noise(metadata["noise"], self.act_dim)
+        except ValueError as err:
+            raise ValueError(f"Policy: {err}") from None
         self.net = net
         self.metadata = metadata
         self.deterministic = deterministic
         self.generator = torch.Generator().manual_seed(0)
-        self.act_dim = int(np.prod(metadata["action_shape"]))
         low = torch.as_tensor(metadata["action_low"], dtype=torch.float32)
         high = torch.as_tensor(metadata["action_high"], dtype=torch.float32)
         self.register_buffer("center", (high + low) / 2)
@@ -64,30 +64,15 @@ class Policy(nn.Module):
         """Restart the sampling RNG of a stochastic policy."""
         self.generator.manual_seed(seed)
 
-    def _squash(self, x: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(x) if self.metadata["squash"] == "tanh" else x.clamp(-1.0, 1.0)
-
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         if self.normalize:
             obs = ((obs - self.obs_mean) / self.obs_std).clamp(-self.obs_clip, self.obs_clip)
-        out = self.net(obs)
-        noise = self.metadata["noise"]
-        mean = out[..., : self.act_dim]
+        out, meta = self.net(obs), self.metadata
         if self.deterministic:
-            action = self._squash(mean)
+            action = squash(out[..., : self.act_dim], meta["squash"])
         else:
-            eps = torch.randn(mean.shape, generator=self.generator).to(mean.device)
-            if noise["kind"] == "state":
-                log_std = out[..., self.act_dim :].clamp(LOG_STD_MIN, LOG_STD_MAX)
-                action = self._squash(mean + log_std.exp() * eps)
-            elif noise["kind"] == "pre":
-                action = self._squash(mean + self._std(noise) * eps)
-            else:
-                action = (self._squash(mean) + self._std(noise) * eps).clamp(-1.0, 1.0)
+            action = sample_action(out, meta["noise"], meta["squash"], self.act_dim, self.generator)
         return self.center + self.half_range * action
-
-    def _std(self, noise: dict[str, Any]) -> torch.Tensor:
-        return torch.tensor(noise["std"], device=self.center.device)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Actions (float32) for a batch ``[B, d]`` or a single observation ``[d]``, computed

@@ -23,6 +23,7 @@ from lab.algos.components import check_actor_critic
 from lab.algos.hparams import hparam
 from lab.algos.networks import GaussianActorCritic
 from lab.algos.normalize import RunningMeanStd
+from lab.algos.sampling import NoiseKind, gaussian, noise_spec, squash
 
 OBS_CLIP = 10.0  # normalised observations and rewards are clipped to ±10 (VecNormalize's value)
 
@@ -127,9 +128,8 @@ class PPO(Agent):
     def _act(self, obs: torch.Tensor, deterministic: bool) -> torch.Tensor:
         mean, log_std = self._distribution(self._norm_obs(obs))
         if deterministic:
-            return mean.clamp(-1.0, 1.0)
-        noise = torch.randn(mean.shape, generator=self.generator)
-        return (mean + log_std.exp() * noise).clamp(-1.0, 1.0)
+            return squash(mean, "clip")
+        return squash(gaussian(mean, log_std.exp(), self.generator)[0], "clip")
 
     # --- learning -----------------------------------------------------------------------------
     def learn(
@@ -154,10 +154,10 @@ class PPO(Agent):
             obs = self._norm_obs(raw)
             with torch.no_grad():
                 mean, log_std = self._distribution(obs)
-                actions = mean + log_std.exp() * torch.randn(mean.shape, generator=self.generator)
+                actions, _ = gaussian(mean, log_std.exp(), self.generator)  # pre-clip: u
                 log_probs = gaussian_log_prob(actions, mean, log_std)
                 values = self._value(obs)
-            step = loop.step(self.scaler.to_env(actions.clamp(-1.0, 1.0)))
+            step = loop.step(self.scaler.to_env(squash(actions, "clip")))
             rewards = torch.from_numpy(step.rewards)
             done = torch.from_numpy(step.terminated | step.truncated)
             if cfg.normalize_reward:
@@ -267,6 +267,6 @@ class PPO(Agent):
                 "var": self.obs_rms.var.tolist(),
                 "clip": OBS_CLIP,
             }
-        net, squash = self.model.policy_head()
-        noise = {"kind": "pre", "std": self.model.log_std.detach().exp().tolist()}
-        return net, {"squash": squash, "noise": noise, "obs_norm": norm}
+        net, how = self.model.policy_head()
+        noise = noise_spec(NoiseKind.PRE, self.model.log_std.detach().exp().tolist())
+        return net, {"squash": how, "noise": noise, "obs_norm": norm}

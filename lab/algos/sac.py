@@ -15,6 +15,7 @@ from lab.algos.components import GaussianActorNet
 from lab.algos.hparams import hparam
 from lab.algos.networks import SquashedGaussianActor
 from lab.algos.offpolicy import OffPolicyAgent, OffPolicyConfig
+from lab.algos.sampling import NoiseKind, noise_spec
 
 
 @dataclass
@@ -58,10 +59,10 @@ class SAC(OffPolicyAgent):
         return SquashedGaussianActor(self.obs_dim, self.act_dim, self.cfg.hidden)
 
     def _explore(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.actor.sample(obs, self.generator)[0]
+        return self.actor.sample(obs, self.generator)[0]  # tanh(μ + σ ε): sampling.gaussian
 
     def _policy_noise(self) -> dict[str, Any]:
-        return {"kind": "state"}
+        return noise_spec(NoiseKind.STATE)
 
     def _update(self, batch: Batch) -> dict[str, torch.Tensor]:
         cfg = self.cfg

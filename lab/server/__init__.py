@@ -5,7 +5,6 @@ metrics and evaluation. The UI, the CLI and `lab tune` use only the names export
 
 from lab.server.background import LatestOnly
 from lab.server.checkpoint import (
-    StochasticPolicy,
     checkpoint_config,
     checkpoint_observation,
     device_choices,
@@ -15,7 +14,7 @@ from lab.server.checkpoint import (
 from lab.server.config import ConfigError, ExperimentConfig, load_config, train_device
 from lab.server.evaluate import SPIN_TURNS, EvalResult, evaluate
 from lab.server.export import export_onnx
-from lab.server.fan import Fan, sampling_policy, trajectory_fan
+from lab.server.fan import Fan, trajectory_fan
 from lab.server.jobs import Job, JobManager
 from lab.server.metrics_io import MetricTail
 from lab.server.plotting import plot_runs
@@ -56,7 +55,6 @@ __all__ = [
     "Run",
     "RunStatus",
     "ShippedPolicy",
-    "StochasticPolicy",
     "StressMap",
     "TrainHooks",
     "TrainResult",
@@ -77,7 +75,6 @@ __all__ = [
     "plot_runs",
     "resolve_policy",
     "rollouts",
-    "sampling_policy",
     "sanitize_name",
     "shipped_policies",
     "shipped_policy",

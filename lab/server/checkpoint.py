@@ -14,10 +14,9 @@ from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 
-from lab.algos import load_policy_state, make_agent
+from lab.algos import Policy, load_policy_state, make_agent
 from lab.server.config import ExperimentConfig, train_device
 from lab.server.fsio import atomic_write_bytes
 from lab.sim import ObservationSpec
@@ -85,36 +84,18 @@ def checkpoint_observation(path: str | Path):
     return ExperimentConfig.from_dict(state["config"], stored=True).observation_spec()
 
 
-class StochasticPolicy:
-    """Playback of the trained action distribution: the rebuilt agent's `act(deterministic=False)`.
-
-    SAC/PPO sample their Gaussian, DDPG/TD3 add their exploration noise. Same `act` signature as
-    the deterministic Policy; `metadata` is the deterministic policy's.
-    """
-
-    def __init__(self, agent: Any, metadata: dict[str, Any]) -> None:
-        self._agent = agent
-        self.metadata = metadata
-
-    def act(self, obs):
-        """Sampled actions for a batch [B, d] or a single observation [d]."""
-        obs = np.asarray(obs, dtype=np.float32)
-        single = obs.ndim == 1
-        actions = self._agent.act(obs[None] if single else obs, deterministic=False)
-        return actions[0] if single else actions
-
-
-def load_policy(path: str | Path, deterministic: bool = True, device: str | None = None):
-    """A checkpoint's policy: a lab.algos Policy, or a StochasticPolicy if not deterministic;
-    on the CPU, or on ``device`` ("auto", "cpu", "cuda", "cuda:N"; a missing GPU is a
-    ConfigError naming ``device``)."""
+def load_policy(
+    path: str | Path, deterministic: bool = True, device: str | None = None, seed: int = 0
+) -> Policy:
+    """A checkpoint's exported policy (a lab.algos Policy; nothing of the agent is rebuilt):
+    deterministic, or sampling the trained distribution (``lab.algos.sampling``: SAC/PPO their
+    Gaussian, DDPG/TD3 their exploration noise as a Gaussian of its σ) from its own generator
+    seeded ``seed``. On the CPU, or on ``device`` ("auto", "cpu", "cuda", "cuda:N"; a missing
+    GPU is a ConfigError naming ``device``)."""
     target = train_device(device, key="device") if device is not None else None
-    state = load_checkpoint(path)
-    policy = load_policy_state(state["policy"])
-    if deterministic:
-        return policy if target is None else policy.to(target)
-    agent = _rebuild_agent(state)
-    return StochasticPolicy(agent if target is None else agent.to(target), policy.metadata)
+    policy = load_policy_state(load_checkpoint(path)["policy"], deterministic=deterministic)
+    policy.seed(seed)
+    return policy if target is None else policy.to(target)
 
 
 def device_choices() -> tuple[str, ...]:
@@ -140,9 +121,3 @@ def build_agent(cfg: ExperimentConfig):
         )
     finally:
         env.close()
-
-
-def _rebuild_agent(state: dict[str, Any]):
-    agent = build_agent(ExperimentConfig.from_dict(state["config"], stored=True))
-    agent.load_state_dict(state["agent"])
-    return agent

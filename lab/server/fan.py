@@ -6,7 +6,7 @@ Two ways to make N episodes differ from one start and goal:
   ``jitter_m`` in x and y, ``jitter_rad`` in heading; draws where the robot does not fit are
   redrawn), so a route that holds only from the exact start shows as a fan that frays;
 - **stochastic**: N episodes from the exact start with a policy that samples its trained action
-  distribution (`sampling_policy`), each with its own noise.
+  distribution (``load_policy(path, deterministic=False, seed=...)``), each with its own noise.
 
 Both run in one batch (lab.server.stress's `rollouts`), seeded: the same seed gives the same fan.
 """
@@ -15,13 +15,10 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from lab.algos import load_policy_state
-from lab.server.checkpoint import load_checkpoint
 from lab.server.stress import OUTCOME_CODES, Acts, Cancel, Rollouts, free_cells, rollouts
 from lab.sim import World
 
@@ -40,15 +37,6 @@ class Fan:
     def count(self, outcome: str) -> int:
         """Episodes that ended in ``outcome`` ("goal", "collision", "timeout")."""
         return int(np.count_nonzero(self.runs.outcome == OUTCOME_CODES[outcome]))
-
-
-def sampling_policy(path: str | Path, seed: int = 0) -> Acts:
-    """The checkpoint's policy sampling its trained distribution in batches (SAC/PPO their
-    Gaussian, DDPG/TD3 their exploration noise), from its own generator seeded ``seed``: light
-    (no agent is rebuilt) and reproducible, as a fan needs."""
-    policy = load_policy_state(load_checkpoint(path)["policy"], deterministic=False)
-    policy.seed(seed)
-    return policy
 
 
 def jittered_starts(

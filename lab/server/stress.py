@@ -47,7 +47,7 @@ Cancel = Callable[[], bool]
 
 
 class Acts(Protocol):
-    """A lab.algos Policy, a StochasticPolicy, or anything with ``act(obs[B, d]) -> [B, 2]``."""
+    """A lab.algos Policy (deterministic or sampling), or anything with ``act(obs[B, d])``."""
 
     def act(self, obs: np.ndarray) -> np.ndarray: ...
 

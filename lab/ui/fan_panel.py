@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import viser
 
-from lab.server import Fan, LatestOnly, StressMap, sampling_policy, trajectory_fan
+from lab.server import Fan, LatestOnly, StressMap, load_policy, trajectory_fan
 from lab.sim import World
 from lab.ui.notify import guarded
 from lab.ui.playback import Player
@@ -200,7 +200,7 @@ class FanPanel:
         policy = request.policy
         if request.stochastic:
             assert request.path is not None
-            policy = sampling_policy(request.path, seed=request.seed)
+            policy = load_policy(request.path, deterministic=False, seed=request.seed)
         return trajectory_fan(
             policy,
             request.world,

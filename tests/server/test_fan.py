@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lab.server import checkpoint_config, load_policy, sampling_policy, trajectory_fan
+from lab.algos import Policy
+from lab.server import checkpoint_config, load_policy, trajectory_fan
 from lab.server.fan import jittered_starts
 from lab.sim import World
 
@@ -35,7 +36,7 @@ def test_fans_by_jitter_and_by_sampling_are_seeded() -> None:
     assert fan.count("goal") >= 6  # the shipped policy drives cluttered
     sampled = [
         trajectory_fan(
-            sampling_policy(SHIPPED, seed=5),
+            load_policy(SHIPPED, deterministic=False, seed=5),
             world,
             START,
             GOAL,
@@ -63,3 +64,16 @@ def test_bad_fan_settings_name_the_field() -> None:
         trajectory_fan(
             load_policy(SHIPPED), world, {"x": 2.0, "y": 0.0}, GOAL, 4, jitter_m=0.0, jitter_rad=0.0
         )
+
+
+def test_a_sampling_checkpoint_policy_is_its_exported_policy_seeded() -> None:
+    """load_policy(deterministic=False): the checkpoint's exported Policy sampling from its own
+    generator (nothing of the agent rebuilt); the same seed, the same actions."""
+    first = load_policy(SHIPPED, deterministic=False, seed=3)
+    assert isinstance(first, Policy) and not first.deterministic
+    obs = np.random.default_rng(0).uniform(0, 1, (8, *first.metadata["obs_shape"]))
+    obs = obs.astype(np.float32)
+    again = load_policy(SHIPPED, deterministic=False, seed=3).act(obs)
+    np.testing.assert_array_equal(first.act(obs), again)
+    assert not np.array_equal(again, load_policy(SHIPPED, deterministic=False, seed=4).act(obs))
+    assert not np.array_equal(again, load_policy(SHIPPED).act(obs))

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from lab.server import Run, StochasticPolicy
+from lab.algos import Policy
+from lab.server import Run
 from lab.server.checkpoint import checkpoint_config
 from lab.server.policies import shipped_policy
 from lab.server.recipes import DEFAULT_ALGO, expected_time, recipe_dict
@@ -97,7 +98,7 @@ def test_checkpoint_slider_changes_the_playing_policy(run_app: LabApp, tiny_run:
     app.policy.jump.value = "Best"
     assert app.player.policy_name.endswith("best.pt") and not app.policy.follow.value
     app.policy.deterministic.value = False
-    assert isinstance(app.player.policy, StochasticPolicy)
+    assert isinstance(app.player.policy, Policy) and not app.player.policy.deterministic
 
 
 def test_missing_shipped_policy_leaves_the_robot_standing(app: LabApp, tmp_path: Path) -> None:
