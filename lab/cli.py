@@ -102,7 +102,12 @@ def _run_bench(args: argparse.Namespace) -> int:
 
 def _add_tune(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("tune", help="search hyper-parameters and reward weights with Optuna")
-    p.add_argument("experiment", nargs="?", help="experiment TOML (its [search] table, if any)")
+    p.add_argument(
+        "experiment",
+        nargs="?",
+        metavar="EXPERIMENT",
+        help="experiment TOML (its [search] table, if any)",
+    )
     p.add_argument("--trials", type=int, default=20, help="trials this command runs (default 20)")
     p.add_argument("--study", help="study name (default: the experiment's name or file stem)")
     p.add_argument("--storage", help="Optuna storage URL (default: a SQLite file in runs/)")
@@ -176,7 +181,7 @@ def _run_tune(args: argparse.Namespace) -> int:
 
 def _add_train(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train runs from an experiment file (or resume one)")
-    p.add_argument("experiment", nargs="?", help="experiment TOML file")
+    p.add_argument("experiment", nargs="?", metavar="EXPERIMENT", help="experiment TOML file")
     p.add_argument("--world", help="no experiment file: train the default recipe on this world "
                    "(a preset or a world JSON file)")  # fmt: skip
     p.add_argument("--algo", help="with --world: that algorithm's recipe (default: the lab's "

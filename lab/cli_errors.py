@@ -8,8 +8,9 @@ lab.server is loaded until an error needs it.
 
 from __future__ import annotations
 
-# Engine parameters whose flag is not "--" + the name with "-" for "_".
-FLAG_OF_PARAMETER = {"worlds": "--world"}
+# Engine parameters whose flag is not "--" + the name with "-" for "_" (a positional argument:
+# its name as the usage line shows it).
+FLAG_OF_PARAMETER = {"worlds": "--world", "overrides": "--set", "experiment": "EXPERIMENT"}
 
 
 def flag_of(parameter: str) -> str:
@@ -18,9 +19,8 @@ def flag_of(parameter: str) -> str:
 
 
 def user_message(err: Exception) -> str:
-    """The error as a CLI user reads it: a bad engine parameter named by its flag."""
+    """The error as a CLI user reads it: a bad engine parameter (and any it mentions) named by
+    its flag."""
     from lab.server.errors import ParameterError  # loaded already: the engine raised ``err``
 
-    if isinstance(err, ParameterError):
-        return f"{flag_of(err.parameter)}: {err.problem}"
-    return str(err)
+    return err.worded(flag_of) if isinstance(err, ParameterError) else str(err)

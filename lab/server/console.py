@@ -1,7 +1,8 @@
 """What the headless CLI (`lab train | eval | runs | policies`) does, with tqdm progress bars.
 
 lab/cli.py only parses arguments and calls these; they raise ValueError/FileNotFoundError with
-one-line messages for anything the user can fix.
+one-line messages for anything the user can fix — a bad argument as a ParameterError naming the
+parameter, which the CLI words by its flag (lab/cli_errors.py).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from tqdm import tqdm
 
 from lab.server.checkpoint import checkpoint_config, load_policy
 from lab.server.config import ExperimentConfig, load_config
+from lab.server.errors import ParameterError
 from lab.server.evaluate import evaluate
 from lab.server.jobs import JobManager
 from lab.server.policies import describe_observation, resolve_policy, shipped_policies
@@ -36,7 +38,7 @@ def parse_overrides(pairs: list[str]) -> dict[str, Any]:
     for pair in pairs:
         key, sep, text = pair.partition("=")
         if not sep or not key.strip():
-            raise ValueError(f"--set: expected key=value, got {pair!r}")
+            raise ParameterError("overrides", f"expected key=value, got {pair!r}")
         try:
             out[key.strip()] = tomllib.loads(f"v = {text.strip()}")["v"]
         except tomllib.TOMLDecodeError:
@@ -85,10 +87,13 @@ def train_cli(
 
     Every argument is checked before a run folder is made, so a bad flag leaves no folder."""
     if jobs < 1:
-        raise ValueError(f"--jobs: must be >= 1, got {jobs}")
+        raise ParameterError("jobs", f"must be >= 1, got {jobs}")
     if resume is not None:
         if experiment is not None or seeds != 1 or overrides or world or algo:
-            raise ValueError("--resume takes no experiment file, --world, --algo, --seeds or --set")
+            conflicts = ("experiment", "world", "algo", "seeds", "overrides")
+            raise ParameterError(
+                "resume", "cannot be combined with {}, {}, {}, {} or {}", conflicts
+            )
         runs = find_runs(resume, runs_dir)
     else:
         changes = parse_overrides(overrides or [])
@@ -105,15 +110,18 @@ def _experiment(experiment: str | None, world: str | None, algo: str | None) -> 
     """The config `lab train` was asked for: an experiment file, or a recipe on a world."""
     if experiment is not None:
         if world is not None or algo is not None:
-            raise ValueError(
-                "--world and --algo replace the experiment file: give one or the other"
+            given = "world" if world is not None else "algo"
+            raise ParameterError(
+                given, "cannot be combined with {}: give one of the two", ["experiment"]
             )
         cfg = load_config(experiment)
         return cfg if cfg.name is not None else cfg.with_overrides({"name": Path(experiment).stem})
     if world is None:
         if algo is not None:
-            raise ValueError("--algo needs --world (or give an experiment file)")
-        raise ValueError("give an experiment file, --world WORLD (or --resume RUN)")
+            raise ParameterError("algo", "needs {} (or give {} instead)", ["world", "experiment"])
+        raise ParameterError(
+            "experiment", "missing: give it, {} (a recipe on it) or {} (a run)", ["world", "resume"]
+        )
     table = world_table(world)
     name = f"{algo or DEFAULT_ALGO}-{Path(world).stem}"
     return recipe(algo or DEFAULT_ALGO, table).with_overrides({"name": name})

@@ -173,7 +173,7 @@ def resolve_policy(ref: str | Path, runs_dir: str | Path = "runs") -> Path:
         raise ValueError(f"policy {text!r} is a group of {len(runs)} runs ({ids}): name one")
     raise FileNotFoundError(
         f"policy {text!r}: not a checkpoint file, a run folder, a run in {runs_dir}/ nor a "
-        f"shipped policy (shipped: {_names(policies)}; `lab policies` lists them)"
+        f"shipped policy (shipped: {_names(policies)})"
     )
 
 
@@ -182,7 +182,7 @@ def _run_checkpoint(run: Run) -> Path:
     if found is None:
         raise FileNotFoundError(
             f"run {run.id} has no checkpoints yet (it writes one every "
-            f"train.checkpoint_every steps; lab train --resume {run.id} continues it)"
+            f"train.checkpoint_every steps; resume it to continue training)"
         )
     return found
 

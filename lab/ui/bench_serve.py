@@ -33,6 +33,7 @@ from typing import Any
 
 from websockets.exceptions import ConnectionClosed
 
+from lab.server.errors import ParameterError
 from lab.ui.training_panel import SHIPPED
 from lab.ui.wire_protocol import CAMERA, decode, encode, open_page
 
@@ -160,11 +161,11 @@ def _summary(values: list[float]) -> dict[str, float | None]:
 def run_serve_benchmark(clients: int = 8, seconds: float = 20.0) -> dict[str, Any]:
     """Measure playback rate and control latency for ``clients`` pages while a run trains."""
     if clients < 2:
-        raise ValueError(
-            f"--clients: must be >= 2 (one page moves a control, others see it), got {clients}"
+        raise ParameterError(
+            "clients", f"must be >= 2 (one page moves a control, others see it), got {clients}"
         )
     if seconds <= 0:
-        raise ValueError(f"--seconds: must be > 0, got {seconds}")
+        raise ParameterError("seconds", f"must be > 0, got {seconds}")
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="lab-bench-serve-") as tmp:
         runs = Path(tmp) / "runs"

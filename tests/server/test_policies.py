@@ -107,8 +107,7 @@ def test_shipped_names_come_before_run_ids_and_the_run_folder_still_works(tmp_pa
             "nope",
             FileNotFoundError,
             "policy 'nope': not a checkpoint file, a run folder, a run in runs/ nor a shipped "
-            "policy (shipped: cluttered, default, empty, escape, moving, random; "
-            "`lab policies` lists them)",
+            "policy (shipped: cluttered, default, empty, escape, moving, random)",
         ),
     ],
 )
@@ -121,7 +120,7 @@ def test_a_reference_to_nothing_says_what_exists(ref, error, message, tmp_path, 
 
 def test_a_run_without_checkpoints_says_so(tmp_path: Path) -> None:
     (run,) = _run_with(tmp_path / "runs", "fresh")
-    with pytest.raises(FileNotFoundError, match=r"run fresh has no checkpoints yet .*--resume"):
+    with pytest.raises(FileNotFoundError, match=r"run fresh has no checkpoints yet .*resume it"):
         resolve_policy(run.path)
     with pytest.raises(ValueError, match=r"no shipped policy named 'nope' \(shipped: clutt"):
         shipped_policy("nope")
