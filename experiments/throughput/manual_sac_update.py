@@ -25,6 +25,7 @@ import torch
 from lab.algos.base import soft_update
 from lab.algos.buffers import Batch
 from lab.algos.sac import SAC
+from lab.algos.sampling import LOG_STD_MAX, LOG_STD_MIN, gaussian
 
 HALF_LOG_2PI = 0.5 * math.log(2 * math.pi)
 relu_backward = torch.ops.aten.threshold_backward
@@ -58,10 +59,9 @@ def _actor_forward(agent: SAC, obs: torch.Tensor, dtype: torch.dtype, bf16: bool
     mean, log_std_raw = torch.addmm(agent.actor.head.bias, h, agent.actor.head.weight.t()).chunk(
         2, -1
     )
-    log_std = log_std_raw.clamp(-20.0, 2.0)
+    log_std = log_std_raw.clamp(LOG_STD_MIN, LOG_STD_MAX)
     std = log_std.exp()
-    eps = torch.randn(mean.shape, generator=agent.generator)
-    u = mean + std * eps
+    u, eps = gaussian(mean, std, agent.generator)  # the actor's own draw (lab.algos.sampling)
     a = torch.tanh(u)
     log_prob = (-0.5 * eps.square() - log_std - HALF_LOG_2PI).sum(-1)
     log_prob -= (2 * (math.log(2) - u - torch.nn.functional.softplus(-2 * u))).sum(-1)
@@ -90,7 +90,7 @@ def manual_update(agent: SAC, batch: Batch, bf16: bool) -> None:
 
     next_a, next_log_prob, _ = _actor_forward(agent, batch.next_obs, dtype, bf16)
     next_q = _critic_forward(target, batch.next_obs, next_a, dtype)[0].min(0).values
-    y = batch.rewards + cfg.gamma * (1 - batch.terminated) * (next_q - alpha * next_log_prob)
+    y = batch.rewards + batch.discount * (1 - batch.terminated) * (next_q - alpha * next_log_prob)
 
     q, acts, h = _critic_forward(critic, batch.obs, batch.actions, dtype)
     dq = ((q - y) * (2.0 / n)).unsqueeze(-1)  # d/dq of sum_i mean_B (q_i - y)^2
@@ -117,7 +117,7 @@ def manual_update(agent: SAC, batch: Batch, bf16: bool) -> None:
     da = (g @ critic[0][0][:, obs_dim:, :].transpose(1, 2)).sum(0).float()
     s = alpha / n  # d/du of alpha * log pi: tanh's log-Jacobian gives +2 tanh(u) per dimension
     du = da * (1 - a.square()) + 2 * s * a
-    dlog_std = (du * std * eps - s) * ((log_std_raw >= -20) & (log_std_raw <= 2))
+    dlog_std = (du * std * eps - s) * ((log_std_raw >= LOG_STD_MIN) & (log_std_raw <= LOG_STD_MAX))
     d_out = torch.cat([du, dlog_std], -1)
     head = agent.actor.head
     head.weight.grad, head.bias.grad = d_out.t() @ a_h, d_out.sum(0)
@@ -134,7 +134,9 @@ def manual_update(agent: SAC, batch: Batch, bf16: bool) -> None:
     soft_update(agent.critic_target, agent.critic, cfg.tau)
 
 
-def _agent(bf16: bool) -> SAC:
+def _agent(bf16: bool, discount: float | None = None) -> SAC:
+    """A SAC agent with 4096 random transitions stored, each discounted ``discount`` (None: γ;
+    γ^m for m-step returns)."""
     env = gym.make("Pendulum-v1")
     agent = SAC(env.observation_space, env.action_space, seed=0, bf16=bf16, learning_starts=0)
     g = torch.Generator().manual_seed(1)
@@ -143,8 +145,27 @@ def _agent(bf16: bool) -> SAC:
         torch.randn(k, 3, generator=g), torch.rand(k, 1, generator=g) * 2 - 1,
         torch.randn(k, generator=g), torch.randn(k, 3, generator=g),
         (torch.rand(k, generator=g) < 0.1).float(),
+        None if discount is None else torch.full((k,), discount),
     )  # fmt: skip
     return agent
+
+
+def weight_diff(bf16: bool, discount: float | None = None, updates: int = 3):
+    """Two agents, one updated by ``SAC._update`` and one by hand, on the same batches and
+    noise: (their largest weight difference after ``updates`` updates, the agents)."""
+    auto, manual = _agent(bf16, discount), _agent(bf16, discount)
+    for _ in range(updates):
+        with auto.precision.compute():
+            auto._update(auto.buffer.sample(256, auto.generator))
+        manual_update(manual, manual.buffer.sample(256, manual.generator), bf16)
+    diff = max(
+        float((p - q).abs().max())
+        for net in ("actor", "critic")
+        for p, q in zip(
+            getattr(auto, net).parameters(), getattr(manual, net).parameters(), strict=True
+        )
+    )
+    return diff, auto, manual
 
 
 def _best_ms(step: Callable[[], None], rounds: int = 9, per_round: int = 20) -> list[float]:
@@ -158,18 +179,7 @@ def _best_ms(step: Callable[[], None], rounds: int = 9, per_round: int = 20) -> 
 
 
 def measure(bf16: bool) -> dict[str, float | str]:
-    auto, manual = _agent(bf16), _agent(bf16)
-    for _ in range(3):  # the same batches and noise: the two must land on the same weights
-        with auto.precision.compute():
-            auto._update(auto.buffer.sample(256, auto.generator))
-        manual_update(manual, manual.buffer.sample(256, manual.generator), bf16)
-    diff = max(
-        float((p - q).abs().max())
-        for net in ("actor", "critic")
-        for p, q in zip(
-            getattr(auto, net).parameters(), getattr(manual, net).parameters(), strict=True
-        )
-    )
+    diff, auto, manual = weight_diff(bf16)  # the two must land on the same weights
 
     def auto_step() -> None:
         with auto.precision.compute():
