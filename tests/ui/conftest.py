@@ -52,12 +52,13 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> Run:
 
 
 @contextmanager
-def running_lab(runs_dir: Path, shipped_policy: Path) -> Iterator[LabApp]:
-    """The lab on the cluttered world, not yet playing, closed (and its server stopped) after."""
+def running_lab(
+    runs_dir: Path, shipped_policy: Path | None, world: str = "cluttered"
+) -> Iterator[LabApp]:
+    """The lab on ``world``, not yet playing, closed (and its server stopped) after;
+    ``shipped_policy`` None: the package's default one drives."""
     server = make_server()
-    lab_app = LabApp(
-        server, World.preset("cluttered"), runs_dir=runs_dir, shipped_policy=shipped_policy
-    )
+    lab_app = LabApp(server, World.preset(world), runs_dir=runs_dir, shipped_policy=shipped_policy)
     try:
         yield lab_app
     finally:
@@ -69,6 +70,13 @@ def running_lab(runs_dir: Path, shipped_policy: Path) -> Iterator[LabApp]:
 def app(tmp_path: Path) -> Iterator[LabApp]:
     """The lab on the cluttered world with no shipped policy, not yet playing."""
     with running_lab(tmp_path / "runs", tmp_path / "missing.pt") as lab_app:
+        yield lab_app
+
+
+@pytest.fixture
+def shipped_app(tmp_path: Path) -> Iterator[LabApp]:
+    """The lab on the empty world with the default shipped policy driving, not playing."""
+    with running_lab(tmp_path / "runs", None, world="empty") as lab_app:
         yield lab_app
 
 

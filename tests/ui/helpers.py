@@ -64,6 +64,15 @@ def wait_for(predicate: Callable[[], object], timeout: float = 60.0, what: str =
         time.sleep(0.1)
 
 
+def evaluate_here(app: LabApp, episodes: int) -> dict:
+    """Press the Policy folder's "Evaluate here" for ``episodes`` and wait for its result."""
+    app.policy.last_result = None
+    app.policy.episodes.value = episodes
+    app.policy.eval_button.value = True
+    wait_for(lambda: app.policy.last_result is not None, 60, "the evaluation")
+    return app.policy.last_result
+
+
 def node(app: LabApp, name: str) -> Any:
     """The scene node ``name`` the app has drawn (a viser handle: its props are what a page
     is sent); KeyError when there is none."""

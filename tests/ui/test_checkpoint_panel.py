@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import math
 import shutil
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 from lab.server import Run, shipped_policy
-from lab.sim import World
 from lab.ui.app import LabApp
-from tests.ui.helpers import make_server, wait_for
+from tests.ui.conftest import running_lab
+from tests.ui.helpers import evaluate_here
 
 
 def driving(app: LabApp) -> str:
@@ -68,24 +67,6 @@ def test_choosing_an_older_checkpoint_unticks_follow_latest(growing: tuple[LabAp
     assert app.policy.follow.value
 
 
-@pytest.fixture
-def shipped_app(tmp_path: Path) -> Iterator[LabApp]:
-    """The lab on the empty world with the shipped policy driving."""
-    server = make_server()
-    lab_app = LabApp(server, World.preset("empty"), runs_dir=tmp_path / "runs")
-    yield lab_app
-    lab_app.close()
-    server.stop()
-
-
-def evaluate_here(app: LabApp, episodes: int) -> dict:
-    app.policy.last_result = None
-    app.policy.episodes.value = episodes
-    app.policy.eval_button.value = True
-    wait_for(lambda: app.policy.last_result is not None, 60, "the evaluation")
-    return app.policy.last_result
-
-
 def test_evaluate_here_runs_in_the_world_as_edited(shipped_app: LabApp) -> None:
     """The shipped policy reaches an open goal; walled off through the editor, it cannot,
     and the rates "Evaluate here" reports say so."""
@@ -121,9 +102,7 @@ def test_a_gymnasium_run_shows_its_curves_but_never_drives(
     )
     run = train_config(gym, runs_dir=tmp_path / "runs", name="pendulum").run
     assert run.checkpoints() and run.best_checkpoint() is not None
-    server = make_server()
-    app = LabApp(server, World.preset("empty"), runs_dir=tmp_path / "runs")
-    try:
+    with running_lab(tmp_path / "runs", None, world="empty") as app:
         shipped = driving(app)
         app.training.refresh_runs()
         app.training.runs.value = run.id
@@ -134,9 +113,6 @@ def test_a_gymnasium_run_shows_its_curves_but_never_drives(
         app.policy.poll(force=True)
         assert driving(app) == shipped
         assert len(app.curves.return_plot.data[0]) > 0  # its episodes still plot
-    finally:
-        app.close()
-        server.stop()
 
 
 def test_another_policy_clears_what_was_said_about_the_last_one(

@@ -7,41 +7,19 @@ and changes nothing.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from pathlib import Path
-
 import pytest
 import torch
 
 from lab.server import device_choices
-from lab.sim import World
 from lab.ui.app import LabApp
-from tests.ui.helpers import make_server, wait_for
+from tests.ui.helpers import evaluate_here
 
 NO_GPU = not torch.cuda.is_available()
-
-
-@pytest.fixture
-def shipped_app(tmp_path: Path) -> Iterator[LabApp]:
-    """The lab on the empty world with the shipped policy driving, not playing."""
-    server = make_server()
-    lab_app = LabApp(server, World.preset("empty"), runs_dir=tmp_path / "runs")
-    yield lab_app
-    lab_app.close()
-    server.stop()
 
 
 def policy_device(app: LabApp) -> torch.device:
     """Where the driving policy's weights are."""
     return next(app.player.policy.parameters()).device
-
-
-def evaluate_here(app: LabApp, episodes: int) -> dict:
-    app.policy.last_result = None
-    app.policy.episodes.value = episodes
-    app.policy.eval_button.value = True
-    wait_for(lambda: app.policy.last_result is not None, 60, "the evaluation")
-    return app.policy.last_result
 
 
 def test_the_policy_runs_on_the_cpu_by_default(shipped_app: LabApp) -> None:
@@ -121,6 +99,6 @@ def test_a_stochastic_policy_follows_the_device(shipped_app: LabApp) -> None:
     app = shipped_app
     app.policy.deterministic.value = False
     app.policy.device.value = "auto"
-    agent = app.player.policy._agent
-    assert agent.device == torch.device("cuda" if not NO_GPU else "cpu")
+    assert not app.player.policy.deterministic  # the checkpoint's exported policy, sampling
+    assert policy_device(app) == torch.device("cuda" if not NO_GPU else "cpu")
     assert "stochastic · on " in app.policy.driving_md.content
