@@ -19,10 +19,9 @@ import numpy as np
 import pytest
 from playwright.sync_api import Browser, Page
 
-from lab.sim import World
 from lab.ui.app import LabApp
 from tests.e2e.browser import CHROMIUM, open_lab, settle, wait_until
-from tests.ui.helpers import make_server
+from tests.e2e.conftest import paused_lab
 
 pytestmark = [
     pytest.mark.e2e,
@@ -81,18 +80,8 @@ class Circler:
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LabApp]:
     """The lab on cluttered (random starts) with the circling robot, paused."""
-    server = make_server()
-    app = LabApp(
-        server,
-        World.preset("cluttered"),
-        runs_dir=tmp_path_factory.mktemp("lab") / "runs",
-        shipped_policy=tmp_path_factory.mktemp("none") / "missing.pt",
-    )
-    app.player.set_policy(Circler(), "circler")
-    app.start(play=False)
-    yield app
-    app.close()
-    server.stop()
+    with paused_lab(tmp_path_factory.mktemp("lab"), driver=Circler()) as app:
+        yield app
 
 
 def painted_frames(page: Page, lab: LabApp) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -16,10 +16,9 @@ from PIL import Image
 from playwright.sync_api import Browser, Page
 
 from lab.server import StressMap, shipped_policy
-from lab.sim import World
 from lab.ui.app import LabApp
 from tests.e2e.browser import CHROMIUM, open_lab, project, settle, wait_until
-from tests.ui.helpers import make_server
+from tests.e2e.conftest import paused_lab
 
 pytestmark = [
     pytest.mark.e2e,
@@ -31,18 +30,10 @@ log = logging.getLogger(__name__)
 @pytest.fixture(scope="module")
 def lab(tmp_path_factory: pytest.TempPathFactory) -> Iterator[LabApp]:
     """The lab on cluttered with the shipped policy and the thesis start/goal, paused."""
-    server = make_server()
-    app = LabApp(
-        server,
-        World.preset("cluttered"),
-        runs_dir=tmp_path_factory.mktemp("lab") / "runs",
-        shipped_policy=shipped_policy("default").path,
-    )
-    app.doc.set_random_start_goal(False)
-    app.start(play=False)
-    yield app
-    app.close()
-    server.stop()
+    root = tmp_path_factory.mktemp("lab")
+    shipped = shipped_policy("default").path
+    with paused_lab(root, shipped=shipped, random_start_goal=False) as app:
+        yield app
 
 
 def top_down(page: Page, client) -> None:
