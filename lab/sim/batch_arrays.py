@@ -3,15 +3,22 @@
 ``step_batch`` and ``observe_batch`` take these NamedTuples (numba compiles a NamedTuple of
 arrays like a struct) instead of two dozen positional arrays whose order every caller had to
 repeat. ``BatchSim`` owns the arrays and hands out fresh tuples of them (`scene`, `setup`,
-`outputs`), so an array it reallocates is the one the next call sees. Column layouts: the
-``S_*``, ``P_*`` and ``T_*`` constants of ``kernels.py`` and the rows of ``geometry.py``.
+`outputs`), so an array it reallocates is the one the next call sees. The geometry kernels
+(``cast_beams``, ``clearance_at`` and their callers) read one env's obstacles as `Shapes` and
+a LiDAR's beams as `Beams`, built inside the batched kernels from a row of the scene and from
+the setup, or in Python from a ``geometry.Geometry`` (`Shapes.of`). Column layouts: the
+``S_*``, ``P_*``, ``T_*``, ``C_*``, ``B_*``, ``G_*``, ``N_*`` and ``A_*`` constants of
+``kernels.py`` and the rows of ``geometry.py``.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from lab.sim.geometry import Geometry
 
 
 class Scene(NamedTuple):
@@ -50,3 +57,35 @@ class Outputs(NamedTuple):
     terms: np.ndarray  # [B, T] reward terms
     rewards: np.ndarray  # [B]
     outcomes: np.ndarray  # [B] int8, OUT_* codes
+
+
+class Shapes(NamedTuple):
+    """One env's obstacles (the first ``nc`` / ``nb`` / ``ns`` rows are in use) and arena."""
+
+    circles: np.ndarray  # [C, 3] C_X, C_Y, C_R
+    boxes: np.ndarray  # [O, 6] B_X, B_Y, B_COS, B_SIN, B_HX, B_HY
+    segs: np.ndarray  # [S, 4] G_X1, G_Y1, G_X2, G_Y2
+    seg_poly: np.ndarray  # [S] the polygon a segment bounds (-1: a bare wall)
+    nc: int
+    nb: int
+    ns: int
+    hw: float  # arena half width, half height (walls at ±hw, ±hh)
+    hh: float
+
+    @classmethod
+    def of(cls, geom: Geometry) -> Shapes:
+        """A compiled world's shapes, every row in use."""
+        hw, hh = geom.half
+        n = len(geom.circles), len(geom.boxes), len(geom.segs)
+        return cls(geom.circles, geom.boxes, geom.segs, geom.seg_poly, *n, float(hw), float(hh))
+
+
+class Beams(NamedTuple):
+    """A LiDAR's beams in the robot frame: beam k points at ``first + k * spacing``."""
+
+    cos_a: np.ndarray  # [n]
+    sin_a: np.ndarray  # [n]
+    first: float  # the first beam's angle (rad)
+    spacing: float  # between neighbouring beams (rad; 2π for a single beam)
+    full: bool  # the beams go all round (indices wrap)
+    rmax: float  # maximum range (m): a beam that hits nothing reads rmax

@@ -10,9 +10,18 @@ from __future__ import annotations
 
 import math
 
+from lab.sim.batch_arrays import Beams, Shapes
 from lab.sim.geodesic import field_distance
 from lab.sim.jit import kernel
 from lab.sim.kernels import (
+    A_HH,
+    A_HW,
+    GRID_NX,
+    GRID_NY,
+    N_BODIES,
+    N_BOXES,
+    N_CIRCLES,
+    N_SEGS,
     OUT_COLLISION,
     OUT_GOAL,
     OUT_NONE,
@@ -57,51 +66,49 @@ from lab.sim.movers import move_bodies
 
 
 @kernel
-def _sense(i, state, scene, setup, out):
-    """Cast the LiDAR and write env i's ranges and observation (the previous action only
-    when ``out.obs`` has room for it); returns (clearance to anything, noise-free nearest
-    range)."""
-    circles, boxes, segs, seg_poly = scene.circles, scene.boxes, scene.segs, scene.seg_poly
+def env_shapes(scene, i):
+    """Env i's obstacles and arena (views of the scene's row i) as a ``Shapes``."""
     counts, arena = scene.counts, scene.arena
-    params, cos_a, sin_a, noise, scratch = (
-        setup.params,
+    return Shapes(
+        scene.circles[i],
+        scene.boxes[i],
+        scene.segs[i],
+        scene.seg_poly[i],
+        counts[i, N_CIRCLES],
+        counts[i, N_BOXES],
+        counts[i, N_SEGS],
+        arena[i, A_HW],
+        arena[i, A_HH],
+    )
+
+
+@kernel
+def lidar_beams(setup):
+    """The batch's LiDAR beams (shared by every env) as a ``Beams``."""
+    params = setup.params
+    return Beams(
         setup.cos_a,
         setup.sin_a,
-        setup.noise,
-        setup.scratch,
-    )
-    ranges_out, obs_out = out.ranges, out.obs
-    n = cos_a.shape[0]
-    x, y, yaw = state[i, S_X], state[i, S_Y], state[i, S_YAW]
-    hw, hh = arena[i, 0], arena[i, 1]
-    nc, nb, ns = counts[i, 0], counts[i, 1], counts[i, 2]
-    rmin, rmax = params[P_RMIN], params[P_RMAX]
-    clear, clear_obs = clearance_at(
-        x, y, circles[i], nc, boxes[i], nb, segs[i], seg_poly[i], ns, hw, hh
-    )
-    t = scratch[2]
-    nearest = cast_beams(
-        x,
-        y,
-        yaw,
-        circles[i],
-        nc,
-        boxes[i],
-        nb,
-        segs[i],
-        ns,
-        hw,
-        hh,
-        cos_a,
-        sin_a,
         params[P_FIRST],
         params[P_SPACING],
         params[P_FULL] > 0.5,
-        rmax,
-        scratch[0],
-        scratch[1],
-        t,
+        params[P_RMAX],
     )
+
+
+@kernel
+def _sense(i, state, sh, beams, setup, out):
+    """Cast the LiDAR and write env i's ranges and observation (the previous action only
+    when ``out.obs`` has room for it); ``sh``: env i's shapes. Returns (clearance to
+    anything, noise-free nearest range)."""
+    params, noise, scratch = setup.params, setup.noise, setup.scratch
+    ranges_out, obs_out = out.ranges, out.obs
+    n = beams.cos_a.shape[0]
+    x, y, yaw = state[i, S_X], state[i, S_Y], state[i, S_YAW]
+    rmin, rmax = params[P_RMIN], beams.rmax
+    clear, clear_obs = clearance_at(x, y, sh)
+    nearest = cast_beams(x, y, yaw, sh, beams, scratch)
+    t = scratch[2]
     if clear_obs <= 0.0:
         nearest = 0.0
     for k in range(n):
@@ -114,7 +121,7 @@ def _sense(i, state, scene, setup, out):
     gx, gy = state[i, S_GX] - x, state[i, S_GY] - y
     d = math.hypot(gx, gy)
     c, s = math.cos(yaw), math.sin(yaw)
-    scale = params[P_GSCALE] if params[P_GSCALE] > 0.0 else math.hypot(2.0 * hw, 2.0 * hh)
+    scale = params[P_GSCALE] if params[P_GSCALE] > 0.0 else math.hypot(2.0 * sh.hw, 2.0 * sh.hh)
     obs_out[i, n] = min(d / scale, 1.0)
     obs_out[i, n + 1] = (-s * gx + c * gy) / d if d > 0 else 0.0
     obs_out[i, n + 2] = (c * gx + s * gy) / d if d > 0 else 1.0
@@ -127,8 +134,9 @@ def _sense(i, state, scene, setup, out):
 @kernel
 def observe_batch(idx, state, scene, setup, out):
     """Observation of the envs listed in ``idx`` (after a reset)."""
+    beams = lidar_beams(setup)
     for i in idx:
-        _sense(i, state, scene, setup, out)
+        _sense(i, state, env_shapes(scene, i), beams, setup, out)
 
 
 @kernel
@@ -137,9 +145,9 @@ def step_batch(active, actions, state, scene, setup, out):
     the exact arc of (v, ω) — checked for contact every half radius along the way — then
     the LiDAR, the goal test, the reward terms and the outcome. ``scene.field``/``grid`` hold
     each env's geodesic distance field and its (nx, ny); read only when path_progress weighs."""
-    circles, boxes, segs, seg_poly = scene.circles, scene.boxes, scene.segs, scene.seg_poly
-    counts, arena, field, grid = scene.counts, scene.arena, scene.field, scene.grid
+    counts, field, grid = scene.counts, scene.field, scene.grid
     params, weights = setup.params, setup.weights
+    beams = lidar_beams(setup)
     terms_out, reward_out, outcome_out = out.terms, out.rewards, out.outcomes
     vmin, vmax, wmax, radius, dt = (
         params[P_VMIN],
@@ -156,9 +164,8 @@ def step_batch(active, actions, state, scene, setup, out):
         a1 = min(max(actions[i, 1], -1.0), 1.0)
         v = vmin + (a0 + 1.0) * 0.5 * (vmax - vmin)
         w = a1 * wmax
-        hw, hh = arena[i, 0], arena[i, 1]
-        nc, nb, ns, nm = counts[i, 0], counts[i, 1], counts[i, 2], counts[i, 3]
-        if nm > 0:
+        sh = env_shapes(scene, i)
+        if counts[i, N_BODIES] > 0:
             move_bodies(scene, i, dt)
         x0, y0, yaw0 = state[i, S_X], state[i, S_Y], state[i, S_YAW]
         n_sub = max(1, int(math.ceil(abs(v) * dt / (0.5 * radius))))  # noqa: RUF046 (numba: float)
@@ -173,22 +180,20 @@ def step_batch(active, actions, state, scene, setup, out):
             y = y0 + chord * math.sin(yaw0 + half)
             yaw = wrap(yaw0 + w * h)
             travelled = abs(v) * h
-            if sub < n_sub:
-                clear, _ = clearance_at(
-                    x, y, circles[i], nc, boxes[i], nb, segs[i], seg_poly[i], ns, hw, hh
-                )
-                if clear <= radius:
-                    collided = True
-                    break
+            if sub < n_sub and clearance_at(x, y, sh)[0] <= radius:
+                collided = True
+                break
         state[i, S_X], state[i, S_Y], state[i, S_YAW] = x, y, yaw
         state[i, S_A0], state[i, S_A1] = a0, a1
         state[i, S_PATH] += travelled
         state[i, S_STEPS] += 1.0
-        clear, nearest = _sense(i, state, scene, setup, out)
+        clear, nearest = _sense(i, state, sh, beams, setup, out)
         collided = collided or clear <= radius
         gx, gy = state[i, S_GX], state[i, S_GY]
         d = math.hypot(gx - x, gy - y)
-        dpath = field_distance(field[i], grid[i, 0], grid[i, 1], x, y, gx, gy) if geodesic else 0.0
+        dpath = 0.0
+        if geodesic:
+            dpath = field_distance(field[i], grid[i, GRID_NX], grid[i, GRID_NY], x, y, gx, gy)
         reached = (not collided) and d < params[P_GOAL]
         for k in range(terms_out.shape[1]):
             terms_out[i, k] = 0.0

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from lab.sim.batch_arrays import Shapes
 from lab.sim.geometry import Geometry, compile_world
 from lab.sim.kernels import clearance_points, first_free
 from lab.sim.shapes import Point, Pose, WorldError
@@ -27,16 +28,7 @@ _TRIES = 50
 def clearance(geom: Geometry, points: np.ndarray) -> np.ndarray:
     """Compiled twin of ``geometry.clearance_np``: clearance at each point [K, 2]."""
     out = np.empty(len(points))
-    clearance_points(
-        np.ascontiguousarray(points, dtype=np.float64),
-        geom.circles,
-        geom.boxes,
-        geom.segs,
-        geom.seg_poly,
-        geom.half[0],
-        geom.half[1],
-        out,
-    )
+    clearance_points(np.ascontiguousarray(points, dtype=np.float64), Shapes.of(geom), out)
     return out
 
 
@@ -57,23 +49,11 @@ def _sample_point(
     if mx <= 0 or my <= 0:
         raise WorldError(f"arena: too small for a robot of radius {radius:g} m")
     nx, ny = near if near is not None else (0.0, 0.0)
+    shapes = Shapes.of(geom)
     for _ in range(_TRIES):
         u = rng.random((_BATCH, 2))
-        k = first_free(
-            u,
-            mx,
-            my,
-            geom.circles,
-            geom.boxes,
-            geom.segs,
-            geom.seg_poly,
-            hw,
-            hh,
-            radius + CLEARANCE,
-            nx,
-            ny,
-            min_distance if near is not None else 0.0,
-        )
+        min_d = min_distance if near is not None else 0.0
+        k = first_free(u, mx, my, shapes, radius + CLEARANCE, nx, ny, min_d)
         if k >= 0:
             return float((2.0 * u[k, 0] - 1.0) * mx), float((2.0 * u[k, 1] - 1.0) * my)
     raise WorldError(

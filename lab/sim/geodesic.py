@@ -37,6 +37,7 @@ import math
 
 import numpy as np
 
+from lab.sim.batch_arrays import Shapes
 from lab.sim.geometry import Geometry
 from lab.sim.jit import kernel
 from lab.sim.kernels import clearance_points
@@ -199,8 +200,7 @@ def free_mask(geom: Geometry, radius: float) -> np.ndarray:
     ys = (np.arange(ny) - 0.5 * (ny - 1)) * CELL
     centres = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)  # row-major: [j, i]
     clearance = np.empty(len(centres))
-    hw, hh = geom.half
-    clearance_points(centres, geom.circles, geom.boxes, geom.segs, geom.seg_poly, hw, hh, clearance)
+    clearance_points(centres, Shapes.of(geom), clearance)
     return (clearance > radius).reshape(ny, nx)
 
 

@@ -4,8 +4,11 @@ The maths is the numpy test oracle's (``oracle.py``); the speed comes from skipp
 rays are tested only against shapes whose bounding circle lies within range and inside the
 beam's angular window, and arena walls are the analytic exit distance of a rectangle.
 
-State columns per env (float64): see the ``S_*`` constants. Outcome codes: 0 none, 1 goal,
-2 collision, 3 timeout.
+State columns per env (float64): see the ``S_*`` constants; outcome codes ``OUT_*``; shape
+columns ``CIRC_*``, ``BOX_*``, ``SEG_*``, ``BODY_*``; a scene's count and arena columns
+``N_*``, ``A_*``, ``GRID_*``.
+The geometry kernels take one env's obstacles as a ``batch_arrays.Shapes`` and the LiDAR's
+beams as a ``batch_arrays.Beams``.
 """
 
 from __future__ import annotations
@@ -38,6 +41,16 @@ STATE_COLS = 11
     P_GSCALE,
 ) = range(13)
 OUT_NONE, OUT_GOAL, OUT_COLLISION, OUT_TIMEOUT = 0, 1, 2, 3
+# shape rows (geometry.py): circles, oriented boxes (centre, cos/sin yaw, half extents), segments
+CIRC_X, CIRC_Y, CIRC_R = range(3)
+BOX_X, BOX_Y, BOX_COS, BOX_SIN, BOX_HX, BOX_HY = range(6)
+SEG_X1, SEG_Y1, SEG_X2, SEG_Y2 = range(4)
+# a Scene's counts [B, 4] (shapes in use per env) and arena [B, 2] (half width, half height)
+N_CIRCLES, N_BOXES, N_SEGS, N_BODIES = range(4)
+A_HW, A_HH = range(2)
+GRID_NX, GRID_NY = range(2)  # a Scene's grid [B, 2]: the geodesic field's cells in x and y
+# a moving body's row (geometry.py: BODY_COLS): centre, velocity, bounding radius, half extents
+BODY_X, BODY_Y, BODY_VX, BODY_VY, BODY_R, BODY_EX, BODY_EY = range(7)
 # reward terms, in rewards.TERM_NAMES order
 T_GOAL, T_COLLISION, T_PROGRESS, T_PATH, T_TIME, T_PROXIMITY, T_ANGULAR, T_FORWARD = range(8)
 
@@ -49,17 +62,19 @@ def wrap(a):
 
 
 @kernel
-def clearance_at(px, py, circles, nc, boxes, nb, segs, seg_poly, ns, hw, hh):
-    """(clearance to obstacles and walls, clearance to obstacles only) at (px, py)."""
+def clearance_at(px, py, sh):
+    """(clearance to obstacles and walls, clearance to obstacles only) at (px, py) among the
+    shapes ``sh`` (a ``Shapes``); negative inside a solid."""
+    circles, boxes, segs, seg_poly, ns = sh.circles, sh.boxes, sh.segs, sh.seg_poly, sh.ns
     best = np.inf
-    for j in range(nc):
-        d = math.hypot(px - circles[j, 0], py - circles[j, 1]) - circles[j, 2]
+    for j in range(sh.nc):
+        d = math.hypot(px - circles[j, CIRC_X], py - circles[j, CIRC_Y]) - circles[j, CIRC_R]
         best = min(best, d)
-    for j in range(nb):
-        rx, ry = px - boxes[j, 0], py - boxes[j, 1]
-        c, s = boxes[j, 2], boxes[j, 3]
-        lx = abs(c * rx + s * ry) - boxes[j, 4]
-        ly = abs(-s * rx + c * ry) - boxes[j, 5]
+    for j in range(sh.nb):
+        rx, ry = px - boxes[j, BOX_X], py - boxes[j, BOX_Y]
+        c, s = boxes[j, BOX_COS], boxes[j, BOX_SIN]
+        lx = abs(c * rx + s * ry) - boxes[j, BOX_HX]
+        ly = abs(-s * rx + c * ry) - boxes[j, BOX_HY]
         d = math.hypot(max(lx, 0.0), max(ly, 0.0)) + min(max(lx, ly), 0.0)
         best = min(best, d)
     cur, parity, dpoly = -2, 0, np.inf
@@ -71,7 +86,7 @@ def clearance_at(px, py, circles, nc, boxes, nb, segs, seg_poly, ns, hw, hh):
             cur, parity, dpoly = pid, 0, np.inf
         if j == ns:
             break
-        ax, ay, bx, by = segs[j, 0], segs[j, 1], segs[j, 2], segs[j, 3]
+        ax, ay, bx, by = segs[j, SEG_X1], segs[j, SEG_Y1], segs[j, SEG_X2], segs[j, SEG_Y2]
         ex, ey = bx - ax, by - ay
         wx, wy = px - ax, py - ay
         s = min(max((wx * ex + wy * ey) / max(ex * ex + ey * ey, 1e-300), 0.0), 1.0)
@@ -82,7 +97,7 @@ def clearance_at(px, py, circles, nc, boxes, nb, segs, seg_poly, ns, hw, hh):
             dpoly = min(dpoly, d)
             if (ay > py) != (by > py) and px < ax + (py - ay) * ex / (by - ay):
                 parity ^= 1
-    walls = min(hw - abs(px), hh - abs(py))
+    walls = min(sh.hw - abs(px), sh.hh - abs(py))
     return min(best, walls), best
 
 
@@ -119,29 +134,15 @@ def _window(visible, phi, alpha, shift, first, spacing, n, full):
 
 
 @kernel
-def cast_beams(
-    px,
-    py,
-    yaw,
-    circles,
-    nc,
-    boxes,
-    nb,
-    segs,
-    ns,
-    hw,
-    hh,
-    cos_a,
-    sin_a,
-    first,
-    spacing,
-    full,
-    rmax,
-    dxs,
-    dys,
-    out,
-):
-    """First-hit distance along every beam (capped at rmax) into ``out``; min over beams."""
+def cast_beams(px, py, yaw, sh, beams, scratch):
+    """First-hit distance along every beam of ``beams`` (a ``Beams``, capped at its range)
+    from (px, py, yaw) among the shapes ``sh`` into ``scratch[2]`` (``scratch`` [3, n]: rows 0
+    and 1 take the beams' world directions); returns the minimum over beams."""
+    circles, boxes, segs, nc, nb, ns = sh.circles, sh.boxes, sh.segs, sh.nc, sh.nb, sh.ns
+    hw, hh = sh.hw, sh.hh
+    cos_a, sin_a, first, spacing = beams.cos_a, beams.sin_a, beams.first, beams.spacing
+    full, rmax = beams.full, beams.rmax
+    dxs, dys, out = scratch[0], scratch[1], scratch[2]
     n = cos_a.shape[0]
     cyaw, syaw = math.cos(yaw), math.sin(yaw)
     for k in range(n):
@@ -160,7 +161,7 @@ def cast_beams(
         out[k] = max(t, 0.0)
     nshift = 1 if full else 3
     for j in range(nc):
-        ccx, ccy, r = circles[j, 0], circles[j, 1], circles[j, 2]
+        ccx, ccy, r = circles[j, CIRC_X], circles[j, CIRC_Y], circles[j, CIRC_R]
         mx, my = px - ccx, py - ccy
         c = mx * mx + my * my - r * r
         vis, phi, alpha = _bearing(px, py, cyaw, syaw, ccx, ccy, r, rmax)
@@ -180,12 +181,12 @@ def cast_beams(
                         out[k] = min(out[k], -b - math.sqrt(disc))
     for j in range(nb):
         bcx, bcy, c, s, hx, hy = (
-            boxes[j, 0],
-            boxes[j, 1],
-            boxes[j, 2],
-            boxes[j, 3],
-            boxes[j, 4],
-            boxes[j, 5],
+            boxes[j, BOX_X],
+            boxes[j, BOX_Y],
+            boxes[j, BOX_COS],
+            boxes[j, BOX_SIN],
+            boxes[j, BOX_HX],
+            boxes[j, BOX_HY],
         )
         rx, ry = px - bcx, py - bcy
         ox, oy = c * rx + s * ry, -s * rx + c * ry
@@ -217,7 +218,8 @@ def cast_beams(
                 if tmax >= tmin and tmax >= 0.0:
                     out[k] = min(out[k], max(tmin, 0.0))
     for j in range(ns):
-        ax, ay, ex, ey = segs[j, 0], segs[j, 1], segs[j, 2] - segs[j, 0], segs[j, 3] - segs[j, 1]
+        ax, ay = segs[j, SEG_X1], segs[j, SEG_Y1]
+        ex, ey = segs[j, SEG_X2] - ax, segs[j, SEG_Y2] - ay
         wx, wy = ax - px, ay - py
         vis, phi, alpha = _bearing(
             px, py, cyaw, syaw, ax + 0.5 * ex, ay + 0.5 * ey, 0.5 * math.hypot(ex, ey), rmax
@@ -244,45 +246,22 @@ def cast_beams(
 
 
 @kernel
-def clearance_points(points, circles, boxes, segs, seg_poly, hw, hh, out):
-    """Clearance (to obstacles and walls) at each of ``points`` [K, 2] into ``out`` [K]."""
+def clearance_points(points, sh, out):
+    """Clearance (to obstacles and walls) among the shapes ``sh`` at each of ``points`` [K, 2]
+    into ``out`` [K]."""
     for k in range(points.shape[0]):
-        out[k], _ = clearance_at(
-            points[k, 0],
-            points[k, 1],
-            circles,
-            circles.shape[0],
-            boxes,
-            boxes.shape[0],
-            segs,
-            seg_poly,
-            segs.shape[0],
-            hw,
-            hh,
-        )
+        out[k], _ = clearance_at(points[k, 0], points[k, 1], sh)
 
 
 @kernel
-def first_free(u, mx, my, circles, boxes, segs, seg_poly, hw, hh, need, nx, ny, min_d):
+def first_free(u, mx, my, sh, need, nx, ny, min_d):
     """Index of the first candidate (x, y) = ((2u−1)·mx, (2u−1)·my) with clearance >= need
-    and at least min_d from (nx, ny); −1 if none. Candidates come from ``u`` [K, 2] in [0, 1)."""
+    among the shapes ``sh`` and at least min_d from (nx, ny); −1 if none. Candidates come
+    from ``u`` [K, 2] in [0, 1)."""
     for k in range(u.shape[0]):
         x, y = (2.0 * u[k, 0] - 1.0) * mx, (2.0 * u[k, 1] - 1.0) * my
         if min_d > 0.0 and math.hypot(x - nx, y - ny) < min_d:
             continue
-        c, _ = clearance_at(
-            x,
-            y,
-            circles,
-            circles.shape[0],
-            boxes,
-            boxes.shape[0],
-            segs,
-            seg_poly,
-            segs.shape[0],
-            hw,
-            hh,
-        )
-        if c >= need:
+        if clearance_at(x, y, sh)[0] >= need:
             return k
     return -1

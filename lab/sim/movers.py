@@ -12,6 +12,34 @@ from __future__ import annotations
 import math
 
 from lab.sim.jit import kernel
+from lab.sim.kernels import (
+    A_HH,
+    A_HW,
+    BODY_EX,
+    BODY_EY,
+    BODY_R,
+    BODY_VX,
+    BODY_VY,
+    BODY_X,
+    BODY_Y,
+    BOX_COS,
+    BOX_HX,
+    BOX_HY,
+    BOX_SIN,
+    BOX_X,
+    BOX_Y,
+    CIRC_R,
+    CIRC_X,
+    CIRC_Y,
+    N_BODIES,
+    N_BOXES,
+    N_CIRCLES,
+    N_SEGS,
+    SEG_X1,
+    SEG_X2,
+    SEG_Y1,
+    SEG_Y2,
+)
 
 
 @kernel
@@ -25,29 +53,30 @@ def _contact(scene, i, m, px, py, rb):
         scene.box_body[i],
     )
     segs, seg_body, bodies = scene.segs[i], scene.seg_body[i], scene.bodies[i]
-    nc, nb, ns, nm = scene.counts[i, 0], scene.counts[i, 1], scene.counts[i, 2], scene.counts[i, 3]
+    counts = scene.counts[i]
+    nc, nb, ns, nm = counts[N_CIRCLES], counts[N_BOXES], counts[N_SEGS], counts[N_BODIES]
     depth, nx, ny = 0.0, 0.0, 0.0
     for j in range(nc):
         if circ_body[j] < 0:
-            dx, dy = px - circles[j, 0], py - circles[j, 1]
+            dx, dy = px - circles[j, CIRC_X], py - circles[j, CIRC_Y]
             d = math.hypot(dx, dy)
-            if rb + circles[j, 2] - d > depth and d > 0:
-                depth, nx, ny = rb + circles[j, 2] - d, dx / d, dy / d
+            if rb + circles[j, CIRC_R] - d > depth and d > 0:
+                depth, nx, ny = rb + circles[j, CIRC_R] - d, dx / d, dy / d
     for j in range(nb):
         if box_body[j] < 0:
-            c, s = boxes[j, 2], boxes[j, 3]
-            rx, ry = px - boxes[j, 0], py - boxes[j, 1]
+            c, s = boxes[j, BOX_COS], boxes[j, BOX_SIN]
+            rx, ry = px - boxes[j, BOX_X], py - boxes[j, BOX_Y]
             lx, ly = c * rx + s * ry, -s * rx + c * ry
-            qx = min(max(lx, -boxes[j, 4]), boxes[j, 4])
-            qy = min(max(ly, -boxes[j, 5]), boxes[j, 5])
+            qx = min(max(lx, -boxes[j, BOX_HX]), boxes[j, BOX_HX])
+            qy = min(max(ly, -boxes[j, BOX_HY]), boxes[j, BOX_HY])
             dx, dy = lx - qx, ly - qy
             d = math.hypot(dx, dy)
             if rb - d > depth and d > 0:
                 depth, nx, ny = rb - d, (c * dx - s * dy) / d, (s * dx + c * dy) / d
     for j in range(ns):
         if seg_body[j] < 0:
-            ax, ay = segs[j, 0], segs[j, 1]
-            ex, ey = segs[j, 2] - ax, segs[j, 3] - ay
+            ax, ay = segs[j, SEG_X1], segs[j, SEG_Y1]
+            ex, ey = segs[j, SEG_X2] - ax, segs[j, SEG_Y2] - ay
             t = min(
                 max(((px - ax) * ex + (py - ay) * ey) / max(ex * ex + ey * ey, 1e-300), 0.0), 1.0
             )
@@ -57,10 +86,10 @@ def _contact(scene, i, m, px, py, rb):
                 depth, nx, ny = rb - d, dx / d, dy / d
     for k in range(nm):
         if k != m:
-            dx, dy = px - bodies[k, 0], py - bodies[k, 1]
+            dx, dy = px - bodies[k, BODY_X], py - bodies[k, BODY_Y]
             d = math.hypot(dx, dy)
-            if rb + bodies[k, 4] - d > depth and d > 0:
-                depth, nx, ny = rb + bodies[k, 4] - d, dx / d, dy / d
+            if rb + bodies[k, BODY_R] - d > depth and d > 0:
+                depth, nx, ny = rb + bodies[k, BODY_R] - d, dx / d, dy / d
     return depth, nx, ny
 
 
@@ -78,11 +107,17 @@ def move_bodies(scene, i, dt):
         scene.box_body[i],
     )
     segs, seg_body, bodies = scene.segs[i], scene.seg_body[i], scene.bodies[i]
-    nc, nb, ns, nm = scene.counts[i, 0], scene.counts[i, 1], scene.counts[i, 2], scene.counts[i, 3]
-    hw, hh = scene.arena[i, 0], scene.arena[i, 1]
+    counts = scene.counts[i]
+    nc, nb, ns, nm = counts[N_CIRCLES], counts[N_BOXES], counts[N_SEGS], counts[N_BODIES]
+    hw, hh = scene.arena[i, A_HW], scene.arena[i, A_HH]
     for m in range(nm):
-        ox, oy, vx, vy = bodies[m, 0], bodies[m, 1], bodies[m, 2], bodies[m, 3]
-        rb, ex, ey = bodies[m, 4], bodies[m, 5], bodies[m, 6]
+        ox, oy, vx, vy = (
+            bodies[m, BODY_X],
+            bodies[m, BODY_Y],
+            bodies[m, BODY_VX],
+            bodies[m, BODY_VY],
+        )
+        rb, ex, ey = bodies[m, BODY_R], bodies[m, BODY_EX], bodies[m, BODY_EY]
         x, y = ox + vx * dt, oy + vy * dt
         if x + ex > hw:
             x, vx = max(2.0 * (hw - ex) - x, -hw + ex), -abs(vx)
@@ -106,21 +141,22 @@ def move_bodies(scene, i, dt):
             else:  # slid past the shape's nearest point: turn back the way it came
                 vx, vy = -vx, -vy
             x, y = ox, oy
-        bodies[m, 0], bodies[m, 1], bodies[m, 2], bodies[m, 3] = x, y, vx, vy
+        bodies[m, BODY_X], bodies[m, BODY_Y] = x, y
+        bodies[m, BODY_VX], bodies[m, BODY_VY] = vx, vy
         ddx, ddy = x - ox, y - oy
         if ddx == 0.0 and ddy == 0.0:
             continue
         for j in range(nc):
             if circ_body[j] == m:
-                circles[j, 0] += ddx
-                circles[j, 1] += ddy
+                circles[j, CIRC_X] += ddx
+                circles[j, CIRC_Y] += ddy
         for j in range(nb):
             if box_body[j] == m:
-                boxes[j, 0] += ddx
-                boxes[j, 1] += ddy
+                boxes[j, BOX_X] += ddx
+                boxes[j, BOX_Y] += ddy
         for j in range(ns):
             if seg_body[j] == m:
-                segs[j, 0] += ddx
-                segs[j, 1] += ddy
-                segs[j, 2] += ddx
-                segs[j, 3] += ddy
+                segs[j, SEG_X1] += ddx
+                segs[j, SEG_Y1] += ddy
+                segs[j, SEG_X2] += ddx
+                segs[j, SEG_Y2] += ddy

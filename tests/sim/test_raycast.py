@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from matplotlib.path import Path as MplPath
 
 from lab.sim import Arena, Box, Circle, LidarSpec, Polygon, Segment, World
+from lab.sim.batch_arrays import Beams, Shapes
 from lab.sim.geometry import Geometry, clearance_np, compile_world
 from lab.sim.kernels import cast_beams, clearance_at
 from lab.sim.oracle import cast_rays_np
@@ -21,43 +22,13 @@ def cast_rays(geom: Geometry, x: float, y: float, yaw: float, lidar: LidarSpec) 
     solid: the production twin of ``cast_rays_np``."""
     n = lidar.beams
     angles = lidar.angles()
-    out, dxs, dys = np.empty(n), np.empty(n), np.empty(n)
     spacing = lidar.spacing if n > 1 else 2.0 * math.pi
-    cast_beams(
-        x,
-        y,
-        yaw,
-        geom.circles,
-        len(geom.circles),
-        geom.boxes,
-        len(geom.boxes),
-        geom.segs,
-        len(geom.segs),
-        geom.half[0],
-        geom.half[1],
-        np.cos(angles),
-        np.sin(angles),
-        lidar.first_angle,
-        spacing,
-        lidar.full_circle or n == 1,
-        lidar.range_max,
-        dxs,
-        dys,
-        out,
-    )
-    _, inside = clearance_at(
-        x,
-        y,
-        geom.circles,
-        len(geom.circles),
-        geom.boxes,
-        len(geom.boxes),
-        geom.segs,
-        geom.seg_poly,
-        len(geom.segs),
-        geom.half[0],
-        geom.half[1],
-    )
+    full = lidar.full_circle or n == 1
+    beams = Beams(np.cos(angles), np.sin(angles), lidar.first_angle, spacing, full, lidar.range_max)
+    scratch = np.empty((3, n))
+    cast_beams(x, y, yaw, Shapes.of(geom), beams, scratch)
+    _, inside = clearance_at(x, y, Shapes.of(geom))
+    out = scratch[2]
     return np.zeros(n) if inside <= 0 else out
 
 
