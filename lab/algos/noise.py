@@ -12,13 +12,14 @@ import torch
 
 
 class GaussianNoise:
-    """Independent N(0, σ²) per step — TD3's exploration (Fujimoto et al. 2018, σ = 0.1)."""
+    """Independent N(0, σ²) per step — TD3's exploration (Fujimoto et al. 2018, σ = 0.1);
+    ``sigma`` may also be a CPU tensor of one σ per action dimension."""
 
-    def __init__(self, sigma: float = 0.1) -> None:
+    def __init__(self, sigma: float | torch.Tensor = 0.1) -> None:
         self.sigma = sigma
 
     @property
-    def std(self) -> float:
+    def std(self) -> float | torch.Tensor:
         """Standard deviation of one perturbation."""
         return self.sigma
 

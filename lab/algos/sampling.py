@@ -26,6 +26,8 @@ from typing import Any
 
 import torch
 
+from lab.algos.noise import GaussianNoise
+
 # A noise process's draw: (batch shape, generator) -> perturbation on the CPU (lab.algos.noise).
 NoiseDraw = Callable[[torch.Size, torch.Generator], torch.Tensor]
 
@@ -91,11 +93,6 @@ def perturb(action: torch.Tensor, noise: NoiseDraw, generator: torch.Generator) 
     return (action + noise(action.shape, generator).to(action.device)).clamp(-1.0, 1.0)
 
 
-def gaussian_noise(std: torch.Tensor) -> NoiseDraw:
-    """Independent N(0, σ²) per action dimension (``std`` [a], on the CPU)."""
-    return lambda shape, generator: std * torch.randn(shape, generator=generator)
-
-
 def sample_action(
     out: torch.Tensor, noise: dict[str, Any], how: str, act_dim: int, generator: torch.Generator
 ) -> torch.Tensor:
@@ -106,7 +103,7 @@ def sample_action(
     kind = NoiseKind(noise["kind"])
     if kind is NoiseKind.POST:
         std = torch.tensor(noise["std"], dtype=torch.float32)
-        return perturb(squash(mean, how), gaussian_noise(std), generator)
+        return perturb(squash(mean, how), GaussianNoise(std), generator)  # DDPG's, σ per dim
     if kind is NoiseKind.STATE:
         std = out[..., act_dim:].clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
     else:
