@@ -257,6 +257,7 @@ class ExperimentConfig(Section):
             previous_action=self.env.previous_action,
             obs_version=self.env.obs_version,
             goal_range=self.env.goal_range,
+            speed_error=self.robot.speed_error,
         )
 
     def env_kwargs(self) -> dict[str, Any]:

@@ -22,6 +22,8 @@ from pydantic import (
 )
 
 from lab.algos.devices import check_device_name
+from lab.sim.core import MAX_SPEED_ERROR
+from lab.sim.lidar import MAX_NOISE_STD
 from lab.sim.nav_spec import DEFAULT_SPEC
 from lab.sim.observation import MAX_GOAL_RANGE, OBS_VERSIONS
 
@@ -81,10 +83,13 @@ class WorldConfig(Section):
 
 
 class RobotConfig(Section):
-    """The robot preset (lab.sim ROBOTS) and whether it may drive backwards."""
+    """The robot preset (lab.sim ROBOTS), whether it may drive backwards, and its speed error
+    (a fraction: each step the driven v and ω are the command times factors uniform in
+    [1 − e, 1 + e]; 0, the default, drives the command exactly)."""
 
     preset: str = DEFAULT_SPEC.robot
     allow_reverse: StrictBool = DEFAULT_SPEC.allow_reverse
+    speed_error: Number = Field(default=DEFAULT_SPEC.speed_error, ge=0.0, le=MAX_SPEED_ERROR)
 
 
 class LidarConfig(Section):
@@ -94,7 +99,7 @@ class LidarConfig(Section):
     fov: Number = Field(default=DEFAULT_SPEC.lidar_fov, gt=0.0, le=2 * math.pi + 1e-9)
     range_min: Number = Field(default=DEFAULT_SPEC.lidar_range[0], ge=0.0, le=10.0)
     range_max: Number = Field(default=DEFAULT_SPEC.lidar_range[1], gt=0.0, le=100.0)
-    noise_std: Number = Field(default=DEFAULT_SPEC.lidar_noise_std, ge=0.0, le=1.0)
+    noise_std: Number = Field(default=DEFAULT_SPEC.lidar_noise_std, ge=0.0, le=MAX_NOISE_STD)
 
     @model_validator(mode="after")
     def _ordered(self) -> LidarConfig:

@@ -39,6 +39,7 @@ class Setup(NamedTuple):
     cos_a: np.ndarray  # [n] cos of each beam's angle in the robot frame
     sin_a: np.ndarray  # [n]
     noise: np.ndarray  # [B, n] range noise added to hits
+    speed: np.ndarray  # [B, 2] this step's factors on the driven (v, ω); 1 without speed error
     scratch: np.ndarray  # [3, n] ray directions and hit distances of one cast
 
 

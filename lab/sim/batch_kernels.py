@@ -134,7 +134,8 @@ def observe_batch(idx, state, scene, setup, out):
 @kernel
 def step_batch(active, actions, state, scene, setup, out):
     """One control period for every env with ``active[i]``: obstacles move, the robot drives
-    the exact arc of (v, ω) — checked for contact every half radius along the way — then
+    the exact arc of (v, ω) times this step's speed factors (``setup.speed``; the reward's
+    terms read the commanded v, ω) — checked for contact every half radius along the way — then
     the LiDAR, the goal test, the reward terms and the outcome. ``scene.field``/``grid`` hold
     each env's geodesic distance field and its (nx, ny); read only when path_progress weighs."""
     circles, boxes, segs, seg_poly = scene.circles, scene.boxes, scene.segs, scene.seg_poly
@@ -156,23 +157,25 @@ def step_batch(active, actions, state, scene, setup, out):
         a1 = min(max(actions[i, 1], -1.0), 1.0)
         v = vmin + (a0 + 1.0) * 0.5 * (vmax - vmin)
         w = a1 * wmax
+        v_drive = v * setup.speed[i, 0]  # the speed error: what the wheels really do
+        w_drive = w * setup.speed[i, 1]
         hw, hh = arena[i, 0], arena[i, 1]
         nc, nb, ns, nm = counts[i, 0], counts[i, 1], counts[i, 2], counts[i, 3]
         if nm > 0:
             move_bodies(scene, i, dt)
         x0, y0, yaw0 = state[i, S_X], state[i, S_Y], state[i, S_YAW]
-        n_sub = max(1, int(math.ceil(abs(v) * dt / (0.5 * radius))))  # noqa: RUF046 (numba: float)
+        n_sub = max(1, int(math.ceil(abs(v_drive) * dt / (0.5 * radius))))  # noqa: RUF046 (numba: float)
         collided = False
         x, y, yaw, travelled = x0, y0, yaw0, 0.0
         for sub in range(1, n_sub + 1):
             h = dt * sub / n_sub
-            half = 0.5 * w * h
+            half = 0.5 * w_drive * h
             sinc = math.sin(half) / half if abs(half) > 1e-9 else 1.0 - half * half / 6.0
-            chord = v * h * sinc
+            chord = v_drive * h * sinc
             x = x0 + chord * math.cos(yaw0 + half)
             y = y0 + chord * math.sin(yaw0 + half)
-            yaw = wrap(yaw0 + w * h)
-            travelled = abs(v) * h
+            yaw = wrap(yaw0 + w_drive * h)
+            travelled = abs(v_drive) * h
             if sub < n_sub:
                 clear, _ = clearance_at(
                     x, y, circles[i], nc, boxes[i], nb, segs[i], seg_poly[i], ns, hw, hh

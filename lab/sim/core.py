@@ -2,8 +2,13 @@
 
 ``NavEnv`` is a batch of one and ``NavVecEnv`` a batch of B, so a vector env and B single
 envs run the very same code and agree to the last bit given the same seeds. Each env keeps
-its own RNG (start/goal sampling, procedural layouts, LiDAR noise), seeded as Gymnasium
-seeds sub-envs.
+its own RNG (start/goal sampling, procedural layouts, LiDAR noise, speed error), seeded as
+Gymnasium seeds sub-envs.
+
+Speed error (``speed_error`` = e, an evaluation perturbation, 0 by default): every step each
+env drives its commanded v and ω multiplied by two independent factors drawn uniformly from
+[1 − e, 1 + e] (drawn after that step's LiDAR noise, from the env's RNG), as wheels that slip
+or a misjudged wheel radius would; the observation's previous action stays the command.
 """
 
 from __future__ import annotations
@@ -45,6 +50,20 @@ from lab.sim.world import World
 
 OUTCOMES = (None, "goal", "collision", "timeout")
 _LAYOUT_TRIES = 20
+MAX_SPEED_ERROR = 0.5  # a fraction of the commanded speed
+
+
+def check_speed_error(value: Any) -> float:
+    """``speed_error`` as a float, or a one-line ValueError naming it and its range."""
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not 0.0 <= value <= MAX_SPEED_ERROR
+    ):
+        raise ValueError(
+            f"speed_error: must be a fraction in [0, {MAX_SPEED_ERROR:g}], got {value!r}"
+        )
+    return float(value)
 
 
 class BatchSim:
@@ -68,8 +87,10 @@ class BatchSim:
         previous_action: bool = True,
         obs_version: int = OBS_VERSION,
         goal_range: float = GOAL_RANGE,
+        speed_error: float = 0.0,
     ) -> None:
         self.obs_version, self.goal_range = check_obs_settings(obs_version, goal_range)
+        self.speed_error = check_speed_error(speed_error)
         if not isinstance(previous_action, bool):
             raise ValueError(f"previous_action: must be True or False, got {previous_action!r}")
         if not dt > 0:
@@ -110,6 +131,7 @@ class BatchSim:
         self.cos_a, self.sin_a = np.cos(self.angles), np.sin(self.angles)
         self.state = np.zeros((num_envs, STATE_COLS))
         self.noise = np.zeros((num_envs, n))
+        self.speed = np.ones((num_envs, 2))
         self.scratch = np.zeros((3, n))
         self.ranges = np.zeros((num_envs, n), dtype=np.float32)
         self.obs = np.zeros((num_envs, n + (5 if previous_action else 3)), dtype=np.float32)
@@ -155,7 +177,9 @@ class BatchSim:
 
     def setup(self) -> Setup:
         """The shared parameters, this step's noise and the workspace, as the kernels take them."""
-        return Setup(self.params, self.weights, self.cos_a, self.sin_a, self.noise, self.scratch)
+        return Setup(
+            self.params, self.weights, self.cos_a, self.sin_a, self.noise, self.speed, self.scratch
+        )
 
     def outputs(self) -> Outputs:
         """The arrays the kernels write."""
@@ -302,6 +326,10 @@ class BatchSim:
         if self.lidar.noise_std > 0:
             idx = np.flatnonzero(active)
             self._draw_noise(idx, [rngs[i] for i in idx])
+        if self.speed_error > 0:
+            e = self.speed_error
+            for i in np.flatnonzero(active):
+                self.speed[i] = rngs[i].uniform(1.0 - e, 1.0 + e, 2)
         step_batch(active, actions, self.state, self.scene(), self.setup(), self.outputs())
 
     def set_world(self, i: int, world: World) -> None:

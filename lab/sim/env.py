@@ -110,6 +110,8 @@ class NavEnv(gym.Env):
     ``goal_radius`` m, ``allow_reverse``, ``shortest_path`` (plan the optimum each reset),
     ``previous_action`` (append the previous action to the observation), ``obs_version``
     (1 or 2, the goal encoding above), ``goal_range`` (m, in (0, 1000]; version 2's scale),
+    ``speed_error`` (a fraction in [0, 0.5], default 0: each step the driven v and ω are the
+    command times independent factors uniform in [1 − e, 1 + e], an evaluation perturbation),
     ``render_mode`` (None or "rgb_array").
     """
 
@@ -132,6 +134,7 @@ class NavEnv(gym.Env):
         previous_action: bool = DEFAULT_SPEC.previous_action,
         obs_version: int = DEFAULT_SPEC.obs_version,
         goal_range: float = DEFAULT_SPEC.goal_range,
+        speed_error: float = DEFAULT_SPEC.speed_error,
         render_mode: str | None = None,
     ) -> None:
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -154,6 +157,7 @@ class NavEnv(gym.Env):
             previous_action=previous_action,
             obs_version=obs_version,
             goal_range=goal_range,
+            speed_error=speed_error,
         )
         self.sim = self.nav_spec.build_sim(1, shortest_path)
         self.sim.worlds[0] = World.resolve(world)

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+MAX_NOISE_STD = 1.0  # m, the range noise's largest std (the config's bound too)
+
 
 @dataclass(frozen=True)
 class LidarSpec:
@@ -34,8 +36,14 @@ class LidarSpec:
                 f"lidar_range: must satisfy 0 <= min < max, got "
                 f"({self.range_min}, {self.range_max})"
             )
-        if not self.noise_std >= 0.0:
-            raise ValueError(f"lidar_noise_std: must be >= 0, got {self.noise_std}")
+        if isinstance(self.noise_std, bool) or not (
+            isinstance(self.noise_std, int | float | np.floating)
+            and 0.0 <= self.noise_std <= MAX_NOISE_STD
+        ):
+            raise ValueError(
+                f"lidar_noise_std: must be in [0, {MAX_NOISE_STD:g}] m, got {self.noise_std!r}"
+            )
+        object.__setattr__(self, "noise_std", float(self.noise_std))
 
     @property
     def full_circle(self) -> bool:

@@ -45,6 +45,7 @@ class NavSpec:
     previous_action: bool = True
     obs_version: int = OBS_VERSION
     goal_range: float = GOAL_RANGE  # m, observation version 2's goal-distance scale
+    speed_error: float = 0.0  # fraction: driven v, ω = command × U[1 − e, 1 + e] each step
 
     @classmethod
     def from_kwargs(cls, kwargs: Mapping[str, Any]) -> NavSpec:
@@ -78,7 +79,7 @@ class NavSpec:
             int(self.lidar_beams),
             float(self.lidar_fov),
             *self.range_limits,
-            float(self.lidar_noise_std),
+            self.lidar_noise_std,  # LidarSpec checks its type too (True is not 1 m)
         )
         return BatchSim(
             num_envs,
@@ -92,6 +93,7 @@ class NavSpec:
             self.previous_action,
             self.obs_version,
             self.goal_range,
+            self.speed_error,
         )
 
 

@@ -81,6 +81,7 @@ class NavVecEnv(gym.vector.VectorEnv):
         previous_action: bool = DEFAULT_SPEC.previous_action,
         obs_version: int = DEFAULT_SPEC.obs_version,
         goal_range: float = DEFAULT_SPEC.goal_range,
+        speed_error: float = DEFAULT_SPEC.speed_error,
         render_mode: str | None = None,
         world: WorldLike | None = None,
     ) -> None:
@@ -102,6 +103,7 @@ class NavVecEnv(gym.vector.VectorEnv):
             previous_action=previous_action,
             obs_version=obs_version,
             goal_range=goal_range,
+            speed_error=speed_error,
         )
         self.sim = self.nav_spec.build_sim(num_envs, shortest_path)
         if world is not None and worlds is not None:
