@@ -218,6 +218,13 @@ def _add_eval(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("eval", help="evaluate a checkpoint's deterministic policy")
     p.add_argument("--policy", required=True, help=POLICY_HELP)
     p.add_argument("--world", action="append", help="preset, world JSON or folder (repeatable)")
+    p.add_argument("--eval-set", help="a named held-out set instead of --world: its worlds and "
+                   "settings (random, empty, cluttered, escape, moving, rooms, large, "
+                   "lidar_noise, speed_error; docs/INTERFACES.md)")  # fmt: skip
+    p.add_argument("--lidar-noise", type=float, help="LiDAR range noise std in m (0..1)")
+    p.add_argument(
+        "--speed-error", type=float, help="speed error e: driven v, omega = command x U[1-e, 1+e]"
+    )
     p.add_argument("--episodes", type=int, default=100, help="episodes (default 100)")
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0)")
     p.add_argument("--num-envs", type=int, default=32, help="episodes side by side (default 32)")
@@ -232,8 +239,9 @@ def _run_eval(args: argparse.Namespace) -> int:
     from lab.server.console import eval_cli
 
     metrics = eval_cli(args.policy, worlds=args.world, episodes=args.episodes, seed=args.seed,
-                       num_envs=args.num_envs, runs_dir=args.runs_dir,
-                       device=args.device)  # fmt: skip
+                       num_envs=args.num_envs, runs_dir=args.runs_dir, device=args.device,
+                       eval_set=args.eval_set, lidar_noise=args.lidar_noise,
+                       speed_error=args.speed_error)  # fmt: skip
     if args.json:
         print(json.dumps(metrics))
     else:

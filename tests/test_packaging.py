@@ -123,4 +123,4 @@ def test_the_metadata_is_complete() -> None:
     assert "Programming Language :: Python :: 3.11" in classifiers
     assert not [c for c in classifiers if c.startswith("License ::")]  # the SPDX field says it
     package_data = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]
-    assert package_data["package-data"]["lab.policies"] == ["*.pt", "*.json"]
+    assert package_data["package-data"]["lab.policies"] == ["*.pt", "*.toml", "*.json"]

@@ -13,11 +13,13 @@ from lab.server.checkpoint import (
     load_policy,
 )
 from lab.server.config import ConfigError, ExperimentConfig, load_config, train_device
+from lab.server.eval_sets import EVAL_SETS, EvalSet, eval_set
 from lab.server.evaluate import SPIN_TURNS, EvalResult, evaluate
 from lab.server.export import export_onnx
 from lab.server.fan import Fan, sampling_policy, trajectory_fan
 from lab.server.jobs import Job, JobManager
 from lab.server.metrics_io import MetricTail
+from lab.server.planners import is_planner_file, read_planner
 from lab.server.plotting import plot_runs
 from lab.server.policies import (
     ShippedPolicy,
@@ -38,12 +40,14 @@ from lab.server.stress import GridSpec, Rollouts, StressMap, goal_map, rollouts,
 from lab.server.training import train_config, train_run
 
 __all__ = [
+    "EVAL_SETS",
     "LIVE_STATUSES",
     "RESUMABLE_STATUSES",
     "SPIN_TURNS",
     "TERMINAL_STATUSES",
     "ConfigError",
     "EvalResult",
+    "EvalSet",
     "ExperimentConfig",
     "Fan",
     "GridSpec",
@@ -66,15 +70,18 @@ __all__ = [
     "create_run",
     "create_runs",
     "device_choices",
+    "eval_set",
     "evaluate",
     "export_onnx",
     "find_runs",
     "goal_map",
+    "is_planner_file",
     "list_runs",
     "load_checkpoint",
     "load_config",
     "load_policy",
     "plot_runs",
+    "read_planner",
     "resolve_policy",
     "rollouts",
     "sampling_policy",

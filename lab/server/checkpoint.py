@@ -4,6 +4,10 @@ A checkpoint holds everything a resume needs (agent state, config, step, schedul
 evaluation so far, torch's global RNG state), the exported deterministic policy, so playback
 and `lab eval` never have to rebuild the agent, and (navigation env) the observation spec the
 policy reads (``"observation"``: lab.sim ObservationSpec.to_dict()).
+
+A planner file (lab.server.planners: a ``.toml`` with a ``[planner]`` table, e.g. the shipped
+DWA) stands where a checkpoint would: `checkpoint_config`, `checkpoint_observation` and
+`load_policy` answer for it; `load_checkpoint`, which returns network weights, refuses it.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import torch
 from lab.algos import load_policy_state, make_agent
 from lab.server.config import ExperimentConfig, train_device
 from lab.server.fsio import atomic_write_bytes
+from lab.server.planners import is_planner_file, read_planner
 from lab.sim import ObservationSpec
 
 FORMAT = 1
@@ -38,6 +43,12 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"checkpoint not found: {path}")
+    if is_planner_file(path):
+        planner = read_planner(path)
+        raise ValueError(
+            f"{path}: the {planner.name.upper()} planner, not a trained network: it has no "
+            "weights to export or train from (lab eval, lab render and the browser lab drive it)"
+        )
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # any bytes at all: an unpickler fails in many ways (IndexError...)
@@ -71,14 +82,19 @@ def _load_error(path: Path, err: Exception) -> str:
 
 def checkpoint_config(path: str | Path) -> ExperimentConfig:
     """The experiment config stored in a checkpoint (the env settings its policy expects;
-    a checkpoint from before versioned observation specs gets ``env.obs_version = 1``)."""
+    a checkpoint from before versioned observation specs gets ``env.obs_version = 1``; a
+    planner file: the env it drives in)."""
+    if is_planner_file(path):
+        return read_planner(path).config
     return ExperimentConfig.from_dict(load_checkpoint(path)["config"], stored=True)
 
 
 def checkpoint_observation(path: str | Path):
     """The lab.sim ObservationSpec a checkpoint's policy was trained with (recorded in it,
     or for an older checkpoint derived from its config as version 1); None for a Gymnasium
-    env's checkpoint."""
+    env's checkpoint. A planner file: its config's spec."""
+    if is_planner_file(path):
+        return read_planner(path).config.observation_spec()
     state = load_checkpoint(path)
     if state.get("observation") is not None:
         return ObservationSpec.from_dict(state["observation"])
@@ -107,8 +123,11 @@ class StochasticPolicy:
 def load_policy(path: str | Path, deterministic: bool = True, device: str | None = None):
     """A checkpoint's policy: a lab.algos Policy, or a StochasticPolicy if not deterministic;
     on the CPU, or on ``device`` ("auto", "cpu", "cuda", "cuda:N"; a missing GPU is a
-    ConfigError naming ``device``)."""
+    ConfigError naming ``device``). A planner file gives its planner (deterministic, numpy:
+    ``deterministic`` and ``device`` change nothing, though a device is still checked)."""
     target = train_device(device, key="device") if device is not None else None
+    if is_planner_file(path):
+        return read_planner(path).policy()
     state = load_checkpoint(path)
     policy = load_policy_state(state["policy"])
     if deterministic:

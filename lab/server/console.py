@@ -16,8 +16,10 @@ from typing import Any
 import pandas as pd
 from tqdm import tqdm
 
+from lab.server import eval_sets
 from lab.server.checkpoint import checkpoint_config, load_policy
 from lab.server.config import ExperimentConfig, load_config
+from lab.server.errors import ParameterError
 from lab.server.evaluate import evaluate
 from lab.server.jobs import JobManager
 from lab.server.policies import describe_observation, resolve_policy, shipped_policies
@@ -176,13 +178,24 @@ def eval_cli(
     num_envs: int = 32,
     runs_dir: str = "runs",
     device: str | None = None,
+    eval_set: str | None = None,
+    lidar_noise: float | None = None,
+    speed_error: float | None = None,
 ) -> dict[str, Any]:
     """`lab eval`: the JSON metrics of a policy (`resolve_policy`: a checkpoint, a run's
     best/latest checkpoint, or a shipped policy by name), evaluated on the env it was trained
-    on; a metric that does not apply (NaN: the navigation metrics of a Gymnasium env) is None,
-    JSON's null."""
+    on — in ``worlds``, or on the named held-out set ``eval_set`` (lab.server.eval_sets: its
+    worlds and the settings it imposes), with the LiDAR noise (m) and speed error (a fraction)
+    replaced where given; a metric that does not apply (NaN: the navigation metrics of a
+    Gymnasium env) is None, JSON's null."""
+    if eval_set is not None and worlds:
+        raise ParameterError("eval_set", "give either worlds or an eval set, not both")
+    chosen = None if eval_set is None else eval_sets.eval_set(eval_set)  # checked first
     path = resolve_policy(policy, runs_dir)
     cfg: ExperimentConfig = checkpoint_config(path)
+    if chosen is not None:
+        cfg, worlds = chosen.configure(cfg), chosen.worlds()
+    cfg = eval_sets.perturb(cfg, lidar_noise=lidar_noise, speed_error=speed_error)
     res = evaluate(load_policy(path), worlds or None, episodes=episodes, seed=seed, config=cfg,
                    num_envs=num_envs, device=device)  # fmt: skip
     return {k: None if _is_nan(v) else v for k, v in res.to_dict().items()}
@@ -231,7 +244,7 @@ def policies_table() -> str:
             (
                 p.name + "".join(f" ({alias})" for alias in p.aliases),
                 p.world,
-                f"{p.algo} {p.steps / 1000:g}k",
+                f"{p.algo} {p.steps / 1000:g}k" if p.steps else f"{p.algo} (planner)",
                 f"{h['success_rate']:.1%} of {h['episodes']} ({Path(h['eval_set']).name})",
                 describe_observation(p.observation),
                 p.path.name if p.available else f"MISSING {p.path}",

@@ -59,6 +59,7 @@ class EpisodeRecord:
     path_length: float
     shortest_path: float
     spun: bool
+    closest: float = math.nan  # m, the nearest the robot came to the goal (nan: Gymnasium env)
 
 
 @dataclass
@@ -170,10 +171,13 @@ class _NavSlot(_Slot):
         obs, info = self.env.reset(seed=seed, options={"world": self.worlds[self.world_idx]})
         dist = float(info.get("distance_to_goal", math.inf))
         self.spin = _SpinTracker(float(self.env.unwrapped.pose[2]), dist)
+        self.closest = dist
         return obs, info
 
     def observe(self, info: dict[str, Any]) -> None:
-        self.spin.update(float(info["pose"][2]), float(info["distance_to_goal"]))
+        distance = float(info["distance_to_goal"])
+        self.spin.update(float(info["pose"][2]), distance)
+        self.closest = min(self.closest, distance)
 
     def record(self, info: dict[str, Any], truncated: bool) -> EpisodeRecord:
         outcome = info.get("outcome") or ("timeout" if truncated else "collision")
@@ -187,6 +191,7 @@ class _NavSlot(_Slot):
             path_length=float(info.get("path_length", math.nan)),
             shortest_path=float(info.get("shortest_path", math.nan)),
             spun=self.spin.spun,
+            closest=self.closest,
         )
 
 

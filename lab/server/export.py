@@ -20,8 +20,14 @@ from typing import Any
 import torch
 from torch import nn
 
-from lab.server.checkpoint import checkpoint_config, checkpoint_observation, load_policy
+from lab.server.checkpoint import (
+    checkpoint_config,
+    checkpoint_observation,
+    load_checkpoint,
+    load_policy,
+)
 from lab.server.contract import gym_contract, policy_contract
+from lab.server.planners import is_planner_file
 
 
 class RawIOPolicy(nn.Module):
@@ -70,6 +76,8 @@ def export_onnx(checkpoint: str | Path, out: str | Path, raw_io: bool = False) -
         raise ValueError(f"-o: {out} is a folder; give the ONNX file to write, e.g. policy.onnx")
     if out.parent and not out.parent.is_dir():
         raise FileNotFoundError(f"output folder does not exist: {out.parent}")
+    if is_planner_file(checkpoint):
+        load_checkpoint(checkpoint)  # refuses a planner, saying why (it has no network)
     policy = load_policy(checkpoint)
     cfg = checkpoint_config(checkpoint)
     if cfg.is_gym:

@@ -22,6 +22,7 @@ import numpy as np
 
 from lab.algos import load_policy_state
 from lab.server.checkpoint import load_checkpoint
+from lab.server.planners import is_planner_file, read_planner
 from lab.server.stress import OUTCOME_CODES, Acts, Cancel, Rollouts, free_cells, rollouts
 from lab.sim import World
 
@@ -45,7 +46,10 @@ class Fan:
 def sampling_policy(path: str | Path, seed: int = 0) -> Acts:
     """The checkpoint's policy sampling its trained distribution in batches (SAC/PPO their
     Gaussian, DDPG/TD3 their exploration noise), from its own generator seeded ``seed``: light
-    (no agent is rebuilt) and reproducible, as a fan needs."""
+    (no agent is rebuilt) and reproducible, as a fan needs. A planner file's planner has no
+    distribution: it is returned as it is (its fan differs only by the starts' jitter)."""
+    if is_planner_file(path):
+        return read_planner(path).policy()
     policy = load_policy_state(load_checkpoint(path)["policy"], deterministic=False)
     policy.seed(seed)
     return policy

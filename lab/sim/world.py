@@ -272,10 +272,16 @@ def _check_count(n: int) -> None:
         raise WorldError(f"obstacles: at most {MAX_OBSTACLES} obstacles, got {n}")
 
 
-def random_layout(arena: Arena, rng: np.random.Generator, gap: float = 0.45) -> list[Obstacle]:
-    """Two to four circles and two to four boxes, placed at random with ``gap`` m between
-    their bounding circles (wide enough for either robot) and away from the walls."""
-    n_circles, n_boxes = int(rng.integers(2, 5)), int(rng.integers(2, 5))
+def random_layout(
+    arena: Arena,
+    rng: np.random.Generator,
+    gap: float = 0.45,
+    counts: tuple[int, int] = (2, 5),
+) -> list[Obstacle]:
+    """``counts[0]`` to ``counts[1] - 1`` circles (two to four by default) and as many boxes,
+    each count drawn alone, placed at random with ``gap`` m between their bounding circles
+    (wide enough for either robot) and away from the walls."""
+    n_circles, n_boxes = int(rng.integers(*counts)), int(rng.integers(*counts))
     kinds = ["circle"] * n_circles + ["box"] * n_boxes
     placed: list[tuple[float, float, float]] = []
     out: list[Obstacle] = []

@@ -13,7 +13,8 @@ LiDAR, reward), so the robot starts driving with it at once, in the world being 
 run selected a shipped policy drives: the package's default one at first, or whichever the
 "Shipped" dropdown names (lab.server's catalogue, `shipped_policies`: cluttered, empty, escape,
 moving, random...; each one trained on the world the panel names, which the Edit tab's presets
-can load); if its file is missing the lab says so and the robot stands still (``lab serve``
+can load; "DWA" is the classical planner, lab.sim.dwa, driven like a checkpoint); if its file
+is missing the lab says so and the robot stands still (``lab serve``
 refuses to start without it). The dropdown is off while a run is shown.
 
 Loading is all or nothing. A checkpoint the player refuses — its robot does not fit at the
@@ -51,6 +52,7 @@ from lab.server import (
     checkpoint_config,
     device_choices,
     evaluate,
+    is_planner_file,
     load_policy,
     shipped_policies,
     train_device,
@@ -313,7 +315,8 @@ class CheckpointPanel:
         self._changed_to(path)
         self.path, self._label, self._driving_run = path, label, run
         mode = "deterministic" if deterministic else "stochastic"
-        shown = label if run else f"{label} (trained on `{trained_world(config)}`)"
+        made = "a planner tuned" if is_planner_file(path) else "trained"
+        shown = label if run else f"{label} ({made} on `{trained_world(config)}`)"
         self.driving_md.content = f"Driving: {source} · {shown} · {mode} · on {self.device_name}"
 
     def _changed_to(self, path: Path | None) -> None:

@@ -27,7 +27,8 @@ from lab.server.policies import CATALOGUE, shipped_dir
 from tests.server.conftest import TINY
 
 PACKAGE = Path(__file__).resolve().parents[2] / "lab" / "policies"
-NAMES = ["cluttered", "empty", "escape", "moving", "random"]
+NAMES = ["cluttered", "DWA", "empty", "escape", "moving", "random"]
+FILES = {"DWA": "dwa.toml"}  # the planner; the networks are <name>.pt
 
 
 def _run_with(runs: Path, name: str, *checkpoints: str, seeds: int = 1):
@@ -57,7 +58,7 @@ def test_shipped_policies_are_found_in_the_package_with_their_metadata() -> None
     listed = shipped_policies()
     assert [p.name for p in listed] == NAMES  # the default first, then by name
     for p in listed:
-        assert p.available and p.path == shipped_dir() / f"{p.name}.pt"
+        assert p.available and p.path == shipped_dir() / FILES.get(p.name, f"{p.name}.pt")
         assert p.world and p.heldout["success_rate"] > 0.9 and p.observation["size"] == 41
     assert listed[0].to_dict()["aliases"] == ["default"]
     assert json.loads(json.dumps([p.to_dict() for p in listed]))  # plain JSON
@@ -66,7 +67,7 @@ def test_shipped_policies_are_found_in_the_package_with_their_metadata() -> None
 def test_a_shipped_name_or_default_resolves_to_the_package_file(tmp_path, monkeypatch) -> None:
     monkeypatch.chdir(tmp_path)  # no runs/ here, nothing relative to the source tree
     for name in NAMES:
-        assert resolve_policy(name) == PACKAGE / f"{name}.pt"
+        assert resolve_policy(name) == PACKAGE / FILES.get(name, f"{name}.pt")
     assert resolve_policy("default") == PACKAGE / "cluttered.pt"
 
 
@@ -107,7 +108,7 @@ def test_shipped_names_come_before_run_ids_and_the_run_folder_still_works(tmp_pa
             "nope",
             FileNotFoundError,
             "policy 'nope': not a checkpoint file, a run folder, a run in runs/ nor a shipped "
-            "policy (shipped: cluttered, default, empty, escape, moving, random; "
+            "policy (shipped: DWA, cluttered, default, empty, escape, moving, random; "
             "`lab policies` lists them)",
         ),
     ],
@@ -123,7 +124,7 @@ def test_a_run_without_checkpoints_says_so(tmp_path: Path) -> None:
     (run,) = _run_with(tmp_path / "runs", "fresh")
     with pytest.raises(FileNotFoundError, match=r"run fresh has no checkpoints yet .*--resume"):
         resolve_policy(run.path)
-    with pytest.raises(ValueError, match=r"no shipped policy named 'nope' \(shipped: clutt"):
+    with pytest.raises(ValueError, match=r"no shipped policy named 'nope' \(shipped: DWA, clutt"):
         shipped_policy("nope")
 
 
@@ -157,12 +158,13 @@ def test_lab_policies_lists_world_heldout_success_and_observation(capsys) -> Non
     assert header.split()[:3] == ["policy", "world", "algo"] and "observation" in header
     assert [r.split()[0] for r in rows] == NAMES
     assert rows[0].startswith("cluttered (default)  cluttered ")
-    assert "98.0% of 200 (cluttered)" in rows[0] and "95.5% of 200 (random_heldout)" in rows[4]
+    assert "98.0% of 200 (cluttered)" in rows[0] and "95.5% of 200 (random_heldout)" in rows[5]
+    assert rows[1].startswith("DWA  ") and " dwa (planner) " in rows[1] and "dwa.toml" in rows[1]
     assert all("41: 36 beams 360° 0.12–3.5 m, goal, previous action" in r for r in rows)
     assert main(["policies", "--json"]) == 0
     listed = json.loads(capsys.readouterr().out)
     assert [p["name"] for p in listed] == NAMES
-    assert listed[2]["world"] == "escape, random start/goal" and listed[2]["algo"] == "ppo"
+    assert listed[3]["world"] == "escape, random start/goal" and listed[3]["algo"] == "ppo"
 
 
 def test_lab_policies_marks_a_missing_file(no_files: Path, capsys) -> None:

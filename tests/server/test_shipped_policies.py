@@ -23,8 +23,10 @@ from lab.server import (
     checkpoint_config,
     checkpoint_observation,
     evaluate,
+    is_planner_file,
     load_checkpoint,
     load_policy,
+    read_planner,
     shipped_policies,
     shipped_policy,
     trained_world,
@@ -43,6 +45,7 @@ SHIPPED: dict[str, tuple[str | None, float]] = {
     "escape": (None, 0.8),
     "random": (str(HELDOUT / "random_heldout"), 0.8),
     "moving": (None, 0.75),
+    "DWA": (str(HELDOUT / "random_heldout"), 0.85),  # the planner: 100% of its 200 held out
 }
 MAX_BYTES = 1_000_000
 
@@ -54,11 +57,11 @@ def _names() -> list[str]:
 def test_the_package_holds_each_catalogued_file_once_and_nothing_else() -> None:
     folder = shipped_dir()
     assert folder == REPO / "lab" / "policies"  # found through importlib.resources
-    files = sorted(p.name for p in folder.iterdir() if p.suffix == ".pt")
+    files = sorted(p.name for p in folder.iterdir() if p.suffix in (".pt", ".toml"))
     assert files == sorted(p.path.name for p in shipped_policies())
     assert not (REPO / "experiments" / "policies").exists(), "one copy of each policy: lab's"
     assert (folder / CATALOGUE).is_file()
-    assert all(re.fullmatch(r"[a-z0-9_-]+", p.name) for p in shipped_policies())  # not path-like
+    assert all(re.fullmatch(r"[A-Za-z0-9_-]+", p.name) for p in shipped_policies())  # no path
 
 
 def test_default_policy_is_the_cluttered_one() -> None:
@@ -77,16 +80,21 @@ def test_the_catalogue_entry_describes_its_file(name: str) -> None:
     assert hashlib.sha256(p.path.read_bytes()).hexdigest() == p.sha256, (
         f"{name}: the file changed; re-ship it (python -m experiments.nav.ship --refresh {name})"
     )
-    state = load_checkpoint(p.path)  # weights-only load of the whole file
     cfg = checkpoint_config(p.path)
+    if is_planner_file(p.path):  # a classical planner: no weights, no training steps
+        algo, steps, size = read_planner(p.path).name, 0, load_policy(p.path).spec.size
+    else:
+        state = load_checkpoint(p.path)  # weights-only load of the whole file
+        algo, steps = cfg.algo.name, state["step"]
+        size = load_policy(p.path).metadata["obs_shape"][0]
     assert (p.world, p.algo, p.robot, p.steps) == (
         trained_world(cfg),
-        cfg.algo.name,
+        algo,
         cfg.robot.preset,
-        state["step"],
+        steps,
     )
     assert p.observation == observation_spec(cfg)
-    assert p.observation["size"] == load_policy(p.path).metadata["obs_shape"][0]
+    assert p.observation["size"] == size
     rates = [p.heldout[k] for k in ("success_rate", "collision_rate", "timeout_rate")]
     assert sum(rates) == pytest.approx(1) and p.heldout["episodes"] == 200
 

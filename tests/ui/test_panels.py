@@ -12,6 +12,7 @@ from lab.server.checkpoint import checkpoint_config
 from lab.server.policies import shipped_policy
 from lab.server.recipes import DEFAULT_ALGO, expected_time, recipe_dict
 from lab.sim import World
+from lab.sim.dwa import DWAPlanner
 from lab.ui.app import LabApp
 from lab.ui.training_panel import expected_text
 from tests.ui.helpers import make_server
@@ -116,10 +117,17 @@ def test_the_shipped_dropdown_switches_between_the_shipped_policies(tiny_run: Ru
     app = LabApp(server, World.preset("cluttered"), runs_dir=tiny_run.path.parent)
     try:
         choice = app.policy.shipped_choice
-        names = ("cluttered", "empty", "escape", "moving", "random")
+        names = ("cluttered", "DWA", "empty", "escape", "moving", "random")
         assert tuple(choice.options) == names and not choice.disabled
         assert app.player.policy_name == "shipped:cluttered.pt"
         assert "trained on `cluttered`" in app.policy.driving_md.content
+        choice.value = "DWA"  # the classical planner drives like a checkpoint
+        assert app.player.policy_name == "shipped:dwa.toml"
+        assert isinstance(app.player.policy, DWAPlanner)
+        assert "dwa.toml (a planner tuned on `random`)" in app.policy.driving_md.content
+        for _ in range(5):
+            app.player.step_once()  # it drives the player's env
+        assert app.player.step == 5
         choice.value = "escape"
         assert app.player.policy_name == "shipped:escape.pt"
         assert "escape.pt (trained on `escape, random start/goal`)" in app.policy.driving_md.content
