@@ -103,7 +103,10 @@ def check_init_from(cfg: ExperimentConfig, runs_dir: str | Path) -> tuple[Path, 
     """The checkpoint `cfg` starts from (its file and its state), refused (ValueError) unless
     `cfg` can take it."""
     path = source_of(cfg, runs_dir)
-    state = load_checkpoint(path)
+    try:
+        state = load_checkpoint(path)
+    except ValueError as err:  # not a checkpoint: a planner file, a corrupt file
+        raise ValueError(f"train.init_from: {err}") from None
     source = ExperimentConfig.from_dict(state["config"], stored=True)
     check_compatible(source, checkpoint_observation(path), cfg, str(path))
     return path, state

@@ -13,8 +13,10 @@ import pytest
 
 from lab.cli import main
 from lab.server import (
+    ExperimentConfig,
     checkpoint_config,
     checkpoint_observation,
+    create_run,
     eval_set,
     evaluate,
     export_onnx,
@@ -26,6 +28,7 @@ from lab.server import (
 )
 from lab.server.planners import PlannerFile, planner_text, read_planner
 from lab.sim.dwa import DWAParams, DWAPlanner
+from tests.server.conftest import TINY
 
 SEED = 31_337  # neither the training eval set (10 000), the tuning (4242) nor the table (20 260)
 
@@ -82,6 +85,10 @@ def test_what_needs_weights_refuses_the_planner_in_one_line(tmp_path: Path) -> N
     path = resolve_policy("DWA")
     with pytest.raises(ValueError, match=r"dwa.toml: the DWA planner, not a trained network"):
         load_checkpoint(path)
+    cfg = ExperimentConfig.from_dict({**TINY, "train": {**TINY["train"], "init_from": "DWA"}})
+    with pytest.raises(ValueError, match=r"^train.init_from: .*dwa.toml: the DWA planner, not"):
+        create_run(cfg, runs_dir=tmp_path / "runs")
+    assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())
     pytest.importorskip("onnx")
     with pytest.raises(ValueError, match=r"no weights to export"):
         export_onnx(path, tmp_path / "dwa.onnx")
