@@ -26,7 +26,10 @@ from collections.abc import Callable, Sequence
 
 from lab.cli_errors import user_message
 
-POLICY_HELP = "checkpoint .pt, run folder or id (its best), or shipped policy name (lab policies)"
+POLICY_HELP = (
+    "checkpoint .pt, planner file .toml, run folder or id (its best), or shipped policy name "
+    "(lab policies: the networks and DWA)"
+)
 
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
