@@ -346,6 +346,7 @@ def _add_render(sub: argparse._SubParsersAction) -> None:
     p.add_argument("policy", help=POLICY_HELP)
     p.add_argument("-o", "--output", required=True, help="GIF file to write")
     p.add_argument("--world", help="preset, world JSON or folder (default: the training world)")
+    p.add_argument("--eval-set", help="a named held-out set instead of --world (as lab eval)")
     p.add_argument("--episodes", type=int, default=1, help="episodes, one after another")
     p.add_argument("--seed", type=int, default=0, help="episode seed, as in lab eval")
     p.add_argument("--every", type=int, default=2, help="keep every n-th step as a frame")
@@ -359,7 +360,8 @@ def _run_render(args: argparse.Namespace) -> int:
 
     checkpoint = resolve_policy(args.policy, args.runs_dir)
     done = render_episodes(checkpoint, args.output, world=args.world, episodes=args.episodes,
-                           seed=args.seed, every=args.every, speed=args.speed)  # fmt: skip
+                           seed=args.seed, every=args.every, speed=args.speed,
+                           eval_set=args.eval_set)  # fmt: skip
     for ep in done:
         print(f"seed {ep.seed}: {ep.outcome} after {ep.steps} steps")
     print(args.output)

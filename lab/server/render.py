@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from lab.server import eval_sets
 from lab.server.checkpoint import checkpoint_config, load_policy
 from lab.server.errors import ParameterError
 from lab.server.evaluate import check_episode_set, episode_seed, resolve_worlds
@@ -42,6 +43,7 @@ def render_episodes(
     every: int = 2,
     speed: float = 1.0,
     size_px: int = 360,
+    eval_set: str | None = None,
 ) -> list[RenderedEpisode]:
     """Drive `episodes` seeded episodes of the checkpoint's policy and write them as one GIF.
 
@@ -49,6 +51,8 @@ def render_episodes(
     world); episode i uses `reset(seed=episode_seed(seed, i))` like `evaluate`, so a GIF shows
     episodes of the same held-out set `lab eval --seed` measures. `every` keeps every n-th
     step as a frame (smaller files); `speed` is playback speed relative to sim time.
+    ``eval_set`` (instead of ``world``) draws episodes of a named held-out set
+    (lab.server.eval_sets: its worlds and imposed settings), as ``lab eval --eval-set``.
     """
     import imageio.v2 as imageio
     import matplotlib
@@ -56,6 +60,9 @@ def render_episodes(
     matplotlib.use("Agg")
 
     _check(episodes=episodes, seed=seed, every=every, speed=speed)
+    if eval_set is not None and world is not None:
+        raise ParameterError("eval_set", "give either a world or an eval set, not both")
+    chosen = None if eval_set is None else eval_sets.eval_set(eval_set)
     cfg = checkpoint_config(checkpoint)
     if cfg.is_gym:
         raise ValueError(
@@ -63,6 +70,8 @@ def render_episodes(
             "navigation env only"
         )
     policy = load_policy(checkpoint)
+    if chosen is not None:
+        cfg, world = chosen.configure(cfg), chosen.worlds()
     worlds = resolve_worlds(world) if world is not None else cfg.make_eval_worlds()
     env = cfg.make_eval_env(worlds[0])
     canvas = _Canvas(size_px, cfg.env.goal_radius)

@@ -77,8 +77,11 @@ def test_lab_eval_and_lab_render_drive_dwa(tmp_path: Path, capsys) -> None:
     )
     assert '"success_rate": 1.0' in capsys.readouterr().out
     gif = tmp_path / "dwa.gif"
-    assert main(["render", "DWA", "-o", str(gif), "--world", "empty", "--every", "10"]) == 0
+    assert main(["render", "DWA", "-o", str(gif), "--eval-set", "empty", "--every", "10"]) == 0
     assert gif.stat().st_size > 1000 and "goal after" in capsys.readouterr().out
+    both = ["render", "DWA", "-o", str(gif), "--eval-set", "empty", "--world", "empty"]
+    assert main(both) == 2
+    assert "--eval-set: give either a world or an eval set" in capsys.readouterr().err
 
 
 def test_what_needs_weights_refuses_the_planner_in_one_line(tmp_path: Path) -> None:
