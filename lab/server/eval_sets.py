@@ -55,7 +55,13 @@ class EvalSet:
     overrides: dict[str, Any]
 
     def configure(self, config: ExperimentConfig) -> ExperimentConfig:
-        """``config`` (a policy's env settings) with this set's settings imposed."""
+        """``config`` (a policy's env settings) with this set's settings imposed; a policy
+        of a Gymnasium env (no worlds) is a ParameterError naming ``eval_set``."""
+        if config.is_gym:
+            raise ParameterError(
+                "eval_set",
+                f"the policy runs Gymnasium env {config.env.id!r}, which has no worlds",
+            )
         return config.with_overrides(self.overrides)
 
 
@@ -141,6 +147,10 @@ def perturb(
     ):
         if value is None:
             continue
+        if config.is_gym:
+            raise ParameterError(
+                parameter, f"applies to the navigation env only, not to env.id = {config.env.id!r}"
+            )
         try:
             config.with_overrides({key: value})
         except ConfigError:

@@ -90,3 +90,11 @@ def test_bad_eval_arguments_are_one_line_errors(capsys, extra: list[str], messag
     assert main(["eval", "--policy", "empty", "--episodes", "1", *extra]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+def test_a_gymnasium_policy_has_no_held_out_sets_nor_perturbations() -> None:
+    cfg = ExperimentConfig.from_dict({"env": {"id": "Pendulum-v1"}})
+    with pytest.raises(ValueError, match=r"^eval_set: the policy runs Gymnasium env 'Pendulum-v1'"):
+        eval_set("rooms").configure(cfg)
+    with pytest.raises(ValueError, match=r"^speed_error: applies to the navigation env only"):
+        perturb(cfg, speed_error=0.05)
