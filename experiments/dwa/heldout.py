@@ -35,6 +35,7 @@ from lab.sim import ROBOTS
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
 POLICIES = ("DWA", "default")
+COMMAND = "nice -n 19 .venv/bin/python -m experiments.dwa.heldout"
 
 
 def cell(policy: str, set_name: str, episodes: int) -> dict[str, Any]:
@@ -111,9 +112,21 @@ def main() -> None:
                 same = (old["policy"] == policy) & (old["set"] == set_name)
                 table = pd.concat([old[~same], table], ignore_index=True)
             table.to_csv(csv, index=False, float_format="%.4f")
+    write_json(csv)
+
+
+def write_json(csv: Path) -> Path:
+    """results/heldout.json: the CSV's rows (each with its episode count) and how they were
+    made."""
     rows = pd.read_csv(csv).to_dict(orient="records")
-    meta = {"seed": HELDOUT_SEED, "episodes": args.episodes, "sets": list(EVAL_SETS)}
-    (RESULTS / "heldout.json").write_text(json.dumps({**meta, "rows": rows}, indent=1) + "\n")
+    meta = {
+        "command": COMMAND,
+        "seed": HELDOUT_SEED,
+        "sets": {n: s.description for n, s in EVAL_SETS.items()},
+    }
+    path = RESULTS / "heldout.json"
+    path.write_text(json.dumps({**meta, "rows": rows}, indent=1) + "\n")
+    return path
 
 
 if __name__ == "__main__":
