@@ -26,7 +26,10 @@ from collections.abc import Callable, Sequence
 
 from lab.cli_errors import user_message
 
-POLICY_HELP = "checkpoint .pt, run folder or id (its best), or shipped policy name (lab policies)"
+POLICY_HELP = (
+    "checkpoint .pt, planner file .toml, run folder or id (its best), or shipped policy name "
+    "(lab policies: the networks and DWA)"
+)
 
 
 def _add_bench(sub: argparse._SubParsersAction) -> None:
@@ -223,6 +226,13 @@ def _add_eval(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("eval", help="evaluate a checkpoint's deterministic policy")
     p.add_argument("--policy", required=True, help=POLICY_HELP)
     p.add_argument("--world", action="append", help="preset, world JSON or folder (repeatable)")
+    p.add_argument("--eval-set", help="a named held-out set instead of --world: its worlds and "
+                   "settings (random, empty, cluttered, escape, moving, rooms, large, "
+                   "lidar_noise, speed_error; docs/INTERFACES.md)")  # fmt: skip
+    p.add_argument("--lidar-noise", type=float, help="LiDAR range noise std in m (0..1)")
+    p.add_argument(
+        "--speed-error", type=float, help="speed error e: driven v, omega = command x U[1-e, 1+e]"
+    )
     p.add_argument("--episodes", type=int, default=100, help="episodes (default 100)")
     p.add_argument("--seed", type=int, default=0, help="evaluation seed (default 0)")
     p.add_argument("--num-envs", type=int, default=32, help="episodes side by side (default 32)")
@@ -237,8 +247,9 @@ def _run_eval(args: argparse.Namespace) -> int:
     from lab.server.console import eval_cli
 
     metrics = eval_cli(args.policy, worlds=args.world, episodes=args.episodes, seed=args.seed,
-                       num_envs=args.num_envs, runs_dir=args.runs_dir,
-                       device=args.device)  # fmt: skip
+                       num_envs=args.num_envs, runs_dir=args.runs_dir, device=args.device,
+                       eval_set=args.eval_set, lidar_noise=args.lidar_noise,
+                       speed_error=args.speed_error)  # fmt: skip
     if args.json:
         print(json.dumps(metrics))
     else:
@@ -340,6 +351,7 @@ def _add_render(sub: argparse._SubParsersAction) -> None:
     p.add_argument("policy", help=POLICY_HELP)
     p.add_argument("-o", "--output", required=True, help="GIF file to write")
     p.add_argument("--world", help="preset, world JSON or folder (default: the training world)")
+    p.add_argument("--eval-set", help="a named held-out set instead of --world (as lab eval)")
     p.add_argument("--episodes", type=int, default=1, help="episodes, one after another")
     p.add_argument("--seed", type=int, default=0, help="episode seed, as in lab eval")
     p.add_argument("--every", type=int, default=2, help="keep every n-th step as a frame")
@@ -353,7 +365,8 @@ def _run_render(args: argparse.Namespace) -> int:
 
     checkpoint = resolve_policy(args.policy, args.runs_dir)
     done = render_episodes(checkpoint, args.output, world=args.world, episodes=args.episodes,
-                           seed=args.seed, every=args.every, speed=args.speed)  # fmt: skip
+                           seed=args.seed, every=args.every, speed=args.speed,
+                           eval_set=args.eval_set)  # fmt: skip
     for ep in done:
         print(f"seed {ep.seed}: {ep.outcome} after {ep.steps} steps")
     print(args.output)

@@ -61,6 +61,7 @@ class EpisodeRecord:
     path_length: float
     shortest_path: float
     spun: bool
+    closest: float = math.nan  # m, the nearest the robot came to the goal (nan: Gymnasium env)
 
 
 @dataclass
@@ -172,6 +173,7 @@ class _NavPool:
         self.ret = np.zeros(self.size)
         self.length = np.zeros(self.size, dtype=np.int64)
         self.spin: list[_SpinTracker | None] = [None] * self.size
+        self.closest = np.full(self.size, math.inf)
         self.obs = np.zeros((self.size, *env.single_observation_space.shape), dtype=np.float32)
 
     def start(self, k: int, index: int, seed: int) -> None:
@@ -183,7 +185,8 @@ class _NavPool:
         obs, info = self.env.reset(seed=seeds, options={"reset_mask": mask, "world": world})
         self.obs[k] = obs[k]
         self.index[k], self.seed[k], self.ret[k], self.length[k] = index, seed, 0.0, 0
-        self.spin[k] = _SpinTracker(float(info["pose"][k, 2]), float(info["distance_to_goal"][k]))
+        self.closest[k] = float(info["distance_to_goal"][k])
+        self.spin[k] = _SpinTracker(float(info["pose"][k, 2]), self.closest[k])
 
     def step(self, active: np.ndarray, actions: np.ndarray) -> list[tuple[int, EpisodeRecord]]:
         """Step the active envs (``actions`` in their order); (env, record) of those that
@@ -196,7 +199,9 @@ class _NavPool:
             self.obs[k] = obs[k]
             self.ret[k] += rewards[k]
             self.length[k] += 1
-            self.spin[k].update(float(info["pose"][k, 2]), float(info["distance_to_goal"][k]))
+            distance = float(info["distance_to_goal"][k])
+            self.spin[k].update(float(info["pose"][k, 2]), distance)
+            self.closest[k] = min(self.closest[k], distance)
             if terminated[k] or truncated[k]:
                 ended.append((k, self._record(k, info, bool(truncated[k]))))
         return ended
@@ -213,6 +218,7 @@ class _NavPool:
             path_length=float(info["path_length"][k]),
             shortest_path=float(info["shortest_path"][k]),
             spun=self.spin[k].spun,
+            closest=float(self.closest[k]),
         )
 
 
