@@ -27,10 +27,11 @@ RESULTS = HERE / "results"
 EDITED = HERE / "worlds" / "cluttered_edited.json"
 
 BENCHMARKS = {
-    # the headline: the default recipe (SAC) and PPO's against SB3's PPO on the thesis's
-    # obstacle world (SB3's SAC, far behind at 60 s, is in the README's earlier run)
+    # the headline: the default recipe (SAC) against SB3's PPO, the best SB3 peer, on the
+    # thesis's obstacle world (lab's PPO recipe and SB3's SAC, both far behind, are in the
+    # README's earlier runs: `--learners` in `lab bench learn` runs them)
     "cluttered": {"world": "cluttered", "budget_s": 60.0, "eval_every_s": 2.0,
-                  "learners": ("lab", "lab-ppo", "sb3-ppo")},
+                  "learners": ("lab", "sb3-ppo")},
     # a new layout every episode, scored on the 100 held-out layouts
     "random": {"world": "random", "budget_s": 90.0, "eval_every_s": 3.0,
                "learners": ("lab", "sb3-ppo")},

@@ -7,7 +7,9 @@ trained by the same algorithm, with the same network sizes and the same observat
 naming both sides. The run takes the source's networks (actor and, where the checkpoint has
 them, critics and their targets, SAC's temperature) and its observation / reward
 normalisation, and starts everything else afresh: optimisers, buffers, the step counter — it
-is a new run, whose own steps count from 0.
+is a new run, whose own steps count from 0. A run set up by `with_source_settings` (`lab bench
+learn --init-from`, the Train tab's "Start from") fine-tunes with the algorithm's warm-start
+recipe (`lab.server.recipes.warm_start_algo`).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from lab.algos import ALGORITHMS
 from lab.server.checkpoint import checkpoint_observation, load_checkpoint
 from lab.server.config import ExperimentConfig
 from lab.server.policies import resolve_policy
+from lab.server.recipes import warm_start_algo
 
 
 def _robot(cfg: ExperimentConfig) -> dict[str, Any]:
@@ -78,9 +81,14 @@ OBSERVATION_KEYS = {
 
 def with_source_settings(data: dict[str, Any], source: ExperimentConfig) -> dict[str, Any]:
     """Config tables `data` (TOML layout) with what a run needs to take `source`'s weights:
-    its algorithm table (name and network), robot, LiDAR and observation settings."""
+    its algorithm and network sizes (the rest of the `[algo]` table is the algorithm's warm
+    start recipe, `recipes.warm_start_algo`), robot, LiDAR and observation settings."""
     src = source.to_dict()
-    out = {**data, "algo": dict(src["algo"])}
+    name = src["algo"]["name"]
+    hidden = src["algo"].get("hidden", ALGORITHMS[name].defaults.get("hidden"))
+    out = {**data, "algo": {**warm_start_algo(name), "name": name}}
+    if hidden is not None:
+        out["algo"]["hidden"] = list(hidden)
     for table, keys in OBSERVATION_KEYS.items():
         if keys is None:
             out[table] = dict(src[table])

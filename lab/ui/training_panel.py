@@ -44,6 +44,7 @@ from lab.server.recipes import (
     benchmark_entry,
     expected_time,
     recipe_dict,
+    warm_start_algo,
 )
 from lab.server.warm_start import with_source_settings
 from lab.sim import REWARD_PRESETS, REWARD_TERMS
@@ -138,10 +139,15 @@ class TrainingPanel:
             slider.value = float(weights.get(term, 0.0))
 
     def _apply_algo_defaults(self) -> None:
-        """Fill the form with the chosen algorithm's recipe (lab.server.recipes)."""
+        """Fill the form with the chosen algorithm's recipe (lab.server.recipes), its warm
+        start recipe when the run starts from a policy."""
         algo = self.algo.value
         table = recipe_dict(algo)
-        hparams = {**ALGORITHMS[algo].defaults, **table["algo"]}
+        warm = self.start_from.value != "scratch"
+        hparams = {
+            **ALGORITHMS[algo].defaults,
+            **(warm_start_algo(algo) if warm else table["algo"]),
+        }
         self.lr.value = float(hparams["learning_rate"])
         self.batch.value = int(hparams["batch_size"])
         train = table["train"]
@@ -193,12 +199,14 @@ class TrainingPanel:
         )
 
     def _on_start_from(self, _: Any) -> None:
-        """A policy's weights need its algorithm: the form switches to it (and its recipe)."""
+        """A policy's weights need its algorithm: the form switches to it (and its warm-start
+        recipe)."""
         source = self._source()
         if source is not None:
             algo = checkpoint_config(source).algo.name
             if algo != self.algo.value:
                 self.algo.value = algo
+        self._apply_algo_defaults()  # the warm-start recipe, or back to the recipe
 
     def _source(self) -> Path | None:
         """The checkpoint "Start from" names (None: scratch); ValueError if there is none."""

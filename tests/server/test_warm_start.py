@@ -96,3 +96,26 @@ def test_init_from_refuses_a_mismatch_naming_both_specs_before_a_folder_exists(t
         create_run(_cfg(tiny_dict, init_from=source.id), runs_dir=tmp_path, name="other")
     with pytest.raises(FileNotFoundError, match=r"train.init_from: policy 'nope': not a"):
         create_run(_cfg(tiny_dict, init_from="nope"), runs_dir=tmp_path, name="other")
+
+
+def test_a_warm_start_takes_the_source_network_and_fine_tunes_with_the_warm_start_recipe():
+    """The shipped policy into the SAC recipe: its network sizes (what its weights need), the
+    recipe's other settings, and finetune.toml's fine-tuning step size and no random warm-up."""
+    from lab.server.checkpoint import checkpoint_config
+    from lab.server.policies import shipped_policy
+    from lab.server.recipes import recipe_dict, warm_start_algo
+    from lab.server.warm_start import with_source_settings
+
+    source = checkpoint_config(shipped_policy("default").path)
+    data = with_source_settings(recipe_dict("sac"), source)
+    cfg = ExperimentConfig.from_dict(data)
+    warm, recipe = warm_start_algo("sac"), recipe_dict("sac")["algo"]
+    assert cfg.algo.hparams["hidden"] == source.algo.hparams["hidden"]
+    assert cfg.algo.hparams["n_step"] == recipe["n_step"]
+    assert (warm["learning_rate"], warm["learning_starts"]) != (
+        recipe["learning_rate"],
+        recipe["learning_starts"],
+    )
+    assert cfg.algo.hparams["learning_rate"] == warm["learning_rate"]
+    assert cfg.algo.hparams["learning_starts"] == warm["learning_starts"] == 0
+    assert warm_start_algo("td3") == recipe_dict("td3")["algo"]  # no table: its recipe

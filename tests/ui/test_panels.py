@@ -11,7 +11,7 @@ from lab.algos import Policy
 from lab.server import Run
 from lab.server.checkpoint import checkpoint_config
 from lab.server.policies import shipped_policy
-from lab.server.recipes import DEFAULT_ALGO, expected_time, recipe_dict
+from lab.server.recipes import DEFAULT_ALGO, expected_time, recipe_dict, warm_start_algo
 from lab.sim import World
 from lab.sim.dwa import DWAPlanner
 from lab.ui.app import LabApp
@@ -182,9 +182,13 @@ def test_stop_at_success_and_start_from_reach_the_config(tmp_path: Path) -> None
         assert cfg.train.init_from == str(shipped)
         assert cfg.algo.name == source.algo.name  # its weights need its algorithm and network
         assert cfg.algo.hparams["hidden"] == source.algo.hparams["hidden"]
+        warm = warm_start_algo(source.algo.name)  # the form shows the fine-tuning settings
+        assert t.lr.value == cfg.algo.hparams["learning_rate"] == warm["learning_rate"]
         assert cfg.lidar == source.lidar and cfg.observation_spec() == source.observation_spec()
         t.start_from.value = "selected checkpoint"  # what drives on the Play tab: shipped
         assert t.build_config().train.init_from == str(app.policy.path) == str(shipped)
+        t.start_from.value = "scratch"  # back to the recipe's settings
+        assert t.lr.value == recipe_dict(source.algo.name)["algo"]["learning_rate"]
         t.start_from.value = "shipped policy"
         t.start_button.value = True  # the run is created: init_from passed its checks
         (job,) = app.jobs.jobs()

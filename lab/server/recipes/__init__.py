@@ -4,7 +4,8 @@ Each algorithm's recipe is the best setting `lab bench learn` found for time to 
 this project's reference machine (2 CPU cores, no GPU): ``<algo>.toml`` beside this module, an
 ordinary experiment file without a world. `lab train --world W`, the browser's Train tab and
 `lab bench learn`'s ``lab`` learners start from them; how they were found, and what did not
-win, is in experiments/README.md ("Time to competence").
+win, is in experiments/README.md ("Time to competence"). A warm start (``[train] init_from``)
+trains with ``warm_start_algo``: the recipe with ``finetune.toml``'s changes.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from lab.server.config_sections import ConfigError
 # the recipe that wins time to competence: what a user who does not choose gets
 DEFAULT_ALGO = "sac"
 ALGOS = ("ppo", "sac", "td3", "ddpg")
+FINETUNE_FILE = "finetune.toml"  # per algorithm: what a warm start changes in its recipe
 
 
 def recipe_dict(algo: str = DEFAULT_ALGO) -> dict[str, Any]:
@@ -29,6 +31,13 @@ def recipe_dict(algo: str = DEFAULT_ALGO) -> dict[str, Any]:
         raise ConfigError(f"algo.name: no recipe for {algo!r} (allowed: {', '.join(ALGOS)})")
     text = resources.files(__name__).joinpath(f"{algo}.toml").read_text(encoding="utf-8")
     return tomllib.loads(text)
+
+
+def warm_start_algo(algo: str) -> dict[str, Any]:
+    """The `[algo]` table a warm start of `algo` trains with: its recipe's, with the
+    fine-tuning changes of ``finetune.toml`` on top."""
+    text = resources.files(__name__).joinpath(FINETUNE_FILE).read_text(encoding="utf-8")
+    return {**recipe_dict(algo)["algo"], **tomllib.loads(text).get(algo, {})}
 
 
 def recipe(algo: str = DEFAULT_ALGO, world: dict[str, Any] | None = None) -> ExperimentConfig:
