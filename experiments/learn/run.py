@@ -62,16 +62,21 @@ def run(name: str, seeds: int) -> dict:
 
 
 def write_expected(cluttered: dict) -> Path:
-    """The Train tab's "expected time to 90 %" per recipe, from the cluttered benchmark."""
+    """The Train tab's "expected time to 90 %" per recipe, from the cluttered benchmark; a
+    recipe this run did not train keeps the entry an earlier run measured (its "source")."""
+    out = Path(recipes_init).parent / EXPECTED_FILE
+    earlier = json.loads(out.read_text())["recipes"] if out.is_file() else {}
+    source = f"experiments/learn/results/cluttered.json ({time.strftime('%Y-%m-%d')})"
     recipes = {}
     for s in cluttered["summary"]:
         learner = s["learner"]
         algo = DEFAULT_ALGO if learner == "lab" else learner.removeprefix("lab-")
         if algo in ALGOS and (learner == "lab" or learner.startswith("lab-")):
-            recipes.setdefault(algo, {k: v for k, v in s.items() if k != "learner"})
-    out = Path(recipes_init).parent / EXPECTED_FILE
-    data = {"source": "experiments/learn/results/cluttered.json", "recipes": recipes}
-    out.write_text(json.dumps(data, indent=1) + "\n")
+            entry = {k: v for k, v in s.items() if k != "learner"}
+            recipes.setdefault(algo, {**entry, "source": source})
+    for algo, entry in earlier.items():
+        recipes.setdefault(algo, entry)
+    out.write_text(json.dumps({"recipes": recipes}, indent=1) + "\n")
     return out
 
 
