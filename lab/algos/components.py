@@ -83,24 +83,27 @@ def check_components(
     obs_dim: int,
     act_dim: int,
     n_critics: int,
+    seeds: int | None = None,
 ) -> None:
     """Raise a TypeError naming ``actor`` or ``critic`` when it lacks a method of its protocol
     or returns the wrong shape for a probe batch of two zero observations (on the module's
-    device, without gradients, in eval mode; the modules are left as they were)."""
+    device, without gradients, in eval mode; the modules are left as they were). ``seeds=S``:
+    seed-batched networks, every shape with a leading ``S``."""
     for name, module, protocol in (
         ("actor", actor, actor_protocol),
         ("critic", critic, CriticEnsembleNet),
     ):
         _check_members(name, module, protocol)
-    obs, act = _zeros(actor, obs_dim), _zeros(actor, act_dim)
-    _expect("actor", actor, lambda: actor(obs), (2, act_dim), "actor(obs [2, d])")
+    lead = () if seeds is None else (seeds,)
+    obs, act = _zeros(actor, obs_dim, lead), _zeros(actor, act_dim, lead)
+    _expect("actor", actor, lambda: actor(obs), (*lead, 2, act_dim), "actor(obs [2, d])")
     if actor_protocol is GaussianActorNet:
         generator = torch.Generator().manual_seed(0)  # not the agent's: its stream stays
         log_prob = lambda: actor.sample(obs, generator)[1]  # noqa: E731
-        _expect("actor", actor, log_prob, (2,), "actor.sample(obs [2, d])[1]")
-    obs, act = _zeros(critic, obs_dim), _zeros(critic, act_dim)
-    _expect("critic", critic, lambda: critic(obs, act), (n_critics, 2), "critic(obs, act)")
-    _expect("critic", critic, lambda: critic(obs, act, members=1), (1, 2), "members=1")
+        _expect("actor", actor, log_prob, (*lead, 2), "actor.sample(obs [2, d])[1]")
+    obs, act = _zeros(critic, obs_dim, lead), _zeros(critic, act_dim, lead)
+    _expect("critic", critic, lambda: critic(obs, act), (*lead, n_critics, 2), "critic(obs, act)")
+    _expect("critic", critic, lambda: critic(obs, act, members=1), (*lead, 1, 2), "members=1")
 
 
 def check_actor_critic(model: nn.Module, obs_dim: int, act_dim: int) -> None:
@@ -134,10 +137,10 @@ def _check_members(name: str, module: nn.Module, protocol: type) -> None:
     )
 
 
-def _zeros(module: nn.Module, dim: int) -> torch.Tensor:
-    """A probe batch [2, dim] of zeros on ``module``'s device."""
+def _zeros(module: nn.Module, dim: int, lead: tuple[int, ...] = ()) -> torch.Tensor:
+    """A probe batch [*lead, 2, dim] of zeros on ``module``'s device."""
     device = next(module.parameters(), torch.empty(0)).device
-    return torch.zeros(2, dim, device=device)
+    return torch.zeros(*lead, 2, dim, device=device)
 
 
 def _expect(name: str, module: nn.Module, call, shape: tuple[int, ...], what: str) -> None:

@@ -46,7 +46,7 @@ class DDPG(OffPolicyAgent):
         self.noise = noise or GaussianNoise(self.cfg.exploration_noise)
 
     def _make_actor(self) -> nn.Module:
-        return DeterministicActor(self.obs_dim, self.act_dim, self.cfg.hidden)
+        return DeterministicActor(self.obs_dim, self.act_dim, self.cfg.hidden, self.seeds)
 
     def _explore(self, obs: torch.Tensor) -> torch.Tensor:
         actions = self.actor(obs)
@@ -61,21 +61,24 @@ class DDPG(OffPolicyAgent):
 
     def _update(self, batch: Batch) -> dict[str, torch.Tensor]:
         cfg = self.cfg
+        # Shapes [B], or [S, B] for S seeds: reduce over the trailing dimension only.
         # Critic: regress Q(s, a) on y = r + γ^m (1 − terminated) Q'(s', μ'(s')) (m steps).
         with torch.no_grad():
-            next_q = self.critic_target(batch.next_obs, self.actor_target(batch.next_obs))[0]
+            next_actions = self.actor_target(batch.next_obs)
+            next_q = self.critic_target(batch.next_obs, next_actions)[..., 0, :]
             y = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q
-        q = self.critic(batch.obs, batch.actions)[0]
-        critic_loss = (q - y).square().mean()
+        q = self.critic(batch.obs, batch.actions)[..., 0, :]
+        critic_loss = (q - y).square().mean(dim=-1)
         self.critic_optim.zero_grad(set_to_none=True)
-        critic_loss.backward()
+        critic_loss.sum().backward()  # a sum over seeds: each seed's gradient is its own loss's
         self.critic_optim.step()
 
         # Actor: ascend Q(s, μ(s)).
         with frozen(self.critic):
-            actor_loss = -self.critic(batch.obs, self.actor(batch.obs), members=1)[0].mean()
+            actor_loss = -self.critic(batch.obs, self.actor(batch.obs), members=1)[..., 0, :]
+            actor_loss = actor_loss.mean(dim=-1)
         self.actor_optim.zero_grad(set_to_none=True)
-        actor_loss.backward()
+        actor_loss.sum().backward()
         self.actor_optim.step()
 
         soft_update(self.critic_target, self.critic, cfg.tau)
@@ -83,7 +86,7 @@ class DDPG(OffPolicyAgent):
         return {
             "critic_loss": critic_loss.detach(),
             "actor_loss": actor_loss.detach(),
-            "q": q.detach().mean(),
+            "q": q.detach().mean(dim=-1),
         }
 
     def _components(self) -> dict[str, Any]:

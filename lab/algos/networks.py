@@ -3,6 +3,11 @@
 Every network works in the *normalised* action space ``[-1, 1]^d``; the agents scale actions to
 the environment's bounds (see :mod:`lab.algos.spaces`). Swap any of these for your own module
 with the same call signature and pass it to the agent's constructor.
+
+``seeds=S`` builds S independent copies of a network evaluated as one (one ``baddbmm`` per
+layer, :class:`EnsembleLinear`): inputs and outputs then carry a leading seed dimension
+(``obs [S, B, d] -> actions [S, B, a]``, ``Q [S, n, B]``). That is how
+:class:`~lab.algos.seed_group.SeedGroup` trains S seeds of one experiment together.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import torch
 from torch import nn
 
 from lab.algos.precision import Bf16Layer
+from lab.algos.seeds import randn
 
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SAC's clamp (Haarnoja et al. 2018 reference code)
 
@@ -38,14 +44,20 @@ def mlp(
     activation: type[nn.Module] = nn.ReLU,
     out_activation: type[nn.Module] | None = None,
     fp32_out: bool = True,
+    seeds: int | None = None,
 ) -> nn.Sequential:
     """A plain multi-layer perceptron ``in -> hidden... -> out`` with PyTorch's default init.
-    The output layer stays float32 in bf16 updates unless ``fp32_out=False``."""
+    The output layer stays float32 in bf16 updates unless ``fp32_out=False``. ``seeds=S``:
+    S independent MLPs in one, inputs ``[S, B, in]`` (:class:`EnsembleLinear` layers)."""
+
+    def linear(a: int, b: int, bf16: bool = True) -> nn.Module:
+        return Linear(a, b, bf16) if seeds is None else EnsembleLinear(seeds, a, b, fp32=not bf16)
+
     layers: list[nn.Module] = []
     dims = [in_dim, *hidden]
     for a, b in itertools.pairwise(dims):
-        layers += [Linear(a, b), _activation(activation)]
-    layers.append(Linear(dims[-1], out_dim, bf16=not fp32_out))
+        layers += [linear(a, b), _activation(activation)]
+    layers.append(linear(dims[-1], out_dim, bf16=not fp32_out))
     if out_activation is not None:
         layers.append(_activation(out_activation))
     return nn.Sequential(*layers)
@@ -58,11 +70,17 @@ def _activation(kind: type[nn.Module]) -> nn.Module:
 
 
 class DeterministicActor(nn.Module):
-    """μ(s) ∈ [-1, 1]^d: an MLP with a tanh output (DDPG, TD3)."""
+    """μ(s) ∈ [-1, 1]^d: an MLP with a tanh output (DDPG, TD3); ``seeds``: see the module."""
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (256, 256)) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden: Sequence[int] = (256, 256),
+        seeds: int | None = None,
+    ) -> None:
         super().__init__()
-        self.net = mlp(obs_dim, act_dim, hidden, out_activation=nn.Tanh)
+        self.net = mlp(obs_dim, act_dim, hidden, out_activation=nn.Tanh, seeds=seeds)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(obs)
@@ -73,12 +91,24 @@ class DeterministicActor(nn.Module):
 
 
 class SquashedGaussianActor(nn.Module):
-    """π(a|s) = tanh(N(μ(s), σ(s))) (SAC). ``forward`` gives the deterministic action tanh(μ)."""
+    """π(a|s) = tanh(N(μ(s), σ(s))) (SAC). ``forward`` gives the deterministic action tanh(μ);
+    ``seeds``: see the module."""
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (256, 256)) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden: Sequence[int] = (256, 256),
+        seeds: int | None = None,
+    ) -> None:
         super().__init__()
-        self.trunk = mlp(obs_dim, hidden[-1], hidden[:-1], out_activation=nn.ReLU, fp32_out=False)
-        self.head = Linear(hidden[-1], 2 * act_dim, bf16=False)
+        self.trunk = mlp(obs_dim, hidden[-1], hidden[:-1], out_activation=nn.ReLU,
+                         fp32_out=False, seeds=seeds)  # fmt: skip
+        self.head = (
+            Linear(hidden[-1], 2 * act_dim, bf16=False)
+            if seeds is None
+            else EnsembleLinear(seeds, hidden[-1], 2 * act_dim, fp32=True)
+        )
 
     def distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Mean and log standard deviation of the pre-tanh Gaussian."""
@@ -95,7 +125,7 @@ class SquashedGaussianActor(nn.Module):
         """
         mean, log_std = self.distribution(obs)
         # drawn on the generator's device (the CPU), then moved: the same numbers on every device
-        eps = torch.randn(mean.shape, generator=generator, dtype=mean.dtype).to(mean.device)
+        eps = randn(mean.shape, generator, dtype=mean.dtype).to(mean.device)
         u = mean + log_std.exp() * eps
         log_prob = (-0.5 * eps.square() - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
         log_prob = log_prob - (2 * (math.log(2) - u - nn.functional.softplus(-2 * u))).sum(-1)
@@ -116,19 +146,29 @@ class EnsembleLinear(Bf16Layer, nn.Module):
     Each member is initialised on its own exactly like ``nn.Linear`` (U(±1/√in)), so the
     members start different and, having separate parameters, stay independent.
     ``members=k`` evaluates only the first k. ``fp32=True`` keeps it float32 in bf16 updates.
+    ``seeds=S`` holds S groups of ``n`` (weight ``[S·n, in, out]``, seed-major); ``members=k``
+    then evaluates the first k of every seed's group (input and output ``[S·k, B, ·]``).
     """
 
-    def __init__(self, n: int, in_dim: int, out_dim: int, fp32: bool = False) -> None:
+    def __init__(
+        self, n: int, in_dim: int, out_dim: int, fp32: bool = False, seeds: int | None = None
+    ) -> None:
         super().__init__()
         bound = 1.0 / math.sqrt(in_dim)
-        self.weight = nn.Parameter(torch.empty(n, in_dim, out_dim).uniform_(-bound, bound))
-        self.bias = nn.Parameter(torch.empty(n, 1, out_dim).uniform_(-bound, bound))
+        total = n * (seeds or 1)
+        self.weight = nn.Parameter(torch.empty(total, in_dim, out_dim).uniform_(-bound, bound))
+        self.bias = nn.Parameter(torch.empty(total, 1, out_dim).uniform_(-bound, bound))
         self.bf16 = not fp32
+        self.n, self.seeds = n, seeds
 
     def forward(self, x: torch.Tensor, members: int | None = None) -> torch.Tensor:
         x, weight, bias = self.operands(x)
-        if members is not None:
+        if members is not None and self.seeds is None:
             weight, bias = weight[:members], bias[:members]
+        elif members is not None and members < self.n:  # the first k of each seed: a view
+            groups = (self.seeds, self.n)
+            weight = weight.unflatten(0, groups)[:, :members].flatten(0, 1)
+            bias = bias.unflatten(0, groups)[:, :members].flatten(0, 1)
         if x.dim() == 2:
             x = x.expand(weight.shape[0], *x.shape)
         return torch.baddbmm(bias, x, weight)
@@ -138,28 +178,40 @@ class CriticEnsemble(nn.Module):
     """``n`` independent Q-networks Q_i(s, a) evaluated together: ``forward -> [n, B]``.
 
     TD3 and SAC use n = 2 (clipped double Q); DDPG uses n = 1. One batched matmul per layer
-    evaluates all members, which is what makes the twin critics cheap on a CPU.
+    evaluates all members, which is what makes the twin critics cheap on a CPU. ``seeds=S``:
+    S such ensembles, S·n members in each layer (``obs [S, B, d] -> Q [S, n, B]``).
     """
 
     def __init__(
-        self, obs_dim: int, act_dim: int, hidden: Sequence[int] = (256, 256), n: int = 2
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden: Sequence[int] = (256, 256),
+        n: int = 2,
+        seeds: int | None = None,
     ) -> None:
         super().__init__()
         dims = [obs_dim + act_dim, *hidden, 1]
         pairs = list(itertools.pairwise(dims))
         self.layers = nn.ModuleList(
-            EnsembleLinear(n, a, b, fp32=i == len(pairs) - 1) for i, (a, b) in enumerate(pairs)
+            EnsembleLinear(n, a, b, fp32=i == len(pairs) - 1, seeds=seeds)
+            for i, (a, b) in enumerate(pairs)
         )
-        self.n = n
+        self.n, self.seeds = n, seeds
 
     def forward(
         self, obs: torch.Tensor, act: torch.Tensor, members: int | None = None
     ) -> torch.Tensor:
-        """Q-values ``[members or n, B]``; ``members=1`` evaluates Q_1 alone (TD3's actor loss)."""
+        """Q-values ``[members or n, B]`` (``[S, members or n, B]`` with seeds); ``members=1``
+        evaluates Q_1 alone (TD3's actor loss)."""
         x = torch.cat([obs, act], dim=-1)
+        if self.seeds is not None:  # [S, B, in] -> [S·m, B, in]: each seed's input, per member
+            m = members or self.n
+            x = x.unsqueeze(1).expand(-1, m, -1, -1).flatten(0, 1)
         for layer in self.layers[:-1]:
             x = layer(x, members).relu_()  # in place: baddbmm's backward does not need its output
-        return self.layers[-1](x, members).squeeze(-1)
+        q = self.layers[-1](x, members).squeeze(-1)
+        return q if self.seeds is None else q.unflatten(0, (self.seeds, -1))
 
 
 class GaussianActorCritic(nn.Module):

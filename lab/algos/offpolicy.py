@@ -53,7 +53,14 @@ class OffPolicyConfig:
 class OffPolicyAgent(Agent):
     """Base for replay-buffer agents. ``actor``, ``critic`` and ``buffer`` may be passed in;
     otherwise they are built from the config, seeded by ``seed``. Target networks are copies.
-    Either way actor and critic are checked against their protocols (lab.algos.components)."""
+    Either way actor and critic are checked against their protocols (lab.algos.components).
+
+    ``seeds=S`` builds the seed-batched core of a :class:`~lab.algos.seed_group.SeedGroup`:
+    the same algorithm on networks of S seeds (``seeds`` in lab.algos.networks), whose
+    ``_update`` takes minibatches ``[S, B, ...]`` and returns per-seed metrics ``[S]``. Such
+    a core is driven by its group (which holds the seeds' buffers, envs and generators), not
+    by ``learn``.
+    """
 
     n_critics: int = 2
     actor_protocol: type = DeterministicActorNet  # what a passed-in actor must provide
@@ -68,17 +75,21 @@ class OffPolicyAgent(Agent):
         actor: nn.Module | None = None,
         critic: nn.Module | None = None,
         buffer: ReplayBuffer | None = None,
+        seeds: int | None = None,
         **hparams: Any,
     ) -> None:
         super().__init__(observation_space, action_space, num_envs=num_envs, seed=seed, **hparams)
         cfg = self.cfg
+        if seeds is not None and seeds < 1:
+            raise ValueError(f"seeds: must be >= 1, got {seeds}")
+        self.seeds = seeds
         self.actor = actor or seeded_build(seed, self._make_actor)
         self.critic = critic or seeded_build(
-            seed + 1, lambda: CriticEnsemble(self.obs_dim, self.act_dim, cfg.hidden, self.n_critics)
+            seed + 1,
+            lambda: CriticEnsemble(self.obs_dim, self.act_dim, cfg.hidden, self.n_critics, seeds),
         )
-        check_components(
-            self.actor, self.critic, self.actor_protocol, self.obs_dim, self.act_dim, self.n_critics
-        )
+        check_components(self.actor, self.critic, self.actor_protocol, self.obs_dim,
+                         self.act_dim, self.n_critics, seeds=seeds)  # fmt: skip
         self.precision = UpdatePrecision(cfg.bf16)
         self.precision.prepare(self.actor, self.critic)  # their copies (the targets) follow
         self.critic_target = target_copy(self.critic)
@@ -90,7 +101,7 @@ class OffPolicyAgent(Agent):
 
     @abstractmethod
     def _make_actor(self) -> nn.Module:
-        """The default actor for this algorithm."""
+        """The default actor for this algorithm (of ``self.seeds`` seeds when not None)."""
 
     @abstractmethod
     def _explore(self, obs: torch.Tensor) -> torch.Tensor:
@@ -98,7 +109,9 @@ class OffPolicyAgent(Agent):
 
     @abstractmethod
     def _update(self, batch: Batch) -> dict[str, torch.Tensor]:
-        """One gradient update on ``batch``; returns detached scalar metrics."""
+        """One gradient update on ``batch``; returns detached scalar metrics (per seed, ``[S]``,
+        for a seed-batched core: every reduction is over the trailing dimensions, so one code
+        path serves ``[B, ...]`` and ``[S, B, ...]`` batches)."""
 
     def _on_episode_end(self, done: torch.Tensor) -> None:
         """Hook for per-episode state (exploration noise processes)."""

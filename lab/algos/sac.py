@@ -27,11 +27,12 @@ class SACConfig(OffPolicyConfig):
 
 
 class Temperature(nn.Module):
-    """SAC's entropy temperature α, learned as log α."""
+    """SAC's entropy temperature α, learned as log α (one per seed, ``[S]``, with ``seeds``)."""
 
-    def __init__(self, init_alpha: float) -> None:
+    def __init__(self, init_alpha: float, seeds: int | None = None) -> None:
         super().__init__()
-        self.log_alpha = nn.Parameter(torch.tensor(float(init_alpha)).log())
+        shape = () if seeds is None else (seeds,)
+        self.log_alpha = nn.Parameter(torch.full(shape, float(init_alpha)).log())
 
     def forward(self) -> torch.Tensor:
         return self.log_alpha.exp()
@@ -49,13 +50,13 @@ class SAC(OffPolicyAgent):
         self, observation_space: spaces.Box, action_space: spaces.Box, **kwargs: Any
     ) -> None:
         super().__init__(observation_space, action_space, **kwargs)
-        self.temperature = Temperature(self.cfg.init_alpha)
+        self.temperature = Temperature(self.cfg.init_alpha, self.seeds)
         self.alpha_optim = make_adam(self.temperature, self.cfg.learning_rate)
         te = self.cfg.target_entropy
         self.target_entropy = -float(self.act_dim) if te is None else te
 
     def _make_actor(self) -> nn.Module:
-        return SquashedGaussianActor(self.obs_dim, self.act_dim, self.cfg.hidden)
+        return SquashedGaussianActor(self.obs_dim, self.act_dim, self.cfg.hidden, self.seeds)
 
     def _explore(self, obs: torch.Tensor) -> torch.Tensor:
         return self.actor.sample(obs, self.generator)[0]
@@ -65,43 +66,43 @@ class SAC(OffPolicyAgent):
 
     def _update(self, batch: Batch) -> dict[str, torch.Tensor]:
         cfg = self.cfg
-        alpha = self.temperature().detach()
+        # Shapes [B] / [2, B], or [S, B] / [S, 2, B] for S seeds: reduce over trailing dims only.
+        alpha = self.temperature().detach().unsqueeze(-1)  # broadcast over the batch
         # Soft Q: y = r + γ^m (1 − terminated) (min_i Q'_i(s', a') − α log π(a'|s')), a' ~ π(s').
         with torch.no_grad():
             next_actions, next_log_prob = self.actor.sample(batch.next_obs, self.generator)
-            next_q = self.critic_target(batch.next_obs, next_actions).min(dim=0).values
+            next_q = self.critic_target(batch.next_obs, next_actions).min(dim=-2).values
             y = batch.rewards + batch.discount * (1.0 - batch.terminated) * (
                 next_q - alpha * next_log_prob
             )
         q = self.critic(batch.obs, batch.actions)  # [2, B]: both critics, each its own weights
-        critic_loss = (q - y).square().mean(dim=1).sum()
+        critic_loss = (q - y.unsqueeze(-2)).square().mean(dim=-1).sum(dim=-1)
         self.critic_optim.zero_grad(set_to_none=True)
-        critic_loss.backward()
+        critic_loss.sum().backward()  # a sum over seeds: each seed's gradient is its own loss's
         self.critic_optim.step()
 
         # Policy: minimise E[α log π(a|s) − min_i Q_i(s, a)], a reparameterised.
         actions, log_prob = self.actor.sample(batch.obs, self.generator)
         with frozen(self.critic):
-            q_pi = self.critic(batch.obs, actions).min(dim=0).values
-        actor_loss = (alpha * log_prob - q_pi).mean()
+            q_pi = self.critic(batch.obs, actions).min(dim=-2).values
+        actor_loss = (alpha * log_prob - q_pi).mean(dim=-1)
         self.actor_optim.zero_grad(set_to_none=True)
-        actor_loss.backward()
+        actor_loss.sum().backward()
         self.actor_optim.step()
 
         # Temperature: minimise E[−log α (log π(a|s) + H_target)] (in log α, as the authors' code).
-        alpha_loss = -(
-            self.temperature.log_alpha * (log_prob.detach() + self.target_entropy)
-        ).mean()
+        log_alpha = self.temperature.log_alpha.unsqueeze(-1)
+        alpha_loss = -(log_alpha * (log_prob.detach() + self.target_entropy)).mean(dim=-1)
         self.alpha_optim.zero_grad(set_to_none=True)
-        alpha_loss.backward()
+        alpha_loss.sum().backward()
         self.alpha_optim.step()
 
         soft_update(self.critic_target, self.critic, cfg.tau)
         return {
             "critic_loss": critic_loss.detach(),
             "actor_loss": actor_loss.detach(),
-            "alpha": alpha,
-            "entropy": -log_prob.detach().mean(),
+            "alpha": alpha.squeeze(-1),
+            "entropy": -log_prob.detach().mean(dim=-1),
         }
 
     def _components(self) -> dict[str, Any]:

@@ -10,6 +10,7 @@ from lab.algos.base import frozen, soft_update
 from lab.algos.buffers import Batch
 from lab.algos.ddpg import DDPG, DDPGConfig
 from lab.algos.hparams import hparam
+from lab.algos.seeds import randn
 
 
 @dataclass
@@ -32,27 +33,29 @@ class TD3(DDPG):
 
     def _update(self, batch: Batch) -> dict[str, torch.Tensor]:
         cfg = self.cfg
+        # Shapes [B] / [2, B], or [S, B] / [S, 2, B] for S seeds: reduce over trailing dims only.
         # Critics: y = r + γ^m (1 − terminated) min_i Q'_i(s', clip(μ'(s') + clip(ε, ±c), ±1)).
         with torch.no_grad():
-            eps = torch.randn(batch.actions.shape, generator=self.generator) * cfg.policy_noise
+            eps = randn(batch.actions.shape, self.generator) * cfg.policy_noise
             eps = eps.to(batch.actions.device)  # drawn on the CPU for every device
             eps = eps.clamp(-cfg.noise_clip, cfg.noise_clip)
             next_actions = (self.actor_target(batch.next_obs) + eps).clamp(-1.0, 1.0)
-            next_q = self.critic_target(batch.next_obs, next_actions).min(dim=0).values
+            next_q = self.critic_target(batch.next_obs, next_actions).min(dim=-2).values
             y = batch.rewards + batch.discount * (1.0 - batch.terminated) * next_q
         q = self.critic(batch.obs, batch.actions)  # [2, B]: both critics, each its own weights
-        critic_loss = (q - y).square().mean(dim=1).sum()
+        critic_loss = (q - y.unsqueeze(-2)).square().mean(dim=-1).sum(dim=-1)
         self.critic_optim.zero_grad(set_to_none=True)
-        critic_loss.backward()
+        critic_loss.sum().backward()  # a sum over seeds: each seed's gradient is its own loss's
         self.critic_optim.step()
-        metrics = {"critic_loss": critic_loss.detach(), "q": q.detach().mean()}
+        metrics = {"critic_loss": critic_loss.detach(), "q": q.detach().mean(dim=(-2, -1))}
 
         # Delayed: actor ascends Q_1(s, μ(s)); then the targets move.
         if self.num_updates % cfg.policy_delay == 0:
             with frozen(self.critic):
-                actor_loss = -self.critic(batch.obs, self.actor(batch.obs), members=1)[0].mean()
+                q1 = self.critic(batch.obs, self.actor(batch.obs), members=1)[..., 0, :]
+                actor_loss = -q1.mean(dim=-1)
             self.actor_optim.zero_grad(set_to_none=True)
-            actor_loss.backward()
+            actor_loss.sum().backward()
             self.actor_optim.step()
             soft_update(self.critic_target, self.critic, cfg.tau)
             soft_update(self.actor_target, self.actor, cfg.tau)
