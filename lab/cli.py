@@ -182,6 +182,8 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--algo", help="with --world: that algorithm's recipe (default: the lab's "
                    "default recipe)")  # fmt: skip
     p.add_argument("--seeds", type=int, default=1, help="N runs, seeds seed..seed+N-1 (default 1)")
+    p.add_argument("--batched", action="store_true", help="train the seeds together in one "
+                   "batched learner (DDPG, TD3, SAC; sets train.batched_seeds)")  # fmt: skip
     p.add_argument("--name", help="run/group name (default: the experiment's name or file stem)")
     p.add_argument("--resume", metavar="RUN", help="continue a run (folder, id or group)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -197,7 +199,8 @@ def _run_train(args: argparse.Namespace) -> int:
     with sigterm_interrupts():
         results = train_cli(args.experiment, seeds=args.seeds, name=args.name,
                             resume=args.resume, runs_dir=args.runs_dir, jobs=args.jobs,
-                            overrides=args.set, world=args.world, algo=args.algo)  # fmt: skip
+                            overrides=args.set, world=args.world, algo=args.algo,
+                            batched=args.batched)  # fmt: skip
     for r in results:
         print(f"{r['run']}: {r['status']} at step {r['step']}, {_best(r)} ({r['path']})")
     return 0 if all(r["status"] == "finished" for r in results) else 1

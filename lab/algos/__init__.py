@@ -11,7 +11,8 @@ Generic: nothing here knows about navigation, files or the UI. See docs/INTERFAC
 
 Layout: ``networks`` (actors, critic ensemble), ``buffers``, ``noise``, ``normalize`` are the
 swappable components; ``ddpg``/``td3``/``sac``/``ppo`` hold one learning step each;
-``offpolicy``/``base``/``loop`` are the shared plumbing; ``policy`` is the exported policy.
+``offpolicy``/``base``/``loop`` are the shared plumbing; ``policy`` is the exported policy;
+``seed_group`` trains S seeds of one off-policy experiment as one batched learner.
 """
 
 import torch
@@ -31,6 +32,7 @@ from lab.algos.policy import Policy, load_policy_state
 from lab.algos.ppo import PPO
 from lab.algos.registry import ALGORITHMS, make_agent
 from lab.algos.sac import SAC
+from lab.algos.seed_group import BATCHED_ALGORITHMS, NonFiniteLoss, SeedGroup
 from lab.algos.td3 import TD3
 
 # Small MLPs run fastest single-threaded; parallelism comes from running several processes.
@@ -38,6 +40,7 @@ torch.set_num_threads(1)
 
 __all__ = [
     "ALGORITHMS",
+    "BATCHED_ALGORITHMS",
     "DDPG",
     "PPO",
     "SAC",
@@ -48,10 +51,12 @@ __all__ = [
     "GaussianActorCritic",
     "GaussianNoise",
     "LoopStep",
+    "NonFiniteLoss",
     "OrnsteinUhlenbeckNoise",
     "Policy",
     "ReplayBuffer",
     "RolloutBuffer",
+    "SeedGroup",
     "SquashedGaussianActor",
     "load_policy_state",
     "make_agent",

@@ -52,6 +52,11 @@ from lab.algos.seeds import SeedNoise, SeedRNG, View, seed_views
 
 log = logging.getLogger(__name__)
 
+#: The algorithms a SeedGroup trains: the replay-buffer ones.
+BATCHED_ALGORITHMS = tuple(
+    sorted(n for n, c in ALGORITHMS.items() if issubclass(c, OffPolicyAgent))
+)
+
 
 class NonFiniteLoss(ArithmeticError):
     """A seed's update metric became NaN or infinite: that seed stops."""
@@ -79,9 +84,11 @@ class SeedGroup:
         device: str | torch.device = "cpu",
         **hparams: Any,
     ) -> None:
-        cls = ALGORITHMS.get(name)
-        if cls is None or not issubclass(cls, OffPolicyAgent):
-            raise ValueError(f"algorithm: batched seeds train ddpg, td3 or sac, got {name!r}")
+        if name not in BATCHED_ALGORITHMS:
+            raise ValueError(
+                f"algorithm: batched seeds train {', '.join(BATCHED_ALGORITHMS)}, got {name!r}"
+            )
+        cls = ALGORITHMS[name]
         if not seeds:
             raise ValueError("seeds: give at least one seed")
         if len(set(seeds)) != len(seeds):

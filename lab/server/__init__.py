@@ -34,6 +34,7 @@ from lab.server.run_status import (
     RunStatus,
 )
 from lab.server.runs import Run, create_run, create_runs, find_runs, list_runs, sanitize_name
+from lab.server.seed_training import train_batched
 from lab.server.stress import GridSpec, Rollouts, StressMap, goal_map, rollouts, stress_map
 from lab.server.training import train_config, train_run
 
@@ -82,6 +83,7 @@ __all__ = [
     "shipped_policies",
     "shipped_policy",
     "stress_map",
+    "train_batched",
     "train_config",
     "train_device",
     "train_run",

@@ -24,7 +24,7 @@ from pydantic import (
     ValidationError,
 )
 
-from lab.algos import ALGORITHMS, resolve_device
+from lab.algos import ALGORITHMS, BATCHED_ALGORITHMS, resolve_device
 from lab.server.config_errors import describe_error
 from lab.server.config_sections import (
     AlgoConfig,
@@ -321,6 +321,11 @@ class ExperimentConfig(Section):
 
     def _check_against_algos(self) -> None:
         _choice("algo.name", self.algo.name, ALGORITHMS)
+        if self.train.batched_seeds and self.algo.name not in BATCHED_ALGORITHMS:
+            raise ConfigError(
+                f"train.batched_seeds: batches {', '.join(BATCHED_ALGORITHMS)} only, "
+                f"not algo.name = {self.algo.name!r}"
+            )
         agent = ALGORITHMS[self.algo.name]
         hints = typing.get_type_hints(agent.Config)
         fields = {f.name: f for f in dataclasses.fields(agent.Config)}

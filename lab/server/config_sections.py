@@ -159,6 +159,8 @@ class TrainConfig(Section):
     ``stop_at_success`` ends the run at the first evaluation whose success rate reaches it
     (navigation only; None trains the whole budget). ``init_from`` starts from a policy's
     weights — a checkpoint file, a run id or a shipped policy name (lab.server.warm_start).
+    ``batched_seeds`` trains the seeds of one `lab train --seeds S` (or of a resumed group) in
+    one batched learner (DDPG, TD3, SAC: lab.server.seed_training) instead of one by one.
     """
 
     """The training schedule: budget, parallel envs, seed, checkpoint/eval/log intervals, and
@@ -179,3 +181,4 @@ class TrainConfig(Section):
     stop_at_success: Number | None = Field(default=None, gt=0.0, le=1.0)
     init_from: str | None = Field(default=None, min_length=1)
     device: Device = "cpu"
+    batched_seeds: StrictBool = False

@@ -25,6 +25,7 @@ from lab.server.progress import Progress, TrainHooks, TrainingDiverged
 from lab.server.recipes import DEFAULT_ALGO, recipe, world_table
 from lab.server.run_status import TERMINAL_STATUSES, RunStatus
 from lab.server.runs import Run, create_runs, find_runs, list_runs
+from lab.server.seed_training import train_batched
 from lab.server.training import train_run
 
 log = logging.getLogger(__name__)
@@ -79,23 +80,35 @@ def train_cli(
     overrides: list[str] | None = None,
     world: str | None = None,
     algo: str | None = None,
+    batched: bool = False,
 ) -> list[dict[str, Any]]:
     """`lab train`: new runs from an experiment file, or from the default recipe on `world`
     (`algo`'s recipe if given), or `resume` (a run, its path or a group).
 
-    Every argument is checked before a run folder is made, so a bad flag leaves no folder."""
+    ``batched`` (or ``train.batched_seeds`` in the config) trains the seeds in one batched
+    learner (lab.server.seed_training); a new group records it as ``train.batched_seeds``, so
+    resuming the group batches it again. Every argument is checked before a run folder is
+    made, so a bad flag leaves no folder."""
     if jobs < 1:
         raise ValueError(f"--jobs: must be >= 1, got {jobs}")
     if resume is not None:
         if experiment is not None or seeds != 1 or overrides or world or algo:
             raise ValueError("--resume takes no experiment file, --world, --algo, --seeds or --set")
         runs = find_runs(resume, runs_dir)
+        batched = batched or all(r.config.train.batched_seeds for r in runs)
     else:
         changes = parse_overrides(overrides or [])
+        if batched:
+            changes["train.batched_seeds"] = True
         cfg = _experiment(experiment, world, algo)
         if changes:
             cfg = cfg.with_overrides(changes)
+        batched = cfg.train.batched_seeds
+        if batched and jobs != 1:
+            raise ValueError("--jobs: batched seeds train in one process; leave --jobs at 1")
         runs = create_runs(cfg, seeds=seeds, name=name, runs_dir=runs_dir)
+    if batched and len(runs) > 1:
+        return _train_batched_here(runs, resume is not None)
     if jobs == 1 or len(runs) == 1:
         return [_train_here(run, resume is not None) for run in runs]
     return _train_in_workers(runs, resume is not None, jobs, runs_dir)
@@ -141,6 +154,18 @@ def _train_here(run: Run, resume: bool) -> dict[str, Any]:
         except TrainingDiverged as err:
             log.error("%s: %s", run.id, err)
     return _summary(run)
+
+
+def _train_batched_here(runs: list[Run], resume: bool) -> list[dict[str, Any]]:
+    """The runs' seeds in one batched learner here, one progress bar per run."""
+    bars = {run.id: _bar(run, position=i) for i, run in enumerate(runs)}
+    try:
+        hooks = TrainHooks(on_progress=lambda p: _update(bars[p.run_id], p))
+        train_batched(runs, resume=resume, hooks=hooks)
+    finally:
+        for bar in bars.values():
+            bar.close()
+    return [_summary(r) for r in runs]
 
 
 def _train_in_workers(runs: list[Run], resume: bool, jobs: int, runs_dir: str) -> list[dict]:

@@ -73,14 +73,8 @@ class _Trainer:
     # -- setup ------------------------------------------------------------------------------
 
     def setup(self, resume: bool) -> None:
-        self.device = train_device(self.tc.device)  # a missing GPU fails before anything else
-        ckpt = self._latest_state() if resume else None
-        if not resume and (self.run.checkpoints() or self.run.episodes().shape[0]):
-            raise ValueError(f"run {self.run.id} already has progress; resume it instead")
-        step = int(ckpt["step"]) if ckpt else 0
-        self._restore_files(step, ckpt)
+        ckpt = self.prepare(resume)
         tc = self.tc
-        self.envs = self.cfg.make_train_envs(tc.num_envs, tc.seed)
         self.agent = make_agent(
             self.cfg.algo.name,
             self.envs.single_observation_space,
@@ -90,6 +84,25 @@ class _Trainer:
             device=self.device,
             **self.cfg.algo.hparams,
         )
+        self.attach(ckpt)
+
+    def prepare(self, resume: bool) -> dict[str, Any] | None:
+        """Before the agent exists: the device, the run folder made consistent with the latest
+        checkpoint (returned; None for a fresh run) and the envs."""
+        self.device = train_device(self.tc.device)  # a missing GPU fails before anything else
+        ckpt = self._latest_state() if resume else None
+        if not resume and (self.run.checkpoints() or self.run.episodes().shape[0]):
+            raise ValueError(f"run {self.run.id} already has progress; resume it instead")
+        step = int(ckpt["step"]) if ckpt else 0
+        self._restore_files(step, ckpt)
+        self.envs = self.cfg.make_train_envs(self.tc.num_envs, self.tc.seed)
+        return ckpt
+
+    def attach(self, ckpt: dict[str, Any] | None) -> None:
+        """With ``self.agent`` built: the schedule, the recorder, and the checkpoint (or the
+        warm start) loaded into the agent."""
+        tc = self.tc
+        step = int(ckpt["step"]) if ckpt else 0
         sched = ckpt["schedule"] if ckpt else {}
         self.next_eval = sched.get("next_eval", tc.eval_every)
         self.next_ckpt = sched.get("next_ckpt", tc.checkpoint_every)
@@ -299,36 +312,51 @@ class _Trainer:
             log.warning("%s: could not flush the metric files: %s", self.run.id, err)
 
     def train(self) -> TrainResult:
-        tc = self.tc
-        t0 = time.monotonic()
-        self.run.write_status(
-            status=RunStatus.RUNNING, step=self.start_step, total_steps=tc.total_steps
-        )
-        self._emit(self.start_step, RunStatus.RUNNING)
+        self.begin()
         try:
-            if self.agent.num_steps < tc.total_steps:
-                self.agent.learn(self.envs, tc.total_steps, callback=self)
-            step = self.agent.num_steps
-            if self.stop_reason is None:
-                if self.last_eval_step != step and step > 0:
-                    self.evaluate(step)
-                self.checkpoint(step)
-            self.recorder.maybe_log(step)
-            self.recorder.flush()
-        except TrainingDiverged as err:
-            self._flush_after_error()
-            self.run.write_status(status=RunStatus.DIVERGED, step=err.step, error=str(err))
-            raise
-        except KeyboardInterrupt:
-            self._flush_after_error()
-            self.run.write_status(status=RunStatus.INTERRUPTED)
-            raise
-        except Exception as err:
-            self._flush_after_error()
-            self.run.write_status(status=RunStatus.FAILED, error=f"{type(err).__name__}: {err}")
+            if self.agent.num_steps < self.tc.total_steps:
+                self.agent.learn(self.envs, self.tc.total_steps, callback=self)
+            step = self.wrap_up()
+        except BaseException as err:
+            self.fail(err)
             raise
         finally:
             self.envs.close()
+        return self.result(step)
+
+    def begin(self) -> None:
+        """The run is running (status and first progress report)."""
+        self.t0 = time.monotonic()
+        self.run.write_status(
+            status=RunStatus.RUNNING, step=self.start_step, total_steps=self.tc.total_steps
+        )
+        self._emit(self.start_step, RunStatus.RUNNING)
+
+    def wrap_up(self) -> int:
+        """After learning: the final evaluation and checkpoint (unless a stop wrote them);
+        returns the last step."""
+        step = self.agent.num_steps
+        if self.stop_reason is None:
+            if self.last_eval_step != step and step > 0:
+                self.evaluate(step)
+            self.checkpoint(step)
+        self.recorder.maybe_log(step)
+        self.recorder.flush()
+        return step
+
+    def fail(self, err: BaseException) -> None:
+        """Record why training ended abnormally: diverged (a NaN loss), interrupted (Ctrl-C,
+        SIGTERM) or failed (any other exception), with the metric rows flushed."""
+        self._flush_after_error()
+        if isinstance(err, TrainingDiverged):
+            self.run.write_status(status=RunStatus.DIVERGED, step=err.step, error=str(err))
+        elif isinstance(err, KeyboardInterrupt):
+            self.run.write_status(status=RunStatus.INTERRUPTED)
+        elif isinstance(err, Exception):
+            self.run.write_status(status=RunStatus.FAILED, error=f"{type(err).__name__}: {err}")
+
+    def result(self, step: int) -> TrainResult:
+        """The run's final status (written) and result."""
         # Reaching stop_at_success is the run's goal met: it finished, it was not stopped.
         status = (
             RunStatus.FINISHED
@@ -344,7 +372,7 @@ class _Trainer:
             step=step,
             last_eval=self.last_eval,
             best_eval=self.best,
-            wall_s=time.monotonic() - t0,
+            wall_s=time.monotonic() - self.t0,
         )
 
 

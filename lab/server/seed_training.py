@@ -1,0 +1,138 @@
+"""Training the seeds of one experiment together: one `~lab.algos.SeedGroup`, S run folders.
+
+`train_batched` takes the runs of one group — the same config but for ``train.seed`` — and
+trains them in this process as one batched learner (DDPG, TD3, SAC). Everything a run has
+alone it has here: each seed keeps its own folder, metric files, evaluations, checkpoints,
+status and schedule, written by the same per-run trainer (lab.server.training), and its
+checkpoints are an unbatched agent's, so `lab eval`, `lab train --resume` of that one run, the
+UI and warm starts read them as any run's. Each seed also trains on its own vector env, built
+exactly as its run alone builds it (``make_train_envs(num_envs, seed)``), so seed k sees the
+episodes it would see alone.
+
+A seed that fails — a NaN loss (status "diverged", with the metric and step), or an error in
+its own files or evaluation (status "failed") — stops alone; the others finish. Ctrl-C or
+SIGTERM interrupts them all. Resume: each run resumes from its latest checkpoint, and the
+group needs them at one step (checkpoints of a batched group are written at the same steps);
+otherwise resume the runs one by one. Runs that already finished are left as they are.
+"""
+
+from __future__ import annotations
+
+import logging
+from contextlib import ExitStack
+
+from lab.algos import NonFiniteLoss, SeedGroup
+from lab.algos.offpolicy import OffPolicyAgent
+from lab.server.errors import ParameterError
+from lab.server.progress import TrainHooks, TrainingDiverged, TrainResult
+from lab.server.run_lock import hold_run_lock
+from lab.server.runs import Run
+from lab.server.training import _Trainer
+
+log = logging.getLogger(__name__)
+
+
+class _SeedTrainer(_Trainer):
+    """One seed's trainer: everything per run as alone; its agent is the group's member."""
+
+    def __init__(self, run: Run, hooks: TrainHooks) -> None:
+        super().__init__(run, hooks)
+        self.group: SeedGroup | None = None
+        self.index = 0
+
+    @property
+    def agent(self) -> OffPolicyAgent:
+        """Seed ``index``'s stand-alone agent, brought up to date from the batched core."""
+        assert self.group is not None
+        return self.group.member(self.index)
+
+
+def _check_one_config(runs: list[Run]) -> None:
+    """A ParameterError unless the runs' configs agree but for ``train.seed`` (and name)."""
+    first = None
+    for run in runs:
+        cfg = run.config.to_dict()
+        cfg["train"] = {k: v for k, v in cfg["train"].items() if k != "seed"}
+        cfg.pop("name", None)
+        if first is None:
+            first = cfg
+        elif cfg != first:
+            raise ParameterError(
+                "runs", f"batched seeds need one config but for train.seed; {run.id} differs"
+            )
+
+
+def train_batched(
+    runs: list[Run], *, resume: bool = False, hooks: TrainHooks | None = None
+) -> list[TrainResult | None]:
+    """Train ``runs`` (seeds of one config) as one batched learner; see the module.
+
+    Returns per run its result, or None where it failed or diverged (its status says why).
+    Raises a ParameterError before training when the runs do not fit one group (different
+    configs, seeds repeated, resumed checkpoints at different steps) and RunLocked when
+    another process trains one of them.
+    """
+    if len(runs) < 1:
+        raise ParameterError("runs", "give at least one run")
+    _check_one_config(runs)
+    cfg = runs[0].config
+    seeds = [r.config.train.seed for r in runs]
+    if len(set(seeds)) != len(seeds):
+        raise ParameterError("runs", f"seeds must be distinct, got {seeds}")
+    hooks = hooks or TrainHooks()
+    with ExitStack() as stack:
+        for run in runs:
+            stack.enter_context(hold_run_lock(run.path))
+        trainers = [_SeedTrainer(run, hooks) for run in runs]
+        ckpts = [t.prepare(resume) for t in trainers]
+        try:
+            envs = trainers[0].envs
+            group = SeedGroup(
+                cfg.algo.name,
+                envs.single_observation_space,
+                envs.single_action_space,
+                seeds=seeds,
+                num_envs=cfg.train.num_envs,
+                device=trainers[0].device,
+                **cfg.algo.hparams,
+            )
+            for k, (t, ckpt) in enumerate(zip(trainers, ckpts, strict=True)):
+                t.group, t.index = group, k
+                t.attach(ckpt)
+            group.stack()
+            steps = sorted({t.agent.num_steps for t in trainers})
+            if len(steps) > 1:
+                raise ParameterError(
+                    "runs", f"the seeds' checkpoints are at steps {steps}; resume them one by one"
+                )
+            return _train(group, trainers)
+        finally:
+            for t in trainers:
+                t.envs.close()
+
+
+def _train(group: SeedGroup, trainers: list[_SeedTrainer]) -> list[TrainResult | None]:
+    total = trainers[0].tc.total_steps
+    for t in trainers:
+        t.begin()
+    try:
+        group.learn([t.envs for t in trainers], total, trainers)
+    except BaseException as err:  # Ctrl-C, SIGTERM, or a fault of the group itself
+        for t in trainers:
+            t.fail(err)
+        raise
+    results: list[TrainResult | None] = []
+    for k, t in enumerate(trainers):
+        failure = group.failures.get(k)
+        if failure is None:
+            try:
+                results.append(t.result(t.wrap_up()))
+                continue
+            except Exception as err:
+                failure = err
+        if isinstance(failure, NonFiniteLoss):
+            failure = TrainingDiverged(failure.step, failure.key, failure.value)
+        t.fail(failure)
+        log.error("%s: %s", t.run.id, failure)
+        results.append(None)
+    return results
