@@ -38,8 +38,12 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     train = which.add_parser("train", help="SAC/TD3 training steps/s against Stable-Baselines3")
     train.add_argument("--json", action="store_true", help="print JSON instead of a table")
     train.add_argument(
-        "--steps", type=int, default=1000, help="timed steps per case (default 1000)"
+        "--steps", type=int, help="timed steps per case (default 1000; with --seeds: 300 per seed)"
     )
+    train.add_argument("--seeds", type=int, help="S seeds: one batched learner against S lab "
+                       "and S Stable-Baselines3 processes (aggregate steps/s)")  # fmt: skip
+    train.add_argument("--bf16", action="store_true",
+                       help="with --seeds: lab's updates in bfloat16 (SB3: float32)")  # fmt: skip
     learn = which.add_parser(
         "learn", help="time to competence: held-out success against training wall-clock"
     )
@@ -73,10 +77,19 @@ def _run_bench(args: argparse.Namespace) -> int:
         rows = run_sim_benchmark(seconds=args.seconds)
         print(json.dumps(rows, indent=2) if args.json else format_table(rows))
         return 0
+    if args.bench == "train" and args.seeds is not None:
+        from lab.server import bench_seeds
+
+        rows = bench_seeds.run_seeds_benchmark(seeds=args.seeds, steps=args.steps or 300,
+                                               bf16=args.bf16)  # fmt: skip
+        print(json.dumps(rows, indent=2) if args.json else bench_seeds.format_table(rows))
+        return 0
     if args.bench == "train":
+        if args.bf16:
+            raise ValueError("--bf16: goes with --seeds (lab bench train measures both precisions)")
         from lab.server.bench_train import format_table, run_train_benchmark
 
-        rows = run_train_benchmark(steps=args.steps)
+        rows = run_train_benchmark(steps=args.steps or 1000)
         print(json.dumps(rows, indent=2) if args.json else format_table(rows))
         return 0
     if args.bench == "learn":

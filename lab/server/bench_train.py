@@ -36,25 +36,29 @@ def _make_env(env_id: str, seed: int) -> gym.Env:
     return env
 
 
-def _lab_trainer(algo: str, env_id: str, seed: int, bf16: bool) -> Callable[[int], None]:
+def _lab_trainer(
+    algo: str, env_id: str, seed: int, bf16: bool, hidden: tuple[int, ...] = (256, 256)
+) -> Callable[[int], None]:
     """lab.algos agent after warm-up; calling it with n trains n more env steps."""
     envs = gym.vector.SyncVectorEnv([lambda: _make_env(env_id, seed)])
     agent = make_agent(
         algo, envs.single_observation_space, envs.single_action_space,
-        seed=seed, hidden=(256, 256), batch_size=256, learning_starts=WARMUP, bf16=bf16,
+        seed=seed, hidden=hidden, batch_size=256, learning_starts=WARMUP, bf16=bf16,
     )  # fmt: skip
     agent.learn(envs, WARMUP)
     return lambda n: agent.learn(envs, agent.num_steps + n)
 
 
-def _sb3_trainer(algo: str, env_id: str, seed: int) -> Callable[[int], None]:
-    """The same for Stable-Baselines3 (its default MlpPolicy at 256×256)."""
+def _sb3_trainer(
+    algo: str, env_id: str, seed: int, hidden: tuple[int, ...] = (256, 256)
+) -> Callable[[int], None]:
+    """The same for Stable-Baselines3 (its default MlpPolicy at ``hidden``)."""
     from stable_baselines3 import SAC, TD3
     from stable_baselines3.common.noise import NormalActionNoise
 
     env = _make_env(env_id, seed)
     kwargs: dict[str, Any] = {
-        "policy_kwargs": {"net_arch": [256, 256]}, "batch_size": 256, "learning_starts": WARMUP,
+        "policy_kwargs": {"net_arch": list(hidden)}, "batch_size": 256, "learning_starts": WARMUP,
         "train_freq": 1, "gradient_steps": 1, "seed": seed, "device": "cpu", "verbose": 0,
     }  # fmt: skip
     if algo == "td3":
@@ -63,6 +67,15 @@ def _sb3_trainer(algo: str, env_id: str, seed: int) -> Callable[[int], None]:
     model = (SAC if algo == "sac" else TD3)("MlpPolicy", env, **kwargs)
     model.learn(WARMUP)
     return lambda n: model.learn(n, reset_num_timesteps=False)
+
+
+def require_sb3() -> None:
+    """A ValueError saying which extra to install when Stable-Baselines3 is missing."""
+    if importlib.util.find_spec("stable_baselines3") is None:
+        raise ValueError(
+            "lab bench train compares against Stable-Baselines3, which is not installed: "
+            "pip install 'mapless-lab[sb3]'"
+        )
 
 
 def _timed(train: Callable[[int], None], n: int) -> float:
@@ -85,11 +98,7 @@ def run_train_benchmark(
     a change in machine load during the run affects all sides alike. Each row also says the
     ``precision`` of lab's updates (SB3 is always float32).
     """
-    if importlib.util.find_spec("stable_baselines3") is None:
-        raise ValueError(
-            "lab bench train compares against Stable-Baselines3, which is not installed: "
-            "pip install 'mapless-lab[sb3]'"
-        )
+    require_sb3()
     torch.set_num_threads(1)
     rows = []
     chunk = max(1, steps // rounds)
