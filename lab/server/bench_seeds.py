@@ -85,9 +85,7 @@ def _parallel_sps(
     ctx = mp.get_context("spawn")
     barrier, out = ctx.Barrier(len(seeds)), ctx.Queue()
     procs = [
-        ctx.Process(
-            target=_worker, args=(kind, algo, env_id, hidden, s, steps, bf16, barrier, out)
-        )
+        ctx.Process(target=_worker, args=(kind, algo, env_id, hidden, s, steps, bf16, barrier, out))
         for s in seeds
     ]
     for p in procs:
