@@ -31,6 +31,7 @@ import torch
 import lab.sim  # noqa: F401  (registers lab/MaplessNav-v0 for gym.make)
 from lab.algos import SeedGroup
 from lab.server.bench_train import WARMUP, _lab_trainer, _make_env, _sb3_trainer, require_sb3
+from lab.server.errors import ParameterError
 
 log = logging.getLogger(__name__)
 
@@ -123,9 +124,9 @@ def run_seeds_benchmark(
     """One row per (algo, hidden): the three aggregate rates and the batched one's ratios.
     ``bf16``: both lab sides update in bfloat16 (``precision`` in the row; SB3 is float32)."""
     if seeds < 1:
-        raise ValueError(f"--seeds: must be >= 1, got {seeds}")
+        raise ParameterError("seeds", f"must be >= 1, got {seeds}")
     if steps < 1:
-        raise ValueError(f"--steps: must be >= 1, got {steps}")
+        raise ParameterError("steps", f"must be >= 1, got {steps}")
     require_sb3()
     torch.set_num_threads(1)
     seed_list = list(range(seed, seed + seeds))
