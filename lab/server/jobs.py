@@ -8,6 +8,8 @@ callback; stop makes it checkpoint and exit; an exception in the worker becomes 
 "failed" with its exit code, and a NaN loss becomes "diverged". A worker whose parent died
 checkpoints and stops by itself (even while paused), so no orphan trains on; so does a worker
 sent SIGTERM. Workers ignore SIGINT: Ctrl-C goes to the caller, whose shutdown stops them.
+`start_batched_group` trains a group's seeds in one worker (`train_batched`): one job per run,
+all sharing that process.
 """
 
 from __future__ import annotations
@@ -24,7 +26,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from lab.algos import BATCHED_ALGORITHMS
 from lab.server.config import ExperimentConfig
+from lab.server.errors import ParameterError
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged
 from lab.server.run_lock import RunLocked, hold_run_lock
 from lab.server.run_status import TERMINAL_STATUSES, RunStatus
@@ -120,6 +124,53 @@ def _worker(run_path: str, resume: bool, q: Any, pause: Any, stop: Any, parent: 
         q.put((RunStatus.FAILED, run_id, text))
 
 
+def _group_worker(
+    run_paths: list[str], resume: bool, q: Any, pauses: list[Any], stops: list[Any], parent: int
+) -> None:
+    """Entry point of a batched group's worker: the runs' seeds in one learner
+    (lab.server.seed_training), one final message per run; signals as `_worker`."""
+    import signal
+
+    import torch
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    flags = [_StopFlag(stop, parent) for stop in stops]
+    signal.signal(signal.SIGTERM, lambda *_: [f.request() for f in flags])
+
+    torch.set_num_threads(1)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    from lab.server.seed_training import train_batched
+
+    runs = [Run(p) for p in run_paths]
+
+    def on_progress(p: Progress) -> None:
+        q.put(("progress", p.run_id, dataclasses.asdict(p)))
+
+    hooks = [TrainHooks(on_progress=on_progress, stop_event=f, pause_event=pause)
+             for f, pause in zip(flags, pauses, strict=True)]  # fmt: skip
+    try:
+        results = train_batched(runs, resume=resume, hooks=hooks)
+    except RunLocked as err:
+        for run in runs:
+            q.put((RunStatus.FAILED, run.id, str(err)))
+        return
+    except BaseException:
+        text = traceback.format_exc()
+        for run in runs:
+            if run.status().get("status") not in TERMINAL_STATUSES:
+                run.write_status(status=RunStatus.FAILED, error=text)
+            q.put((RunStatus.FAILED, run.id, text))
+        return
+    for run, res in zip(runs, results, strict=True):
+        if res is None:  # diverged or failed alone: its status says why
+            st = run.status()
+            q.put((RunStatus(st["status"]), run.id, str(st.get("error"))))
+        else:
+            q.put(("done", run.id, {"status": res.status, "reason": res.reason, "step": res.step,
+                                    "last_eval": res.last_eval, "best_eval": res.best_eval,
+                                    "wall_s": res.wall_s}))  # fmt: skip
+
+
 def _reap(process: Any) -> None:
     """Collect a worker that has exited, so it does not stay a zombie process until the lab
     stops (reading ``exitcode`` waits for it without blocking; None while it runs)."""
@@ -154,6 +205,41 @@ class JobManager:
         """N runs of `config` with seeds seed..seed+N-1, all started at once."""
         runs = create_runs(config, seeds=seeds, name=name, runs_dir=self.runs_dir)
         return [self._launch(r, resume=False) for r in runs]
+
+    def start_batched_group(
+        self, config: ExperimentConfig, seeds: int, name: str | None = None
+    ) -> list[Job]:
+        """N runs of `config` (DDPG, TD3, SAC) with seeds seed..seed+N-1 trained together in
+        one worker as one batched learner (lab.server.seed_training); a job per run, sharing
+        that process: stopping a job stops its seed, pausing one pauses the group."""
+        if config.algo.name not in BATCHED_ALGORITHMS:
+            raise ParameterError(
+                "algo", f"batched seeds train {', '.join(BATCHED_ALGORITHMS)}, "
+                f"not {config.algo.name!r}",
+            )  # fmt: skip
+        config = config.with_overrides({"train.batched_seeds": True})
+        runs = create_runs(config, seeds=seeds, name=name, runs_dir=self.runs_dir)
+        for run in runs:
+            with hold_run_lock(run.path):
+                pass
+        pauses = [self._ctx.Event() for _ in runs]
+        stops = [self._ctx.Event() for _ in runs]
+        proc = self._ctx.Process(
+            target=_group_worker,
+            args=([str(r.path) for r in runs], False, self._queue, pauses, stops, os.getpid()),
+            name=f"lab-train-{runs[0].group}",
+            daemon=True,
+        )
+        jobs = [
+            Job(r.id, r, proc, pause, stop,
+                Progress(r.id, RunStatus.STARTING, 0, r.config.train.total_steps))
+            for r, pause, stop in zip(runs, pauses, stops, strict=True)
+        ]  # fmt: skip
+        with self._lock:
+            for job in jobs:
+                self._jobs[job.id] = job
+            proc.start()
+        return jobs
 
     def start_run(self, run: Run | str | Path) -> Job:
         """Start training an existing, not yet trained run folder (e.g. from `create_runs`)."""

@@ -19,6 +19,7 @@ otherwise resume the runs one by one. Runs that already finished are left as the
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from contextlib import ExitStack
 
 from lab.algos import NonFiniteLoss, SeedGroup
@@ -63,9 +64,14 @@ def _check_one_config(runs: list[Run]) -> None:
 
 
 def train_batched(
-    runs: list[Run], *, resume: bool = False, hooks: TrainHooks | None = None
+    runs: list[Run],
+    *,
+    resume: bool = False,
+    hooks: TrainHooks | Sequence[TrainHooks] | None = None,
 ) -> list[TrainResult | None]:
-    """Train ``runs`` (seeds of one config) as one batched learner; see the module.
+    """Train ``runs`` (seeds of one config) as one batched learner; see the module. ``hooks``:
+    the same for every run, or one per run (a run's stop event stops that seed alone; a
+    pause event, waited on inside the step, pauses the group).
 
     Returns per run its result, or None where it failed or diverged (its status says why).
     Raises a ParameterError before training when the runs do not fit one group (different
@@ -79,11 +85,13 @@ def train_batched(
     seeds = [r.config.train.seed for r in runs]
     if len(set(seeds)) != len(seeds):
         raise ParameterError("runs", f"seeds must be distinct, got {seeds}")
-    hooks = hooks or TrainHooks()
+    per_run = list(hooks) if isinstance(hooks, Sequence) else [hooks or TrainHooks()] * len(runs)
+    if len(per_run) != len(runs):
+        raise ParameterError("hooks", f"one per run ({len(runs)}), got {len(per_run)}")
     with ExitStack() as stack:
         for run in runs:
             stack.enter_context(hold_run_lock(run.path))
-        trainers = [_SeedTrainer(run, hooks) for run in runs]
+        trainers = [_SeedTrainer(run, h) for run, h in zip(runs, per_run, strict=True)]
         ckpts = [t.prepare(resume) for t in trainers]
         try:
             envs = trainers[0].envs

@@ -120,6 +120,7 @@ class LabApp:
         with tabs.add_tab("Train", viser.Icon.BARBELL):
             self.training = TrainingPanel(
                 server, self.jobs, self.doc, self.runs_dir, on_select=self.select_run,
+                on_group=self.compare_group,
                 checkpoints=lambda: {
                     "shipped policy": self.policy.shipped,
                     "selected checkpoint": self.policy.path,
@@ -181,6 +182,11 @@ class LabApp:
             raise ValueError(f"Runs: no run {run_id!r} under {self.runs_dir}")
         self.curves.show(run)
         self.policy.show(run)
+
+    def compare_group(self, run_ids: list[str]) -> None:
+        """Overlay a group of seeds just started on the plots (each seed, mean and band)."""
+        self.refresh_runs()
+        self.curves.compare_group(run_ids)
 
     def refresh_runs(self) -> None:
         """Re-read the runs folder (runs list, comparison list)."""

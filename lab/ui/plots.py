@@ -175,6 +175,20 @@ class Curves:
         box.on_update(lambda _: self.set_compared(key, bool(box.value)))
         return box
 
+    def compare_group(self, run_ids: list[str]) -> None:
+        """Overlay a group of seeds just started: each seed's curves and, for two or more,
+        their mean with a 95 % band (ticks their checkboxes; the runs must be known)."""
+        with self._lock:
+            keys = list(run_ids)
+            groups = {self._runs[r].group for r in run_ids if r in self._runs}
+            if len(run_ids) > 1 and len(groups) == 1:
+                keys.append(f"{GROUP_PREFIX}{groups.pop()}")
+            for key in keys:
+                box = self.compare.get(key)
+                if box is not None:
+                    box.value = True
+                    self.set_compared(key, True)
+
     def show(self, run: Run | None) -> None:
         """Follow ``run`` from its first row (None: only the compared runs)."""
         with self._lock:

@@ -13,6 +13,11 @@ live worker — stopped, interrupted (its process was killed), failed, or traine
 session and chosen in the runs list — it continues the run from its latest checkpoint in a new
 worker (``JobManager.resume_run``).
 
+"Seeds" (1 to ``MAX_SEEDS``) above 1 starts a group of seeds (Seed, Seed+1, ...): DDPG, TD3 and
+SAC as one batched learner in one worker (``JobManager.start_batched_group``), PPO in parallel
+workers (``start_group``); ``on_group(run_ids)`` then lets the app overlay every seed and the
+group's mean and band on the plots.
+
 The runs dropdown lists every run under the runs folder plus ``SHIPPED``, the policy the lab
 opens with; choosing one calls ``on_select(run_id | None)`` (the curves and the checkpoint
 slider follow it).
@@ -27,7 +32,7 @@ from typing import Any
 
 import viser
 
-from lab.algos import ALGORITHMS
+from lab.algos import ALGORITHMS, BATCHED_ALGORITHMS
 from lab.server import (
     RESUMABLE_STATUSES,
     ExperimentConfig,
@@ -53,6 +58,7 @@ from lab.ui.world_doc import WorldDoc
 log = logging.getLogger(__name__)
 
 SHIPPED = "shipped policy"
+MAX_SEEDS = 8  # seeds one Start trains together
 CHECKPOINTS_PER_RUN = 10  # checkpoints (and evaluations) a run from the form writes
 START_FROM = ("scratch", "shipped policy", "selected checkpoint")
 
@@ -68,6 +74,7 @@ class TrainingPanel:
         runs_dir: Path,
         on_select: Callable[[str | None], None],
         checkpoints: Callable[[], dict[str, Path | None]] = dict,
+        on_group: Callable[[list[str]], None] = lambda ids: None,
     ) -> None:
         self._server = server
         self._jobs = jobs
@@ -75,6 +82,7 @@ class TrainingPanel:
         self._runs_dir = runs_dir
         self._on_select = on_select
         self._checkpoints = checkpoints  # "shipped policy" / "selected checkpoint" -> its file
+        self._on_group = on_group  # the run ids of a group of seeds just started
         self._reported: set[str] = set()
         self._syncing = False
         self._build_gui()
@@ -95,6 +103,12 @@ class TrainingPanel:
             self.total_steps = gui.add_number("Total steps", 20_000, step=1000)
             self.num_envs = gui.add_number("Parallel envs", 4, step=1)
             self.seed = gui.add_number("Seed", 0, step=1)
+            self.seeds = gui.add_number(
+                "Seeds", 1, min=1, max=MAX_SEEDS, step=1,
+                hint="Train this many seeds (Seed, Seed+1, ...) together: DDPG, TD3 and SAC in "
+                "one batched learner, PPO in parallel workers. The plots show each seed and "
+                "their mean with a 95 % band.",
+            )  # fmt: skip
             self.stop_at = gui.add_number(
                 "Stop at success", 0.95, min=0.0, max=1.0, step=0.05,
                 hint="End the run at the first evaluation with this success rate (0: train "
@@ -213,11 +227,31 @@ class TrainingPanel:
     # --- buttons ---------------------------------------------------------------------------
 
     def _on_start(self, event: Any) -> None:
+        seeds = self.seed_count()
         cfg = self.build_config()
-        job = self._jobs.start(cfg)
-        notify(self._server, "Training started", f"run {job.id}", client=event.client, seconds=3)
+        if seeds == 1:
+            job = self._jobs.start(cfg)
+            notify(self._server, "Training started", f"run {job.id}", client=event.client,
+                   seconds=3)  # fmt: skip
+            self.refresh_runs()
+            self.runs.value = job.id  # fires _on_run_chosen
+            return
+        batched = cfg.algo.name in BATCHED_ALGORITHMS
+        start = self._jobs.start_batched_group if batched else self._jobs.start_group
+        jobs = start(cfg, seeds)
+        how = "in one batched learner" if batched else "in parallel workers"
+        notify(self._server, "Training started", f"{seeds} seeds of {jobs[0].run.group} {how}",
+               client=event.client, seconds=3)  # fmt: skip
         self.refresh_runs()
-        self.runs.value = job.id  # fires _on_run_chosen
+        self.runs.value = jobs[0].id  # fires _on_run_chosen
+        self._on_group([j.id for j in jobs])
+
+    def seed_count(self) -> int:
+        """The "Seeds" field, checked: a whole number from 1 to MAX_SEEDS."""
+        value = self.seeds.value
+        if value != int(value) or not 1 <= value <= MAX_SEEDS:
+            raise ValueError(f"Seeds: must be a whole number from 1 to {MAX_SEEDS}, got {value}")
+        return int(value)
 
     def _on_control(self, event: Any) -> None:
         action = self.control.value

@@ -123,3 +123,26 @@ def test_seed_groups_existing_runs_and_resuming_a_stopped_run(tmp_path, tiny_con
         assert [s for s, _ in resumed.run.checkpoints()] == [stopped_at, 200, 400]
         # The two seeds are different runs, not one run twice.
         assert not group[0].run.episodes().equals(group[1].run.episodes())
+
+
+def test_a_batched_group_is_one_worker_whose_seeds_stop_alone(tmp_path, tiny_config, tiny_dict):
+    """start_batched_group: a job per seed, one process; stopping one seed checkpoints and
+    stops it while the others finish; PPO is refused naming the algorithm."""
+    cfg = tiny_config.with_overrides({"train.total_steps": 2000, "train.eval_every": 1000})
+    with JobManager(tmp_path) as jm:
+        jobs = jm.start_batched_group(cfg, seeds=3, name="b")
+        assert [j.id for j in jobs] == ["b-s0", "b-s1", "b-s2"]
+        assert len({id(j.process) for j in jobs}) == 1
+        _until(lambda: jm.progress("b-s1").step > 0, jm, what="the group to train")
+        jm.stop("b-s1")
+        for job in jobs:
+            jm.wait(job.id, timeout=180)
+        assert [j.status for j in jobs] == ["finished", "stopped", "finished"]
+        assert 0 < jobs[1].result["step"] < 2000 == jobs[0].result["step"] == jobs[2].result["step"]
+        assert jobs[1].run.checkpoints()[-1][0] == jobs[1].result["step"]
+        assert all(j.run.config.train.batched_seeds for j in jobs)
+        from lab.server import ExperimentConfig
+
+        ppo = ExperimentConfig.from_dict({**tiny_dict, "algo": {"name": "ppo", "n_steps": 64}})
+        with pytest.raises(ValueError, match="algo: batched seeds train ddpg, sac, td3, not 'ppo'"):
+            jm.start_batched_group(ppo, seeds=2)

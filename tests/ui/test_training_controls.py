@@ -143,3 +143,32 @@ def test_a_crashed_worker_is_reported_once_with_its_reason(
     assert len([n for n in notes if n[0] == f"Run {job.id} failed"]) == 1
     assert f"**{job.id}**: failed" in app.training.status_md.content
     app.player.step_once()  # and the rest of the lab with them
+
+
+def test_seeds_train_together_and_the_plots_show_each_seed_and_their_band(app: LabApp) -> None:
+    """Seeds = 3 with TD3: one worker trains the three runs as one batched learner (one job per
+    run, one process), each finishes in its own folder, and the plots overlay every seed and
+    the group's mean with its band."""
+    t = app.training
+    t.algo.value = "td3"
+    t.total_steps.value = 2200  # past the recipe's 2000-step warm-up
+    t.num_envs.value = 1
+    t.seeds.value = 3
+    t.start_button.value = True
+    jobs = app.jobs.jobs()
+    assert len(jobs) == 3 and len({j.process.pid for j in jobs}) == 1
+    group = jobs[0].run.group
+    assert [j.id for j in jobs] == [f"{group}-s{k}" for k in range(3)]
+    assert app.curves.compared == [j.id for j in jobs] + [f"group:{group}"]
+    wait_for(lambda: all(app.jobs.progress(j.id).status == "finished" for j in jobs), 180,
+             "the three seeds to finish")  # fmt: skip
+    for j in jobs:
+        assert j.run.config.train.batched_seeds and j.run.status()["step"] == 2200
+
+
+def test_a_seed_count_out_of_range_is_refused(app: LabApp) -> None:
+    app.training.seeds.value = 9
+    with pytest.raises(ValueError, match="Seeds: must be a whole number from 1 to 8, got 9"):
+        app.training.seed_count()
+    app.training.start_button.value = True  # the click is refused: nothing starts
+    assert app.jobs.jobs() == []
