@@ -26,6 +26,7 @@ from lab.server.recipes import DEFAULT_ALGO, recipe, world_table
 from lab.server.run_status import TERMINAL_STATUSES, RunStatus
 from lab.server.runs import Run, create_runs, find_runs, list_runs
 from lab.server.seed_training import train_batched
+from lab.server.trainable import check_group_memory
 from lab.server.training import train_run
 
 log = logging.getLogger(__name__)
@@ -106,6 +107,8 @@ def train_cli(
         batched = cfg.train.batched_seeds
         if batched and jobs != 1:
             raise ValueError("--jobs: batched seeds train in one process; leave --jobs at 1")
+        if batched and seeds > 1:
+            check_group_memory(cfg, seeds)
         runs = create_runs(cfg, seeds=seeds, name=name, runs_dir=runs_dir)
     if batched and len(runs) > 1:
         return _train_batched_here(runs, resume is not None)

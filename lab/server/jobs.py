@@ -33,6 +33,7 @@ from lab.server.progress import Progress, TrainHooks, TrainingDiverged
 from lab.server.run_lock import RunLocked, hold_run_lock
 from lab.server.run_status import TERMINAL_STATUSES, RunStatus
 from lab.server.runs import Run, create_run, create_runs
+from lab.server.trainable import check_group_memory
 
 log = logging.getLogger(__name__)
 
@@ -218,6 +219,7 @@ class JobManager:
                 f"not {config.algo.name!r}",
             )  # fmt: skip
         config = config.with_overrides({"train.batched_seeds": True})
+        check_group_memory(config, seeds)
         runs = create_runs(config, seeds=seeds, name=name, runs_dir=self.runs_dir)
         for run in runs:
             with hold_run_lock(run.path):

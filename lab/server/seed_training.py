@@ -28,6 +28,7 @@ from lab.server.errors import ParameterError
 from lab.server.progress import TrainHooks, TrainingDiverged, TrainResult
 from lab.server.run_lock import hold_run_lock
 from lab.server.runs import Run
+from lab.server.trainable import check_group_memory
 from lab.server.training import _Trainer
 
 log = logging.getLogger(__name__)
@@ -82,6 +83,7 @@ def train_batched(
         raise ParameterError("runs", "give at least one run")
     _check_one_config(runs)
     cfg = runs[0].config
+    check_group_memory(cfg, len(runs))
     seeds = [r.config.train.seed for r in runs]
     if len(set(seeds)) != len(seeds):
         raise ParameterError("runs", f"seeds must be distinct, got {seeds}")

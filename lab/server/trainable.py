@@ -104,3 +104,18 @@ def check_memory(cfg: Any, available: int | None = None) -> None:
             f"{key}: {what} would need {need[key] / 2**30:.1f} GiB, more than this machine's "
             f"{available / 2**30:.1f} GiB of memory"
         )
+
+
+def check_group_memory(cfg: Any, seeds: int, available: int | None = None) -> None:
+    """Refuse ``seeds`` batched seeds of ``cfg`` (one process holds all their agents) when
+    together they need more memory than ``available`` (default: this machine's); a
+    ParameterError naming ``seeds``."""
+    from lab.server.errors import ParameterError
+
+    available = machine_memory() if available is None else available
+    need = seeds * sum(memory_need(cfg).values())
+    if need > available:
+        raise ParameterError(
+            "seeds", f"{seeds} batched seeds would need {need / 2**30:.1f} GiB together, more "
+            f"than this machine's {available / 2**30:.1f} GiB of memory (batch fewer seeds)",
+        )  # fmt: skip

@@ -147,3 +147,20 @@ def test_batched_seeds_refuse_what_does_not_batch(tmp_path, capsys):
     args = ["train", str(tmp_path / "exp.toml"), "--seeds", "2", "--batched", "--jobs", "2"]
     assert main([*args, "--runs-dir", str(tmp_path / "r")]) == 2
     assert "--jobs: batched seeds train in one process" in capsys.readouterr().err
+
+
+def test_batched_seeds_that_do_not_fit_in_memory_are_refused_before_any_folder(tmp_path, capsys):
+    from lab.server.trainable import check_group_memory, memory_need
+
+    cfg = config()
+    one = sum(memory_need(cfg).values())
+    check_group_memory(cfg, 3, available=3 * one)
+    with pytest.raises(ValueError, match=r"seeds: 4 batched seeds would need .* GiB together"):
+        check_group_memory(cfg, 4, available=3 * one)
+    huge = cfg.with_overrides({"algo.buffer_size": 10**7})  # 3.2 GiB a seed: 64 need 205 GiB
+    (tmp_path / "exp.toml").write_text(huge.to_toml())
+    runs_dir = tmp_path / "runs"
+    args = ["train", str(tmp_path / "exp.toml"), "--seeds", "64", "--batched"]
+    assert main([*args, "--runs-dir", str(runs_dir)]) == 2
+    assert "--seeds: 64 batched seeds would need" in capsys.readouterr().err
+    assert not runs_dir.exists()
