@@ -38,6 +38,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
 import torch
 from gymnasium import spaces
 from gymnasium.vector import VectorEnv
@@ -109,7 +110,6 @@ class SeedGroup:
         self.running = [True] * len(seeds)
         self.failures: dict[int, BaseException] = {}
         self._dirty = [False] * len(seeds)
-        self._loops: list[EnvLoop] = []
         self.stack()
 
     def __len__(self) -> int:
@@ -217,12 +217,12 @@ class SeedGroup:
                     continue  # failed in this step's update
                 self._call(k, callbacks[k], steps[k], metrics.get(k, {}))
 
-    def _obs(self, loops: list[EnvLoop | None], k: int) -> Any:
+    def _obs(self, loops: list[EnvLoop | None], k: int) -> np.ndarray:
         """Seed k's current observation; zeros for a stopped seed (its action is not used)."""
         loop = loops[k]
-        if loop is None:
+        if loop is None or not self.running[k]:
             m = self.members[k]
-            return torch.zeros(m.num_envs, m.obs_dim).numpy()
+            return np.zeros((m.num_envs, m.obs_dim), np.float32)
         return loop.obs
 
     def _update_due(self, live: list[int]) -> bool:
@@ -242,7 +242,7 @@ class SeedGroup:
             with core.precision.compute():
                 out = core._update(batch)
             core.num_updates += 1
-        self._dirty = [True] * len(self)
+        self._dirty = list(self.running)  # a stopped seed's member stays as it stopped
         values = {key: v.detach().cpu() for key, v in out.items()}
         metrics: dict[int, dict[str, float]] = {}
         for k in live:

@@ -22,6 +22,10 @@ ACT = spaces.Box(-2.0, 2.0, (2,), np.float32)
 
 def flat_state(agent) -> dict[str, torch.Tensor]:
     """Every tensor of an agent's checkpoint (networks, targets, optimiser moments, rng)."""
+    return flat_state_of(agent.state_dict())
+
+
+def flat_state_of(state: dict) -> dict[str, torch.Tensor]:
     out: dict[str, torch.Tensor] = {}
 
     def walk(prefix, obj):
@@ -31,7 +35,7 @@ def flat_state(agent) -> dict[str, torch.Tensor]:
             for k, v in obj.items():
                 walk(f"{prefix}.{k}", v)
 
-    walk("", agent.state_dict())
+    walk("", state)
     return out
 
 
@@ -142,10 +146,22 @@ def test_a_failing_callback_stops_only_its_seed(make_vec):
         if ls.step == 50:
             raise OSError("disk full")
 
-    group.learn(envs, 120, [None, broken, lambda ls: ls.step < 90])
+    at_stop = {}
+
+    def stops_at_90(ls):
+        if ls.step == 90:
+            at_stop["state"] = group.member(2).state_dict()
+            return False
+        return True
+
+    group.learn(envs, 120, [None, broken, stops_at_90])
     assert isinstance(group.failures[1], OSError)
     assert [m.num_steps for m in group.members] == [120, 50, 90]
     assert group.running == [True, False, False]
+    # the stopped seed's slot kept computing in the batched updates; its agent did not change
+    stopped = flat_state(group.member(2))
+    for key, value in flat_state_of(at_stop["state"]).items():
+        assert torch.equal(stopped[key], value), key
 
 
 @pytest.mark.parametrize("name", OFF_POLICY)
