@@ -159,7 +159,7 @@ def weight_diff(bf16: bool, discount: float | None = None, updates: int = 3):
             auto._update(auto.buffer.sample(256, auto.generator))
         manual_update(manual, manual.buffer.sample(256, manual.generator), bf16)
     diff = max(
-        float((p - q).abs().max())
+        float((p - q).detach().abs().max())
         for net in ("actor", "critic")
         for p, q in zip(
             getattr(auto, net).parameters(), getattr(manual, net).parameters(), strict=True

@@ -27,6 +27,7 @@ from typing import Any
 import torch
 
 from lab.algos.noise import GaussianNoise
+from lab.algos.seeds import SeedRNG, randn
 
 # A noise process's draw: (batch shape, generator) -> perturbation on the CPU (lab.algos.noise).
 NoiseDraw = Callable[[torch.Size, torch.Generator], torch.Tensor]
@@ -73,15 +74,16 @@ def squash(x: torch.Tensor, how: str) -> torch.Tensor:
 
 
 def standard_normal(
-    shape: torch.Size, generator: torch.Generator | None, like: torch.Tensor
+    shape: torch.Size, generator: torch.Generator | SeedRNG | None, like: torch.Tensor
 ) -> torch.Tensor:
     """ε ~ N(0, I) of ``shape`` and ``like``'s dtype, drawn by ``generator`` on the CPU (None:
-    torch's global RNG), on ``like``'s device."""
-    return torch.randn(shape, generator=generator, dtype=like.dtype).to(like.device)
+    torch's global RNG; a `SeedRNG`: each seed's slice from its own generator), on ``like``'s
+    device."""
+    return randn(shape, generator, dtype=like.dtype).to(like.device)
 
 
 def gaussian(
-    mean: torch.Tensor, std: torch.Tensor, generator: torch.Generator | None
+    mean: torch.Tensor, std: torch.Tensor, generator: torch.Generator | SeedRNG | None
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """A reparameterised Gaussian draw u = mean + σ ε, and its ε (for a log-probability)."""
     eps = standard_normal(mean.shape, generator, mean)
