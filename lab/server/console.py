@@ -112,7 +112,7 @@ def train_cli(
             cfg = cfg.with_overrides(changes)
         batched = cfg.train.batched_seeds
         if batched and jobs != 1:
-            raise ValueError("--jobs: batched seeds train in one process; leave --jobs at 1")
+            raise ParameterError("jobs", "batched seeds train in one process; leave it at 1")
         if batched and seeds > 1:
             check_group_memory(cfg, seeds)
         runs = create_runs(cfg, seeds=seeds, name=name, runs_dir=runs_dir)
