@@ -11,10 +11,12 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Iterator
 from types import FrameType
+from typing import Any
 
 
 class Terminated(KeyboardInterrupt):
@@ -65,6 +67,18 @@ class SigtermGate:
         self._raised.append(time.monotonic())
         raise Terminated(signum)
 
+    def swallowed(self, signum: int) -> None:
+        """A `Terminated` this gate raised was dropped where Python only prints exceptions (a
+        ctypes callback — numba compiling —, a weakref callback, a finaliser): nothing unwound,
+        so forget that raise and signal this process again, to raise where it can land."""
+        if self._raised:
+            self._raised.pop()
+        # from another thread a moment later: sent from here, the handler would run (and be
+        # dropped again) inside the hook that reports the drop
+        resend = threading.Timer(RESEND_S, os.kill, (os.getpid(), signum))
+        resend.daemon = True
+        resend.start()
+
     def handle(self, signum: int, _frame: FrameType | None) -> None:
         """The SIGTERM handler: raise, hold back, or ignore a repeat (see `sigterm_interrupts`)."""
         if self._raised and time.monotonic() - self._raised[-1] < REPEAT_IGNORED_S:
@@ -80,19 +94,29 @@ def sigterm_interrupts() -> Iterator[SigtermGate]:
     """While the block runs, a SIGTERM raises `Terminated` in the main thread, where the
     yielded `SigtermGate` allows it; repeats within `REPEAT_IGNORED_S` of a raise are
     ignored, so that a second signal cannot cut the clean-up the first one started. A later
-    one raises again: Python may run a signal handler inside a weakref callback or a
-    finaliser, whose exceptions it only prints ("Exception ignored in ..."), and a process
-    that ignored every SIGTERM after such a swallowed one would never stop (a tune worker
-    trained on as an orphan). The previous handler is back afterwards. Off the main thread
-    nothing changes (Python delivers signals only there)."""
+    one raises again. Python may run the handler inside a ctypes callback (numba compiling),
+    a weakref callback or a finaliser, whose exceptions it only prints ("Exception ignored
+    on ..."): such a swallowed `Terminated` is seen by `sys.unraisablehook` and the signal
+    sent again (`SigtermGate.swallowed`) — a tune trial once trained to its end after its
+    one SIGTERM was dropped in llvmlite's callback. The previous handler and hook are back
+    afterwards. Off the main thread nothing changes (Python delivers signals only there)."""
     gate = SigtermGate()
     if threading.current_thread() is not threading.main_thread():
         yield gate
         return
+    previous_hook = sys.unraisablehook
+
+    def resend_swallowed(unraisable: Any) -> None:
+        previous_hook(unraisable)
+        if isinstance(unraisable.exc_value, Terminated):
+            gate.swallowed(int(unraisable.exc_value.args[0]))
+
     previous = signal.signal(signal.SIGTERM, gate.handle)
+    sys.unraisablehook = resend_swallowed
     try:
         yield gate
     finally:
+        sys.unraisablehook = previous_hook
         signal.signal(signal.SIGTERM, previous)
 
 
@@ -102,6 +126,8 @@ _PR_SET_PDEATHSIG = 1
 WATCHDOG_S = 1.0
 #: How long after a SIGTERM further ones are ignored (the first one's clean-up runs meanwhile).
 REPEAT_IGNORED_S = 5.0
+#: How long after a dropped `Terminated` the SIGTERM is sent again (s).
+RESEND_S = 0.05
 
 
 def exit_with_parent(parent_pid: int) -> None:
@@ -117,7 +143,6 @@ def exit_with_parent(parent_pid: int) -> None:
     `sigterm_interrupts`)."""
     import ctypes
     import ctypes.util
-    import sys
 
     if sys.platform.startswith("linux"):
         try:

@@ -136,3 +136,31 @@ def test_an_open_gate_raises_at_once() -> None:
     ):
         _sigterm_self()
         pytest.fail("the SIGTERM did not raise in the open block")
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # the drop
+def test_a_sigterm_python_drops_in_a_callback_is_sent_again_and_stops_the_block() -> None:
+    """The handler can run inside a callback whose exceptions Python only prints (llvmlite's
+    ctypes callback while numba compiles, here a weakref callback): that Terminated unwinds
+    nothing, so the signal is sent again and raises in the block's own code."""
+    import weakref
+
+    from lab.server import signals
+
+    class Thing:
+        pass
+
+    thing = Thing()
+    reached = []
+
+    def callback(_ref: weakref.ref) -> None:
+        _sigterm_self()  # raises in here: printed as "Exception ignored", then dropped
+        reached.append("not reached")
+
+    ref = weakref.ref(thing, callback)
+    with pytest.raises(signals.Terminated), signals.sigterm_interrupts():
+        del thing  # the callback runs and swallows the first Terminated
+        reached.append("after the callback")
+        time.sleep(1.0)  # the signal sent again raises here
+        reached.append("not reached either")
+    assert reached == ["after the callback"] and ref() is None
