@@ -284,14 +284,20 @@ def serve(
     log.info("Mapless Lab at %s", url)
     if announce is not None:
         announce(url)
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    # SIGINT too: a process started in the background of a script inherits SIGINT ignored,
+    # and Python then leaves it so; the lab must still stop on Ctrl-C sent to its group
+    previous = {
+        signal.SIGTERM: signal.signal(signal.SIGTERM, _raise_interrupt),
+        signal.SIGINT: signal.signal(signal.SIGINT, signal.default_int_handler),
+    }
     try:
         while True:
             time.sleep(1.0)
     except KeyboardInterrupt:
         log.info("stopping the lab")
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
         app.close()
         server.stop()
 
