@@ -4,9 +4,8 @@ evaluate and checkpoint on schedule, resume from the latest checkpoint.
 Schedule: evaluations and checkpoints happen at the first step >= each multiple of
 `eval_every` / `checkpoint_every` at which the agent is checkpointable (``LoopStep``: every
 step for the four algorithms, PPO included, whose state holds its partial rollout), and once
-more at the end. An evaluation that sets a new best also
-writes a checkpoint at that step, so `best.pt` is always a copy of some `step_<N>.pt` and a
-resume can restore it exactly.
+more at the end. An evaluation that sets a new best also writes a checkpoint at that step, so
+`best.pt` is always a copy of some `step_<N>.pt` and a resume can restore it exactly.
 
 Stop at success: with `train.stop_at_success`, the first evaluation whose success rate reaches
 it ends the run (status "finished", reason "stop_at_success") after checkpointing that step.
@@ -303,14 +302,6 @@ class _Trainer:
 
     # -- driver -------------------------------------------------------------------------------
 
-    def _flush_after_error(self) -> None:
-        """Flush the metric rows after a failure; one that fails again (a full disk) is logged,
-        so that it neither hides the first error nor keeps the status from being written."""
-        try:
-            self.recorder.flush()
-        except OSError as err:
-            log.warning("%s: could not flush the metric files: %s", self.run.id, err)
-
     def train(self) -> TrainResult:
         self.begin()
         try:
@@ -346,8 +337,13 @@ class _Trainer:
 
     def fail(self, err: BaseException) -> None:
         """Record why training ended abnormally: diverged (a NaN loss), interrupted (Ctrl-C,
-        SIGTERM) or failed (any other exception), with the metric rows flushed."""
-        self._flush_after_error()
+        SIGTERM) or failed (any other exception), with the metric rows flushed; a flush that
+        fails again (a full disk) is logged, so that it neither hides the first error nor keeps
+        the status from being written."""
+        try:
+            self.recorder.flush()
+        except OSError as flush_err:
+            log.warning("%s: could not flush the metric files: %s", self.run.id, flush_err)
         if isinstance(err, TrainingDiverged):
             self.run.write_status(status=RunStatus.DIVERGED, step=err.step, error=str(err))
         elif isinstance(err, KeyboardInterrupt):

@@ -216,11 +216,11 @@ class TrainingPanel:
         """A policy's weights need its algorithm: the form switches to it (and its warm-start
         recipe)."""
         source = self._source()
-        if source is not None:
-            algo = checkpoint_config(source).algo.name
-            if algo != self.algo.value:
-                self.algo.value = algo
-        self._apply_algo_defaults()  # the warm-start recipe, or back to the recipe
+        algo = checkpoint_config(source).algo.name if source is not None else self.algo.value
+        if algo != self.algo.value:
+            self.algo.value = algo  # its on_update fills the form (the warm-start recipe)
+        else:
+            self._apply_algo_defaults()  # the warm-start recipe, or back to the recipe
 
     def _source(self) -> Path | None:
         """The checkpoint "Start from" names (None: scratch); ValueError if there is none."""
