@@ -293,4 +293,10 @@ def _worker_main(
             exit_with_parent(parent)
             run_worker(settings, command, index, sigterm=gate)
     except KeyboardInterrupt as stop:  # the trial is failed and its run interrupted by now
-        sys.exit(128 + signal.SIGTERM if isinstance(stop, Terminated) else 130)
+        # Everything is stored: leave without the interpreter's teardown of torch, numba and
+        # SQLAlchemy state, which under load once kept a stopped worker alive past the parent's
+        # 30 s wait (its trial already failed, its run already "interrupted").
+        logging.shutdown()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(128 + signal.SIGTERM if isinstance(stop, Terminated) else 130)
