@@ -385,7 +385,11 @@ def train_run(
     run = run if isinstance(run, Run) else Run(run)
     with hold_run_lock(run.path):
         trainer = _Trainer(run, hooks or TrainHooks())
-        trainer.setup(resume)
+        try:
+            trainer.setup(resume)
+        except KeyboardInterrupt:  # Ctrl-C / SIGTERM while envs and agent are built
+            run.write_status(status=RunStatus.INTERRUPTED)
+            raise
         return trainer.train()
 
 
