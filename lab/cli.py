@@ -288,6 +288,8 @@ def _add_render(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--eval-set", help="a named held-out set instead of --world (as lab eval)")
     p.add_argument("--episodes", type=int, default=1, help="episodes, one after another")
     p.add_argument("--seed", type=int, default=0, help="episode seed, as in lab eval")
+    p.add_argument("--first", type=int, default=0, help="start at episode N of the seeded "
+                   "stream (lab eval's episode N; default 0)")  # fmt: skip
     p.add_argument("--every", type=int, default=2, help="keep every n-th step as a frame")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed (1 = real time)")
     p.add_argument("--runs-dir", default="runs", help="where run ids are looked up (default runs/)")
@@ -300,7 +302,7 @@ def _run_render(args: argparse.Namespace) -> int:
     checkpoint = resolve_policy(args.policy, args.runs_dir)
     done = render_episodes(checkpoint, args.output, world=args.world, episodes=args.episodes,
                            seed=args.seed, every=args.every, speed=args.speed,
-                           eval_set=args.eval_set)  # fmt: skip
+                           eval_set=args.eval_set, first=args.first)  # fmt: skip
     for ep in done:
         print(f"seed {ep.seed}: {ep.outcome} after {ep.steps} steps")
     print(args.output)

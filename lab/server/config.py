@@ -270,6 +270,7 @@ class ExperimentConfig(Section):
             obs_version=self.env.obs_version,
             goal_range=self.env.goal_range,
             speed_error=self.robot.speed_error,
+            randomize_perturbations=self.env.randomize_perturbations,
         )
 
     def env_kwargs(self) -> dict[str, Any]:

@@ -118,7 +118,10 @@ class EnvConfig(Section):
     radius (m), whether the observation ends with the previous action (false: n + 3
     entries instead of n + 5), the observation spec version (lab.sim.observation: 2 scales
     the goal distance by the fixed `goal_range` in metres, 1 by the arena's diagonal, as
-    checkpoints trained before versioned specs did)."""
+    checkpoints trained before versioned specs did), and `randomize_perturbations` (true: each
+    episode draws its LiDAR noise σ from U[0, lidar.noise_std] and its speed error from
+    U[0, robot.speed_error], so one run trains across perturbations; false: the values as
+    given)."""
 
     id: str | None = None
     max_episode_steps: Int = Field(default=DEFAULT_SPEC.max_episode_steps, ge=1, le=100_000)
@@ -129,6 +132,7 @@ class EnvConfig(Section):
         default=DEFAULT_SPEC.obs_version, ge=min(OBS_VERSIONS), le=max(OBS_VERSIONS)
     )
     goal_range: Number = Field(default=DEFAULT_SPEC.goal_range, gt=0.0, le=MAX_GOAL_RANGE)
+    randomize_perturbations: StrictBool = DEFAULT_SPEC.randomize_perturbations
 
 
 class RewardConfig(Section):

@@ -17,6 +17,10 @@ always, ``episode_seed(seed, i)`` in world i mod |worlds|.
 * ``lidar_noise`` — the 100 unseen `random` layouts, LiDAR noise σ = 0.03 m; 400 steps.
 * ``speed_error`` — the 100 unseen `random` layouts, 5 % speed error; 400 steps.
 
+Every set fixes the perturbations too: none but its own (a policy trained with LiDAR noise or
+randomised perturbations is measured on clean sensors in ``random``, on exactly σ = 0.03 m in
+``lidar_noise``).
+
 The time limits are those the navigation table's rows were measured with (their training
 configs'), so a policy's row and its set agree; ``rooms`` and ``large`` get more time for
 their longer paths (the large arena's diagonal is 10.7 m, ~50 s at the burger's 0.22 m/s).
@@ -86,7 +90,14 @@ def _preset(name: str, random_pair: bool = False) -> Callable[[], list[World]]:
 
 
 def _steps(n: int, **more: Any) -> dict[str, Any]:
-    return {"env.max_episode_steps": n, **more}
+    """A set's overrides: its time limit, and its perturbations (none unless given) fixed."""
+    return {
+        "env.max_episode_steps": n,
+        "lidar.noise_std": 0.0,
+        "robot.speed_error": 0.0,
+        "env.randomize_perturbations": False,
+        **more,
+    }
 
 
 EVAL_SETS: dict[str, EvalSet] = {
@@ -158,4 +169,6 @@ def perturb(
                 parameter, f"must be a number in [0, {high:g}]{unit}, got {value!r}"
             ) from None
         changes[key] = value
+    if changes:  # the given values, every episode (not a training run's per-episode draws)
+        changes["env.randomize_perturbations"] = False
     return config.with_overrides(changes) if changes else config

@@ -22,6 +22,7 @@ from lab.server.errors import ParameterError
 from lab.server.evaluate import check_episode_set, episode_seed, resolve_worlds
 
 _HOLD = 8  # an episode's last frame stays up this many frame durations
+MAX_FIRST = 1_000_000  # the latest episode index a GIF may start at
 
 
 @dataclass
@@ -44,6 +45,7 @@ def render_episodes(
     speed: float = 1.0,
     size_px: int = 360,
     eval_set: str | None = None,
+    first: int = 0,
 ) -> list[RenderedEpisode]:
     """Drive `episodes` seeded episodes of the checkpoint's policy and write them as one GIF.
 
@@ -53,13 +55,15 @@ def render_episodes(
     step as a frame (smaller files); `speed` is playback speed relative to sim time.
     ``eval_set`` (instead of ``world``) draws episodes of a named held-out set
     (lab.server.eval_sets: its worlds and imposed settings), as ``lab eval --eval-set``.
+    ``first`` skips to episode ``first`` of that stream (episodes ``first`` to
+    ``first + episodes - 1``: one episode `lab eval` reports can be drawn alone).
     """
     import imageio.v2 as imageio
     import matplotlib
 
     matplotlib.use("Agg")
 
-    _check(episodes=episodes, seed=seed, every=every, speed=speed)
+    _check(episodes=episodes, seed=seed, every=every, speed=speed, first=first)
     if eval_set is not None and world is not None:
         raise ParameterError("eval_set", "give either a world or an eval set, not both")
     chosen = None if eval_set is None else eval_sets.eval_set(eval_set)
@@ -79,7 +83,7 @@ def render_episodes(
     last_frames: list[int] = []
     done: list[RenderedEpisode] = []
     try:
-        for i in range(episodes):
+        for i in range(first, first + episodes):
             ep_seed = episode_seed(seed, i)
             obs, info = env.reset(seed=ep_seed, options={"world": worlds[i % len(worlds)]})
             path = [info["pose"][:2]]
@@ -111,9 +115,11 @@ def render_episodes(
     return done
 
 
-def _check(*, episodes: int, seed: int, every: int, speed: float) -> None:
+def _check(*, episodes: int, seed: int, every: int, speed: float, first: int) -> None:
     """A ParameterError naming the first argument out of its range."""
     check_episode_set(episodes, seed)
+    if not 0 <= first <= MAX_FIRST:
+        raise ParameterError("first", f"must be in 0..{MAX_FIRST}, got {first}")
     if every < 1:
         raise ParameterError("every", f"must be >= 1, got {every}")
     if not (speed > 0 and math.isfinite(speed)):

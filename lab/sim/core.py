@@ -9,6 +9,11 @@ Speed error (``speed_error`` = e, an evaluation perturbation, 0 by default): eve
 env drives its commanded v and ω multiplied by two independent factors drawn uniformly from
 [1 − e, 1 + e] (drawn after that step's LiDAR noise, from the env's RNG), as wheels that slip
 or a misjudged wheel radius would; the observation's previous action stays the command.
+
+Randomised perturbations (``randomize_perturbations``, for training robust policies): each
+episode draws its own LiDAR noise σ uniformly from [0, noise_std] and its speed error from
+[0, speed_error] (after its start and goal, from the env's RNG); off, every episode has the
+configured values.
 """
 
 from __future__ import annotations
@@ -88,9 +93,15 @@ class BatchSim:
         obs_version: int = OBS_VERSION,
         goal_range: float = GOAL_RANGE,
         speed_error: float = 0.0,
+        randomize_perturbations: bool = False,
     ) -> None:
         self.obs_version, self.goal_range = check_obs_settings(obs_version, goal_range)
         self.speed_error = check_speed_error(speed_error)
+        if not isinstance(randomize_perturbations, bool):
+            raise ValueError(
+                f"randomize_perturbations: must be True or False, got {randomize_perturbations!r}"
+            )
+        self.randomize_perturbations = randomize_perturbations
         if not isinstance(previous_action, bool):
             raise ValueError(f"previous_action: must be True or False, got {previous_action!r}")
         if not dt > 0:
@@ -131,6 +142,8 @@ class BatchSim:
         self.cos_a, self.sin_a = np.cos(self.angles), np.sin(self.angles)
         self.state = np.zeros((num_envs, STATE_COLS))
         self.noise = np.zeros((num_envs, n))
+        self.noise_std = np.full(num_envs, lidar.noise_std)  # this episode's σ of each env
+        self.episode_speed_error = np.full(num_envs, self.speed_error)  # and its speed error
         self.speed = np.ones((num_envs, 2))
         self.scratch = np.zeros((3, n))
         self.ranges = np.zeros((num_envs, n), dtype=np.float32)
@@ -285,6 +298,9 @@ class BatchSim:
         row[S_GX], row[S_GY] = goal.x, goal.y
         row[S_DPREV] = math.hypot(goal.x - start.x, goal.y - start.y)
         self.shortest[i] = length
+        if self.randomize_perturbations:
+            self.noise_std[i] = rng.uniform(0.0, self.lidar.noise_std)
+            self.episode_speed_error[i] = rng.uniform(0.0, self.speed_error)
         if self.geodesic:
             self._update_field(i)
 
@@ -314,10 +330,9 @@ class BatchSim:
         self.state[i, S_DPATH] = field_distance(self.field[i], nx, ny, x, y, goal[0], goal[1])
 
     def _draw_noise(self, idx: Any, rngs: Any) -> None:
-        sigma = self.lidar.noise_std
-        if sigma > 0:
+        if self.lidar.noise_std > 0:
             for i, rng in zip(idx, rngs, strict=True):
-                self.noise[i] = rng.normal(0.0, sigma, self.lidar.beams)
+                self.noise[i] = rng.normal(0.0, self.noise_std[i], self.lidar.beams)
 
     def step(
         self, actions: np.ndarray, active: np.ndarray, rngs: list[np.random.Generator]
@@ -327,8 +342,8 @@ class BatchSim:
             idx = np.flatnonzero(active)
             self._draw_noise(idx, [rngs[i] for i in idx])
         if self.speed_error > 0:
-            e = self.speed_error
             for i in np.flatnonzero(active):
+                e = self.episode_speed_error[i]
                 self.speed[i] = rngs[i].uniform(1.0 - e, 1.0 + e, 2)
         step_batch(active, actions, self.state, self.scene(), self.setup(), self.outputs())
 

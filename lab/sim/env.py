@@ -112,6 +112,8 @@ class NavEnv(gym.Env):
     (1 or 2, the goal encoding above), ``goal_range`` (m, in (0, 1000]; version 2's scale),
     ``speed_error`` (a fraction in [0, 0.5], default 0: each step the driven v and ω are the
     command times independent factors uniform in [1 − e, 1 + e], an evaluation perturbation),
+    ``randomize_perturbations`` (default False; True: each episode draws its noise σ from
+    U[0, lidar_noise_std] and its speed error from U[0, speed_error], for robust training),
     ``render_mode`` (None or "rgb_array").
     """
 
@@ -135,6 +137,7 @@ class NavEnv(gym.Env):
         obs_version: int = DEFAULT_SPEC.obs_version,
         goal_range: float = DEFAULT_SPEC.goal_range,
         speed_error: float = DEFAULT_SPEC.speed_error,
+        randomize_perturbations: bool = DEFAULT_SPEC.randomize_perturbations,
         render_mode: str | None = None,
     ) -> None:
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -158,6 +161,7 @@ class NavEnv(gym.Env):
             obs_version=obs_version,
             goal_range=goal_range,
             speed_error=speed_error,
+            randomize_perturbations=randomize_perturbations,
         )
         self.sim = self.nav_spec.build_sim(1, shortest_path)
         self.sim.worlds[0] = World.resolve(world)

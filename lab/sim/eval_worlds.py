@@ -1,6 +1,6 @@
 """World generators for evaluation only: families no training world is drawn from.
 
-``random_layout`` (lab.sim.world, the ``random`` preset) scatters circles and boxes; a policy
+``random_layout`` (lab.sim.layouts, the ``random`` preset) scatters circles and boxes; a policy
 trained on it is measured on layouts it never saw, but of the family it trained on. These
 generators make other families, each a pure function of its seed (the same seed, the same
 world, on every machine), and none is a preset, so nothing trains on them by accident:
@@ -28,10 +28,10 @@ import math
 
 import numpy as np
 
+from lab.sim.layouts import THESIS_ARENA, random_layout
 from lab.sim.shapes import Arena, Box, Circle, Obstacle, Segment
-from lab.sim.world import World, random_layout
+from lab.sim.world import World
 
-THESIS_ARENA = Arena(3.7, 3.85)
 GRIDS = ((2, 1), (1, 2), (2, 2), (3, 1), (1, 3), (3, 2), (2, 3))  # (columns, rows) of rooms
 DOOR_WIDTH = (0.55, 0.8)  # m
 WALL_THICKNESS = (0.04, 0.1)  # m

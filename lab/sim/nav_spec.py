@@ -46,6 +46,7 @@ class NavSpec:
     obs_version: int = OBS_VERSION
     goal_range: float = GOAL_RANGE  # m, observation version 2's goal-distance scale
     speed_error: float = 0.0  # fraction: driven v, ω = command × U[1 − e, 1 + e] each step
+    randomize_perturbations: bool = False  # each episode draws σ ~ U[0, noise], e ~ U[0, error]
 
     @classmethod
     def from_kwargs(cls, kwargs: Mapping[str, Any]) -> NavSpec:
@@ -94,6 +95,7 @@ class NavSpec:
             self.obs_version,
             self.goal_range,
             self.speed_error,
+            self.randomize_perturbations,
         )
 
 

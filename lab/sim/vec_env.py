@@ -82,6 +82,7 @@ class NavVecEnv(gym.vector.VectorEnv):
         obs_version: int = DEFAULT_SPEC.obs_version,
         goal_range: float = DEFAULT_SPEC.goal_range,
         speed_error: float = DEFAULT_SPEC.speed_error,
+        randomize_perturbations: bool = DEFAULT_SPEC.randomize_perturbations,
         render_mode: str | None = None,
         world: WorldLike | None = None,
     ) -> None:
@@ -104,6 +105,7 @@ class NavVecEnv(gym.vector.VectorEnv):
             obs_version=obs_version,
             goal_range=goal_range,
             speed_error=speed_error,
+            randomize_perturbations=randomize_perturbations,
         )
         self.sim = self.nav_spec.build_sim(num_envs, shortest_path)
         if world is not None and worlds is not None:

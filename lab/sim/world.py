@@ -15,8 +15,9 @@ Format version 1 (presets, files, the UI editor and eval sets all use it)::
      "goal": {"x": 1.0, "y": 1.0}}
 
 ``start``/``goal`` may be omitted or null: each episode then samples them. ``procedural: true``
-(the ``random`` preset) asks the env for a fresh seeded layout every episode; its ``obstacles``
-are one example layout.
+(the ``random`` and ``mixed`` presets) asks the env for a fresh seeded layout every episode from
+the world's ``generator`` (lab.sim.layouts: ``"scatter"``, the default, or ``"mixed"``, which
+draws the arena too); its ``obstacles`` are one example layout.
 
 Limits, checked by validation (a `WorldError` names the limit): each arena side at most
 `MAX_ARENA_SIDE` m; at most `MAX_OBSTACLES` obstacles with at most `MAX_VERTICES` vertices in
@@ -41,9 +42,9 @@ from typing import Any
 
 import numpy as np
 
+from lab.sim.layouts import GENERATORS
 from lab.sim.shapes import (
     Arena,
-    Box,
     Circle,
     Obstacle,
     Point,
@@ -60,8 +61,17 @@ MAX_VERTICES = 96  # all obstacles together
 CIRCLE_VERTICES = 4  # what a circle counts towards MAX_VERTICES (the planner rings it)
 MAX_REACH = 20.0  # m: every obstacle within |x|, |y| <= MAX_REACH
 MAX_SPEED = 5.0  # m/s, a moving obstacle's speed
-_PRESETS = ("empty", "cluttered", "escape", "random", "moving")
-_ALLOWED_KEYS = {"version", "name", "arena", "obstacles", "start", "goal", "procedural"}
+_PRESETS = ("empty", "cluttered", "escape", "random", "moving", "mixed")
+_ALLOWED_KEYS = {
+    "version",
+    "name",
+    "arena",
+    "obstacles",
+    "start",
+    "goal",
+    "procedural",
+    "generator",
+}
 
 
 @dataclass
@@ -74,6 +84,7 @@ class World:
     goal: Point | None = None
     name: str = "world"
     procedural: bool = False
+    generator: str = "scatter"
 
     def __post_init__(self) -> None:
         self.validate()
@@ -81,6 +92,11 @@ class World:
     def validate(self) -> None:
         """Check what a shape cannot check alone: the limits (module docstring), start, goal and
         movers inside the arena, every obstacle overlapping it, start and goal apart."""
+        if self.generator not in GENERATORS:
+            raise WorldError(
+                f"generator: unknown generator {self.generator!r} (generators: "
+                f"{', '.join(GENERATORS)})"
+            )
         self._check_limits()
         if self.start is not None and not self.arena.contains(self.start.x, self.start.y):
             raise WorldError(
@@ -170,6 +186,9 @@ class World:
         procedural = d.get("procedural", False)
         if not isinstance(procedural, bool):
             raise WorldError(f"procedural: must be true or false, got {procedural!r}")
+        generator = d.get("generator", "scatter")
+        if not isinstance(generator, str):
+            raise WorldError(f"generator: must be a string, got {generator!r}")
         return cls(
             arena=Arena.from_dict(d["arena"]),
             obstacles=[obstacle_from_dict(o, f"obstacles[{i}]") for i, o in enumerate(obstacles)],
@@ -177,10 +196,12 @@ class World:
             goal=None if d.get("goal") is None else Point.from_dict(d["goal"]),
             name=name,
             procedural=procedural,
+            generator=generator,
         )
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        """The version-1 dict (``generator`` only where it is not the default, ``scatter``)."""
+        d: dict[str, Any] = {
             "version": FORMAT_VERSION,
             "name": self.name,
             "procedural": self.procedural,
@@ -189,6 +210,9 @@ class World:
             "start": None if self.start is None else self.start.to_dict(),
             "goal": None if self.goal is None else self.goal.to_dict(),
         }
+        if self.generator != "scatter":
+            d["generator"] = self.generator
+        return d
 
     @classmethod
     def from_json(cls, text_or_path: str | Path) -> World:
@@ -263,43 +287,12 @@ class World:
         return world
 
     def regenerate(self, rng: np.random.Generator) -> World:
-        """A copy with a fresh random layout of circles and boxes (for procedural worlds)."""
-        return replace(self, obstacles=random_layout(self.arena, rng))
+        """A copy with a fresh layout from its generator (for procedural worlds; a generator
+        may draw the arena too, lab.sim.layouts)."""
+        arena, obstacles = GENERATORS[self.generator](self.arena, rng)
+        return replace(self, arena=arena, obstacles=obstacles)
 
 
 def _check_count(n: int) -> None:
     if n > MAX_OBSTACLES:
         raise WorldError(f"obstacles: at most {MAX_OBSTACLES} obstacles, got {n}")
-
-
-def random_layout(
-    arena: Arena,
-    rng: np.random.Generator,
-    gap: float = 0.45,
-    counts: tuple[int, int] = (2, 5),
-) -> list[Obstacle]:
-    """``counts[0]`` to ``counts[1] - 1`` circles (two to four by default) and as many boxes,
-    each count drawn alone, placed at random with ``gap`` m between their bounding circles
-    (wide enough for either robot) and away from the walls."""
-    n_circles, n_boxes = int(rng.integers(*counts)), int(rng.integers(*counts))
-    kinds = ["circle"] * n_circles + ["box"] * n_boxes
-    placed: list[tuple[float, float, float]] = []
-    out: list[Obstacle] = []
-    hw, hh = arena.width / 2, arena.height / 2
-    for kind in kinds:
-        for _ in range(200):
-            if kind == "circle":
-                r = float(rng.uniform(0.1, 0.3))
-                size = (r,)
-                bound = r
-            else:
-                w, h = float(rng.uniform(0.05, 0.8)), float(rng.uniform(0.05, 0.8))
-                size = (w, h, float(rng.uniform(-math.pi, math.pi)))
-                bound = math.hypot(w, h) / 2
-            x = float(rng.uniform(-hw + bound + 0.2, hw - bound - 0.2))
-            y = float(rng.uniform(-hh + bound + 0.2, hh - bound - 0.2))
-            if all(math.hypot(x - px, y - py) >= bound + pb + gap for px, py, pb in placed):
-                placed.append((x, y, bound))
-                out.append(Circle(x, y, size[0]) if kind == "circle" else Box(x, y, *size))
-                break
-    return out

@@ -60,6 +60,26 @@ def test_a_set_imposes_its_settings_on_the_policys_own() -> None:
     assert eval_set("large").configure(cfg).env.max_episode_steps == 1000
 
 
+def test_a_set_fixes_the_perturbations_a_robust_policy_trained_with() -> None:
+    robust = ExperimentConfig.from_dict(
+        {
+            "lidar": {"noise_std": 0.04},
+            "robot": {"speed_error": 0.08},
+            "env": {"randomize_perturbations": True},
+        }
+    )
+    clean = eval_set("random").configure(robust).env_kwargs()
+    assert (clean["lidar_noise_std"], clean["speed_error"]) == (0.0, 0.0)
+    assert clean["randomize_perturbations"] is False
+    noisy = eval_set("lidar_noise").configure(robust).env_kwargs()
+    assert (noisy["lidar_noise_std"], noisy["speed_error"], noisy["randomize_perturbations"]) == (
+        0.03,
+        0.0,
+        False,
+    )
+    assert perturb(robust, speed_error=0.05).env_kwargs()["randomize_perturbations"] is False
+
+
 def test_perturbations_are_validated_naming_the_parameter() -> None:
     cfg = ExperimentConfig()
     assert perturb(cfg, lidar_noise=0.02, speed_error=0.1).env_kwargs()["speed_error"] == 0.1

@@ -45,6 +45,12 @@ def test_render_is_seeded(checkpoint: Path, tmp_path: Path) -> None:
     assert a == b
 
 
+def test_first_draws_that_episode_of_the_stream_alone(checkpoint: Path, tmp_path: Path) -> None:
+    three = render_episodes(checkpoint, tmp_path / "a.gif", episodes=3, seed=5, every=10)
+    third = render_episodes(checkpoint, tmp_path / "b.gif", seed=5, every=10, first=2)
+    assert third == three[2:]
+
+
 def test_render_cli(checkpoint: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / "cli.gif"
     assert main(["render", str(checkpoint), "-o", str(out), "--every", "10"]) == 0
@@ -60,6 +66,7 @@ def test_render_cli(checkpoint: Path, tmp_path: Path, capsys: pytest.CaptureFixt
         ({"every": 0}, r"^every: must be >= 1, got 0"),
         ({"speed": 0.0}, r"^speed: must be a finite number > 0, got 0\.0"),
         ({"speed": float("inf")}, r"^speed: must be a finite number > 0, got inf"),
+        ({"first": -1}, r"^first: must be in 0\.\.1000000, got -1"),
     ],
 )
 def test_render_rejects_bad_arguments(checkpoint: Path, tmp_path: Path, bad, message) -> None:

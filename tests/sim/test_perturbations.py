@@ -87,3 +87,39 @@ def test_lidar_noise_perturbs_hits_only() -> None:
     _, b = noisy.reset(seed=2)
     diff = b["ranges"] - a["ranges"]
     assert 0.01 < float(np.std(diff)) < 0.06
+
+
+def _episode_draws(env: NavEnv, seed: int) -> tuple[float, float]:
+    """(σ of this episode's LiDAR noise, spread of its speed factors) after a reset."""
+    env.reset(seed=seed)
+    noise = []
+    speeds = []
+    for _ in range(40):
+        env.step(FORWARD)
+        noise.append(env.unwrapped.sim.noise[0].copy())
+        speeds.append(env.unwrapped.sim.speed[0].copy())
+    return float(np.std(noise)), float(np.max(np.abs(np.asarray(speeds) - 1.0)))
+
+
+def test_randomized_perturbations_draw_each_episode_within_the_configured_bounds() -> None:
+    env = NavEnv("empty", lidar_noise_std=0.04, speed_error=0.08, randomize_perturbations=True)
+    draws = [_episode_draws(env, seed) for seed in range(12)]
+    sigmas = [s for s, _ in draws]
+    errors = [e for _, e in draws]
+    assert max(sigmas) <= 0.04 * 1.2 and max(errors) <= 0.08 + 1e-12
+    assert np.ptp(sigmas) > 0.01 and np.ptp(errors) > 0.02  # episodes differ
+    assert [_episode_draws(env, seed) for seed in range(12)] == draws  # seeded
+    sim = env.unwrapped.sim
+    assert 0.0 <= sim.noise_std[0] <= 0.04 and 0.0 <= sim.episode_speed_error[0] <= 0.08
+
+
+def test_fixed_perturbations_are_the_configured_values_every_episode() -> None:
+    env = NavEnv("empty", lidar_noise_std=0.04, speed_error=0.08)
+    sigmas = [_episode_draws(env, seed)[0] for seed in range(4)]
+    assert sigmas == pytest.approx([0.04] * 4, rel=0.15)
+    assert env.unwrapped.sim.noise_std[0] == 0.04
+
+
+def test_randomize_perturbations_must_be_a_bool() -> None:
+    with pytest.raises(ValueError, match="randomize_perturbations: must be True or False"):
+        NavEnv("empty", randomize_perturbations=1)

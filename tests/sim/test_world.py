@@ -14,7 +14,7 @@ from lab.sim import Arena, Box, Circle, Point, Polygon, Pose, Segment, World, Wo
 
 
 def test_presets_are_saved_json_and_load() -> None:
-    assert World.presets() == ["empty", "cluttered", "escape", "random", "moving"]
+    assert World.presets() == ["empty", "cluttered", "escape", "random", "moving", "mixed"]
     for name in World.presets():
         text = resources.files("lab.sim").joinpath("worlds").joinpath(f"{name}.json").read_text()
         assert World.from_json(text) == World.preset(name)
