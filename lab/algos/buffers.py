@@ -148,18 +148,32 @@ class RolloutBuffer:
     def advantages(
         self, last_value: torch.Tensor, gamma: float, lam: float
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Generalised advantage estimates and returns (Schulman et al. 2016).
+        """Generalised advantage estimates and returns of the rollout (:func:`gae`)."""
+        return gae(self.rewards, self.values, self.dones, last_value, gamma, lam)
 
-        ``dones[t]`` ends the recursion at an episode end; a time-limit truncation has already
-        been bootstrapped into ``rewards[t]`` by the collector, so it too ends the recursion.
-        """
-        adv = torch.zeros_like(self.rewards)
-        running = torch.zeros_like(last_value)
-        next_value = last_value
-        for t in reversed(range(self.n_steps)):
-            not_done = 1.0 - self.dones[t]
-            delta = self.rewards[t] + gamma * next_value * not_done - self.values[t]
-            running = delta + gamma * lam * not_done * running
-            adv[t] = running
-            next_value = self.values[t]
-        return adv, adv + self.values
+
+def gae(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    dones: torch.Tensor,
+    last_value: torch.Tensor,
+    gamma: float,
+    lam: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Generalised advantage estimates and returns (Schulman et al. 2016) of ``[T, ...]``
+    rollout tensors, ``last_value`` the value after the last step (``[...]``: one rollout's
+    envs, or S seeds' rollouts stacked as ``[T, S, N]``, one recursion for all).
+
+    ``dones[t]`` ends the recursion at an episode end; a time-limit truncation has already
+    been bootstrapped into ``rewards[t]`` by the collector, so it too ends the recursion.
+    """
+    adv = torch.zeros_like(rewards)
+    running = torch.zeros_like(last_value)
+    next_value = last_value
+    for t in reversed(range(rewards.shape[0])):
+        not_done = 1.0 - dones[t]
+        delta = rewards[t] + gamma * next_value * not_done - values[t]
+        running = delta + gamma * lam * not_done * running
+        adv[t] = running
+        next_value = values[t]
+    return adv, adv + values

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import torch
 from gymnasium import spaces
@@ -21,11 +21,14 @@ from lab.algos.base import Agent, Callback, LoopStep, make_adam, seeded_build
 from lab.algos.buffers import RolloutBuffer
 from lab.algos.components import check_actor_critic
 from lab.algos.hparams import hparam
+from lab.algos.loop import EnvLoop, Transition
 from lab.algos.networks import GaussianActorCritic
 from lab.algos.normalize import RunningMeanStd
 from lab.algos.sampling import NoiseKind, gaussian, noise_spec, squash
+from lab.algos.seeds import SeedRNG
 
 OBS_CLIP = 10.0  # normalised observations and rewards are clipped to ±10 (VecNormalize's value)
+KL_STOP = 1.5  # an update stops where the KL estimate exceeds KL_STOP × target_kl (SB3's factor)
 
 
 @dataclass
@@ -39,7 +42,11 @@ class PPOConfig:
     then stay small when the policy's σ has shrunk and a fixed step size moves the ratio far.
     ``log_std_init`` is the starting log σ of the state-independent Gaussian (0: σ = 1 in the
     normalised action range, the paper's; SB3 calls it the same): a smaller σ explores less
-    wildly where a clipped action range makes σ = 1 mostly saturate."""
+    wildly where a clipped action range makes σ = 1 mostly saturate. ``target_kl`` (None =
+    off, the paper's) ends an update early: at the first minibatch whose approximate KL
+    divergence from the rollout's policy, mean((ρ − 1) − log ρ), exceeds ``KL_STOP`` (1.5)
+    × ``target_kl``, that minibatch takes no step and the remaining epochs are skipped (SB3's
+    and Spinning Up's rule and estimator)."""
 
     hidden: tuple[int, ...] = hparam((64, 64), gt=0)  # units per hidden layer
     learning_rate: float = hparam(3e-4, gt=0)
@@ -59,12 +66,102 @@ class PPOConfig:
     normalize_reward: bool = True
     anneal_lr: bool = False
     log_std_init: float = hparam(0.0, ge=-5.0, le=2.0)  # 0: σ = 1 (the paper's)
+    target_kl: float | None = hparam(None, gt=0)  # None: every epoch runs
 
 
 def gaussian_log_prob(x: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
     """log N(x; mean, exp(log_std)²), summed over the action dimensions."""
     z = (x - mean) * torch.exp(-log_std)
     return (-0.5 * z.square() - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+
+
+def sample_actions(
+    mean: torch.Tensor, log_std: torch.Tensor, generator: torch.Generator | SeedRNG
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Pre-clip actions u ~ N(mean, σ) and their log-probabilities (a `SeedRNG` draws each
+    seed's slice of a ``[S, N, a]`` batch from that seed's generator)."""
+    actions, _ = gaussian(mean, log_std.exp(), generator)
+    return actions, gaussian_log_prob(actions, mean, log_std)
+
+
+class Minibatch(NamedTuple):
+    """Rollout rows of one minibatch: ``[B, ...]`` alone, ``[S, B, ...]`` for S seeds."""
+
+    obs: torch.Tensor
+    actions: torch.Tensor
+    old_log_probs: torch.Tensor
+    old_values: torch.Tensor
+    advantages: torch.Tensor
+    returns: torch.Tensor
+
+
+class Losses(NamedTuple):
+    """One minibatch's loss and its parts, per seed (0-dim alone, ``[S]`` batched), with the
+    probability ratio ρ and log ρ of its rows for the clip fraction and the KL estimate."""
+
+    loss: torch.Tensor
+    policy_loss: torch.Tensor
+    value_loss: torch.Tensor
+    entropy: torch.Tensor
+    ratio: torch.Tensor
+    log_ratio: torch.Tensor
+
+
+def masked_mean(x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    """Mean over the last dimension; with ``mask`` (1 for a row, 0 for padding) over the rows
+    it marks (0 where it marks none)."""
+    if mask is None:
+        return x.mean(-1)
+    return (x * mask).sum(-1) / mask.sum(-1).clamp(min=1)
+
+
+def clipped_losses(
+    cfg: PPOConfig, model: nn.Module, mb: Minibatch, mask: torch.Tensor | None = None
+) -> Losses:
+    """The clipped-surrogate PPO loss of a minibatch, the one implementation for one agent
+    (``mask`` None) and for S seeds at once (``[S, B]`` rows padded to one length, ``mask`` 1
+    on a seed's own rows): every mean is over a seed's own rows only, so each seed's loss is
+    the one it has alone."""
+    mean, log_std = model.distribution(mb.obs)
+    log_ratio = gaussian_log_prob(mb.actions, mean, log_std) - mb.old_log_probs
+    ratio = torch.exp(log_ratio)
+    adv = mb.advantages
+    if cfg.normalize_advantage:
+        adv = _normalise(adv, mask)
+    # Clipped surrogate: E[min(ρ A, clip(ρ, 1 ± ε) A)].
+    clipped_ratio = ratio.clamp(1 - cfg.clip_range, 1 + cfg.clip_range)
+    policy_loss = -masked_mean(torch.min(ratio * adv, clipped_ratio * adv), mask)
+    values = model.value(mb.obs)
+    value_loss = (values - mb.returns).square()
+    if cfg.clip_range_vf is not None:
+        delta = (values - mb.old_values).clamp(-cfg.clip_range_vf, cfg.clip_range_vf)
+        value_loss = torch.max(value_loss, (mb.old_values + delta - mb.returns).square())
+    value_loss = masked_mean(value_loss, mask)
+    entropy = masked_mean((log_std + 0.5 * math.log(2 * math.pi * math.e)).sum(-1), mask)
+    loss = policy_loss + cfg.vf_coef * value_loss - cfg.ent_coef * entropy
+    return Losses(loss, policy_loss, value_loss, entropy, ratio, log_ratio)
+
+
+def _normalise(adv: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+    """Advantages standardised per minibatch (unbiased std), where it has more than one row."""
+    if mask is None:
+        return (adv - adv.mean()) / (adv.std() + 1e-8) if len(adv) > 1 else adv
+    n = mask.sum(-1, keepdim=True)
+    centred = adv - (adv * mask).sum(-1, keepdim=True) / n.clamp(min=1)
+    std = ((centred.square() * mask).sum(-1, keepdim=True) / (n - 1).clamp(min=1)).sqrt()
+    return torch.where(n > 1, centred / (std + 1e-8), adv)
+
+
+@torch.no_grad()
+def approx_kl(out: Losses, mask: torch.Tensor | None = None) -> torch.Tensor:
+    """The KL estimate mean((ρ − 1) − log ρ) of a minibatch (Schulman's k3; SB3's)."""
+    return masked_mean((out.ratio - 1) - out.log_ratio, mask)
+
+
+@torch.no_grad()
+def clip_fraction(out: Losses, clip_range: float, mask: torch.Tensor | None = None) -> torch.Tensor:
+    """The fraction of a minibatch's rows whose ratio left 1 ± ``clip_range``."""
+    return masked_mean(((out.ratio - 1).abs() > clip_range).float(), mask)
 
 
 class PPO(Agent):
@@ -147,33 +244,16 @@ class PPO(Agent):
         loop = self._env_loop(envs, reset)
         cfg = self.cfg
         while self.num_steps < total_steps:
-            raw = torch.from_numpy(loop.obs)
-            valid = torch.from_numpy(loop.live)  # the step's Transition.valid, known before it
-            if cfg.normalize_obs:
-                self.obs_rms.update(raw[valid])
-            obs = self._norm_obs(raw)
+            obs, valid = self._observe(loop)
             with torch.no_grad():
                 mean, log_std = self._distribution(obs)
-                actions, _ = gaussian(mean, log_std.exp(), self.generator)  # pre-clip: u
-                log_probs = gaussian_log_prob(actions, mean, log_std)
+                actions, log_probs = sample_actions(mean, log_std, self.generator)
                 values = self._value(obs)
-            step = loop.step(self.scaler.to_env(squash(actions, "clip")))
-            rewards = torch.from_numpy(step.rewards)
-            done = torch.from_numpy(step.terminated | step.truncated)
-            if cfg.normalize_reward:
-                rewards = self._scale_rewards(rewards, done, valid)
-            # A time limit is not a terminal state: bootstrap r + γ V(s_final) for truncations.
-            cut = torch.from_numpy(step.truncated & ~step.terminated) & valid
+            step, rewards, cut = self._env_step(loop, actions, valid)
             if cut.any():
                 with torch.no_grad():
-                    final_obs = self._norm_obs(torch.from_numpy(step.next_obs[cut.numpy()]))
-                    rewards = rewards.clone()
-                    rewards[cut] += cfg.gamma * self._value(final_obs)
-            self.rollout.add(
-                obs=obs, actions=actions, log_probs=log_probs, values=values,
-                rewards=rewards, dones=done.float(), valid=valid,
-            )  # fmt: skip
-            self.num_steps += raw.shape[0]
+                    rewards[cut] += cfg.gamma * self._value(self._final_obs(step, cut))
+            self._store(obs, actions, log_probs, values, rewards, step, valid)
             metrics: dict[str, float] = {}
             if self.rollout.full:
                 if cfg.anneal_lr:
@@ -186,6 +266,54 @@ class PPO(Agent):
                 info = LoopStep.of(self.num_steps, step, metrics, checkpointable=True)
                 if callback(info) is False:
                     break
+
+    # The steps of collection, shared with lab.algos.ppo_seeds (which runs the networks of S
+    # seeds between them as one batched call).
+    def _observe(self, loop: EnvLoop) -> tuple[torch.Tensor, torch.Tensor]:
+        """The step's normalised observations and which envs are live (the step's
+        Transition.valid, known before it); the live ones update the observation statistics."""
+        raw = torch.from_numpy(loop.obs)
+        valid = torch.from_numpy(loop.live)
+        if self.cfg.normalize_obs:
+            self.obs_rms.update(raw[valid])
+        return self._norm_obs(raw), valid
+
+    def _env_step(
+        self, loop: EnvLoop, actions: torch.Tensor, valid: torch.Tensor
+    ) -> tuple[Transition, torch.Tensor, torch.Tensor]:
+        """Step the envs with pre-clip ``actions``: the transition, its rewards (scaled when
+        ``normalize_reward``; a tensor of its own, for the bootstrap to add to) and where a
+        time limit cut a live episode (the caller adds γ V(s_final) there: a time limit is
+        not a terminal state)."""
+        step = loop.step(self.scaler.to_env(squash(actions, "clip")))
+        rewards = torch.from_numpy(step.rewards).clone()
+        if self.cfg.normalize_reward:
+            done = torch.from_numpy(step.terminated | step.truncated)
+            rewards = self._scale_rewards(rewards, done, valid)
+        cut = torch.from_numpy(step.truncated & ~step.terminated) & valid
+        return step, rewards, cut
+
+    def _final_obs(self, step: Transition, cut: torch.Tensor) -> torch.Tensor:
+        """The normalised final observations of the episodes ``cut`` by a time limit."""
+        return self._norm_obs(torch.from_numpy(step.next_obs[cut.numpy()]))
+
+    def _store(
+        self,
+        obs: torch.Tensor,
+        actions: torch.Tensor,
+        log_probs: torch.Tensor,
+        values: torch.Tensor,
+        rewards: torch.Tensor,
+        step: Transition,
+        valid: torch.Tensor,
+    ) -> None:
+        """One vector step into the rollout; the step counter moves on."""
+        done = torch.from_numpy(step.terminated | step.truncated)
+        self.rollout.add(
+            obs=obs, actions=actions, log_probs=log_probs, values=values,
+            rewards=rewards, dones=done.float(), valid=valid,
+        )  # fmt: skip
+        self.num_steps += obs.shape[0]
 
     def _anneal(self, total_steps: int) -> None:
         """Step size for the update of the rollout that ends at ``num_steps``: the rollout's
@@ -208,39 +336,27 @@ class PPO(Agent):
             t.to(self.device)
             for t in (obs, actions, old_log_probs, old_values, advantages, returns)
         )
+        data = (obs, actions, old_log_probs, old_values, advantages, returns)
         n_minibatches = max(1, len(obs) // cfg.batch_size)
+        stopped = False
         for _ in range(cfg.n_epochs):
             perm = torch.randperm(len(obs), generator=self.generator)
             for idx in torch.tensor_split(perm.to(self.device), n_minibatches):
-                mean, log_std = self.model.distribution(obs[idx])
-                log_probs = gaussian_log_prob(actions[idx], mean, log_std)
-                ratio = torch.exp(log_probs - old_log_probs[idx])
-                adv = advantages[idx]
-                if cfg.normalize_advantage and len(idx) > 1:
-                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-                # Clipped surrogate: E[min(ρ A, clip(ρ, 1 ± ε) A)].
-                clipped_ratio = ratio.clamp(1 - cfg.clip_range, 1 + cfg.clip_range)
-                policy_loss = -torch.min(ratio * adv, clipped_ratio * adv).mean()
-                values = self.model.value(obs[idx])
-                value_loss = (values - returns[idx]).square()
-                if cfg.clip_range_vf is not None:
-                    delta = (values - old_values[idx]).clamp(-cfg.clip_range_vf, cfg.clip_range_vf)
-                    value_loss = torch.max(
-                        value_loss, (old_values[idx] + delta - returns[idx]).square()
-                    )
-                entropy = (log_std + 0.5 * math.log(2 * math.pi * math.e)).sum(-1).mean()
-                loss = policy_loss + cfg.vf_coef * value_loss.mean() - cfg.ent_coef * entropy
+                out = clipped_losses(cfg, self.model, Minibatch(*(t[idx] for t in data)))
+                if cfg.target_kl is not None and float(approx_kl(out)) > KL_STOP * cfg.target_kl:
+                    stopped = True  # this minibatch takes no step, and no later one runs
+                    break
                 self.optim.zero_grad(set_to_none=True)
-                loss.backward()
+                out.loss.backward()
                 nn.utils.clip_grad_norm_(self.model.parameters(), cfg.max_grad_norm)
                 self.optim.step()
-        with torch.no_grad():
-            clip_frac = ((ratio - 1).abs() > cfg.clip_range).float().mean()
+            if stopped:
+                break
         return {
-            "policy_loss": float(policy_loss.detach()),
-            "value_loss": float(value_loss.detach().mean()),
-            "entropy": float(entropy.detach()),
-            "clip_fraction": float(clip_frac),
+            "policy_loss": float(out.policy_loss.detach()),
+            "value_loss": float(out.value_loss.detach()),
+            "entropy": float(out.entropy.detach()),
+            "clip_fraction": float(clip_fraction(out, cfg.clip_range)),
         }
 
     # --- checkpoints and export ---------------------------------------------------------------
