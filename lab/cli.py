@@ -122,7 +122,7 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
                    "default recipe)")  # fmt: skip
     p.add_argument("--seeds", type=int, default=1, help="N runs, seeds seed..seed+N-1 (default 1)")
     p.add_argument("--batched", action="store_true", help="train the seeds together in one "
-                   "batched learner (DDPG, TD3, SAC; sets train.batched_seeds)")  # fmt: skip
+                   "batched learner (any algorithm; sets train.batched_seeds)")  # fmt: skip
     p.add_argument("--name", help="run/group name (default: the experiment's name or file stem)")
     p.add_argument("--resume", metavar="RUN", help="continue a run (folder, id or group)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",

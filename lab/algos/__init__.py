@@ -12,7 +12,8 @@ Generic: nothing here knows about navigation, files or the UI. See docs/INTERFAC
 Layout: ``networks`` (actors, critic ensemble), ``buffers``, ``noise``, ``normalize`` are the
 swappable components; ``ddpg``/``td3``/``sac``/``ppo`` hold one learning step each;
 ``offpolicy``/``base``/``loop`` are the shared plumbing; ``policy`` is the exported policy;
-``seed_group`` trains S seeds of one off-policy experiment as one batched learner.
+``seed_group`` (off-policy) and ``ppo_seeds`` (PPO) train S seeds of one experiment as one
+batched learner (``make_seed_group`` picks the group).
 """
 
 import torch
@@ -30,9 +31,10 @@ from lab.algos.networks import (
 from lab.algos.noise import GaussianNoise, OrnsteinUhlenbeckNoise
 from lab.algos.policy import Policy, load_policy_state
 from lab.algos.ppo import PPO
+from lab.algos.ppo_seeds import PPOSeedGroup
 from lab.algos.registry import ALGORITHMS, make_agent
 from lab.algos.sac import SAC
-from lab.algos.seed_group import BATCHED_ALGORITHMS, NonFiniteLoss, SeedGroup
+from lab.algos.seed_group import BATCHED_ALGORITHMS, NonFiniteLoss, SeedGroup, make_seed_group
 from lab.algos.td3 import TD3
 
 # Small MLPs run fastest single-threaded; parallelism comes from running several processes.
@@ -53,6 +55,7 @@ __all__ = [
     "LoopStep",
     "NonFiniteLoss",
     "OrnsteinUhlenbeckNoise",
+    "PPOSeedGroup",
     "Policy",
     "ReplayBuffer",
     "RolloutBuffer",
@@ -60,5 +63,6 @@ __all__ = [
     "SquashedGaussianActor",
     "load_policy_state",
     "make_agent",
+    "make_seed_group",
     "resolve_device",
 ]

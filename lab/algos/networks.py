@@ -7,7 +7,8 @@ with the same call signature and pass it to the agent's constructor.
 ``seeds=S`` builds S independent copies of a network evaluated as one (one ``baddbmm`` per
 layer, :class:`EnsembleLinear`): inputs and outputs then carry a leading seed dimension
 (``obs [S, B, d] -> actions [S, B, a]``, ``Q [S, n, B]``). That is how
-:class:`~lab.algos.seed_group.SeedGroup` trains S seeds of one experiment together.
+:class:`~lab.algos.seed_group.SeedGroup` and :class:`~lab.algos.ppo_seeds.PPOSeedGroup` train
+S seeds of one experiment together.
 """
 
 from __future__ import annotations
@@ -214,7 +215,11 @@ class GaussianActorCritic(nn.Module):
     """PPO's policy and value networks: π(a|s) = N(μ(s), exp(log σ)), V(s).
 
     Separate tanh MLPs with orthogonal initialisation and a state-independent log σ — the
-    setup of Schulman et al. 2017 (PPO, MuJoCo) and OpenAI Baselines' ``ppo2``.
+    setup of Schulman et al. 2017 (PPO, MuJoCo) and OpenAI Baselines' ``ppo2``. ``seeds=S``
+    (see the module; :class:`~lab.algos.ppo_seeds.PPOSeedGroup`): obs ``[S, B, d] -> mean
+    [S, B, a], V [S, B]``, log σ stored flat ``[S·a]``, seed-major (seed k's block is its
+    log σ, as :func:`~lab.algos.seeds.seed_views` maps blocks). Its initial weights are
+    placeholders (`EnsembleLinear`'s): the group copies its seeds' own networks in.
     """
 
     def __init__(
@@ -223,11 +228,13 @@ class GaussianActorCritic(nn.Module):
         act_dim: int,
         hidden: Sequence[int] = (64, 64),
         log_std_init: float = 0.0,
+        seeds: int | None = None,
     ) -> None:
         super().__init__()
-        self.pi = mlp(obs_dim, act_dim, hidden, activation=nn.Tanh)
-        self.v = mlp(obs_dim, 1, hidden, activation=nn.Tanh)
-        self.log_std = nn.Parameter(torch.full((act_dim,), float(log_std_init)))
+        self.pi = mlp(obs_dim, act_dim, hidden, activation=nn.Tanh, seeds=seeds)
+        self.v = mlp(obs_dim, 1, hidden, activation=nn.Tanh, seeds=seeds)
+        self.log_std = nn.Parameter(torch.full(((seeds or 1) * act_dim,), float(log_std_init)))
+        self.seeds = seeds
         for net, last_gain in ((self.pi, 0.01), (self.v, 1.0)):
             linears = [m for m in net if isinstance(m, nn.Linear)]
             for i, layer in enumerate(linears):
@@ -241,7 +248,8 @@ class GaussianActorCritic(nn.Module):
     def distribution(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Mean and log standard deviation of the Gaussian policy (broadcast to the batch)."""
         mean = self.pi(obs)
-        return mean, self.log_std.expand_as(mean)
+        log_std = self.log_std if self.seeds is None else self.log_std.view(self.seeds, 1, -1)
+        return mean, log_std.expand_as(mean)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.pi(obs).clamp(-1.0, 1.0)

@@ -26,9 +26,12 @@ numbers.
 
 Updates start at the first step at which every running seed's buffer holds a batch and the
 warm-up is over: the step each seed starts at alone whenever ``learning_starts`` exceeds
-``batch_size`` plus the episode resets of the warm-up (every recipe). PPO does not fit the
-pattern: its update is epochs of shuffled minibatches over a rollout, with per-seed early
-stopping on the KL divergence, so seeds would leave the lockstep mid-update.
+``batch_size`` plus the episode resets of the warm-up (every recipe). PPO batches too, in a
+group of its own (`~lab.algos.ppo_seeds.PPOSeedGroup`): its update — epochs of shuffled
+minibatches over rollouts whose row counts differ by seed, with per-seed early stopping on
+the KL divergence — does not keep this one-step-per-seed lockstep, so it pads and masks the
+seeds' minibatches and keeps an Adam step count per seed (see that module).
+:func:`make_seed_group` builds the group of any algorithm in ``BATCHED_ALGORITHMS``.
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -51,12 +54,17 @@ from lab.algos.offpolicy import OffPolicyAgent
 from lab.algos.registry import ALGORITHMS
 from lab.algos.seeds import SeedNoise, SeedRNG, View, seed_views
 
+if TYPE_CHECKING:
+    from lab.algos.ppo_seeds import PPOSeedGroup
+
 log = logging.getLogger(__name__)
 
 #: The algorithms a SeedGroup trains: the replay-buffer ones.
-BATCHED_ALGORITHMS = tuple(
+OFF_POLICY_ALGORITHMS = tuple(
     sorted(n for n, c in ALGORITHMS.items() if issubclass(c, OffPolicyAgent))
 )
+#: The algorithms ``make_seed_group`` trains batched: SeedGroup's and PPO (PPOSeedGroup).
+BATCHED_ALGORITHMS = tuple(sorted((*OFF_POLICY_ALGORITHMS, "ppo")))
 
 
 class NonFiniteLoss(ArithmeticError):
@@ -67,7 +75,83 @@ class NonFiniteLoss(ArithmeticError):
         self.step, self.key, self.value = step, key, value
 
 
-class SeedGroup:
+class SeedCallbacks:
+    """How a group of S seeds lets one seed stop alone — its callback returned False or
+    raised, or its update's metrics are not finite (``failures[k]`` says why) — shared by
+    SeedGroup and `~lab.algos.ppo_seeds.PPOSeedGroup`. A group provides ``members`` (the
+    stand-alone agents), ``member(k)`` (seed k brought up to date) and ``_retire(k)`` (its
+    slot stops touching seed k's own random state)."""
+
+    members: Sequence[Any]
+
+    def __init__(self, seeds: Sequence[int]) -> None:
+        if not seeds:
+            raise ValueError("seeds: give at least one seed")
+        if len(set(seeds)) != len(seeds):
+            raise ValueError(f"seeds: must be distinct, got {list(seeds)}")
+        self.seeds = list(seeds)
+        self.running = [True] * len(seeds)
+        self.failures: dict[int, BaseException] = {}
+        self._dirty = [False] * len(seeds)
+
+    def __len__(self) -> int:
+        return len(self.seeds)
+
+    def member(self, k: int) -> Any:
+        raise NotImplementedError
+
+    def _retire(self, k: int) -> None:
+        raise NotImplementedError
+
+    def _check_learn(
+        self, envs: Sequence[Any], callbacks: Sequence[Callback | None] | None
+    ) -> list[Callback | None]:
+        """``learn``'s per-seed arguments checked: one vector env and one callback a seed."""
+        if len(envs) != len(self):
+            raise ValueError(f"envs: one vector env per seed ({len(self)}), got {len(envs)}")
+        out = list(callbacks) if callbacks is not None else [None] * len(self)
+        if len(out) != len(self):
+            raise ValueError(f"callbacks: one per seed ({len(self)}), got {len(out)}")
+        return out
+
+    def _finite(self, metrics: dict[int, dict[str, float]]) -> dict[int, dict[str, float]]:
+        """``metrics`` (per seed) as given; a seed with one that is not finite stops."""
+        for k, values in metrics.items():
+            bad = [(key, v) for key, v in values.items() if not math.isfinite(v)]
+            if bad:
+                self._stop(k, NonFiniteLoss(self.members[k].num_steps, *bad[0]))
+                log.warning("seed %d: %s; it stops, the others go on", self.seeds[k],
+                            self.failures[k])  # fmt: skip
+        return metrics
+
+    def _call(
+        self, k: int, callback: Callback | None, step: Any, metrics: dict[str, float]
+    ) -> None:
+        """Hand seed k's step to its callback; it stops when that returns False or raises."""
+        m = self.members[k]
+        keep_going: bool | None = True
+        if callback is not None:
+            try:
+                keep_going = callback(LoopStep.of(m.num_steps, step, metrics, checkpointable=True))
+            except Exception as err:  # one seed's failure (its files, its eval) is its own
+                self._stop(k, err)
+                log.warning("seed %d: %s: %s; it stops, the others go on", self.seeds[k],
+                            type(err).__name__, err)  # fmt: skip
+                return
+        if keep_going is False:
+            self._stop(k)
+
+    def _stop(self, k: int, failure: BaseException | None = None) -> None:
+        """Seed k stops: its member is brought up to date and left alone from now on,
+        ``failure`` recorded when given."""
+        self.member(k)
+        self.running[k] = False
+        if failure is not None:
+            self.failures[k] = failure
+        self._retire(k)
+
+
+class SeedGroup(SeedCallbacks):
     """S seeds of algorithm ``name`` (DDPG, TD3 or SAC) trained together; see the module.
 
     ``seeds`` are the members' seeds (each as ``make_agent(..., seed=s)`` alone); the other
@@ -85,15 +169,11 @@ class SeedGroup:
         device: str | torch.device = "cpu",
         **hparams: Any,
     ) -> None:
-        if name not in BATCHED_ALGORITHMS:
-            raise ValueError(
-                f"algorithm: batched seeds train {', '.join(BATCHED_ALGORITHMS)}, got {name!r}"
-            )
+        if name not in OFF_POLICY_ALGORITHMS:
+            raise ValueError(f"algorithm: SeedGroup trains {', '.join(OFF_POLICY_ALGORITHMS)} "
+                             f"(PPO: PPOSeedGroup), got {name!r}")  # fmt: skip
         cls = ALGORITHMS[name]
-        if not seeds:
-            raise ValueError("seeds: give at least one seed")
-        if len(set(seeds)) != len(seeds):
-            raise ValueError(f"seeds: must be distinct, got {list(seeds)}")
+        super().__init__(seeds)
         self.members: list[OffPolicyAgent] = [
             cls(observation_space, action_space, num_envs=num_envs, seed=s, **hparams)
             for s in seeds
@@ -106,14 +186,7 @@ class SeedGroup:
         self.core.generator = SeedRNG([m.generator for m in self.members])  # type: ignore[assignment]
         if hasattr(m0, "noise"):
             self.core.noise = SeedNoise([m.noise for m in self.members])  # type: ignore[attr-defined]
-        self.seeds = list(seeds)
-        self.running = [True] * len(seeds)
-        self.failures: dict[int, BaseException] = {}
-        self._dirty = [False] * len(seeds)
         self.stack()
-
-    def __len__(self) -> int:
-        return len(self.members)
 
     # --- the members' state <-> the core ------------------------------------------------------
 
@@ -178,11 +251,7 @@ class SeedGroup:
         """Train every running seed until its ``num_steps >= total_steps``; ``envs[k]`` and
         ``callbacks[k]`` are seed k's (as its ``learn`` alone would take them, and ``reset``
         likewise). A seed stops alone (see the module); the call returns when all have."""
-        if len(envs) != len(self):
-            raise ValueError(f"envs: one vector env per seed ({len(self)}), got {len(envs)}")
-        callbacks = list(callbacks) if callbacks is not None else [None] * len(self)
-        if len(callbacks) != len(self):
-            raise ValueError(f"callbacks: one per seed ({len(self)}), got {len(callbacks)}")
+        callbacks = self._check_learn(envs, callbacks)
         loops = [m._env_loop(e, reset) if run else None
                  for m, e, run in zip(self.members, envs, self.running, strict=True)]  # fmt: skip
         core, cfg = self.core, self.core.cfg
@@ -244,16 +313,7 @@ class SeedGroup:
             core.num_updates += 1
         self._dirty = list(self.running)  # a stopped seed's member stays as it stopped
         values = {key: v.detach().cpu() for key, v in out.items()}
-        metrics: dict[int, dict[str, float]] = {}
-        for k in live:
-            metrics[k] = {key: float(v[k]) for key, v in values.items()}
-            bad = [(key, v) for key, v in metrics[k].items() if not math.isfinite(v)]
-            if bad:
-                step = self.members[k].num_steps
-                self._stop(k, NonFiniteLoss(step, *bad[0]))
-                log.warning("seed %d: %s; it stops, the others go on", self.seeds[k],
-                            self.failures[k])  # fmt: skip
-        return metrics
+        return self._finite({k: {key: float(v[k]) for key, v in values.items()} for k in live})
 
     def _batch(self, k: int) -> Batch:
         """Seed k's minibatch from its buffer and generator; zeros for a stopped seed."""
@@ -265,33 +325,33 @@ class SeedGroup:
         return Batch(zeros(b, m.obs_dim), zeros(b, m.act_dim), zeros(b), zeros(b, m.obs_dim),
                      zeros(b), zeros(b))  # fmt: skip
 
-    def _call(
-        self, k: int, callback: Callback | None, step: Any, metrics: dict[str, float]
-    ) -> None:
-        """Hand seed k's step to its callback; it stops when that returns False or raises."""
-        m = self.members[k]
-        keep_going: bool | None = True
-        if callback is not None:
-            try:
-                keep_going = callback(LoopStep.of(m.num_steps, step, metrics, checkpointable=True))
-            except Exception as err:  # one seed's failure (its files, its eval) is its own
-                self._stop(k, err)
-                log.warning("seed %d: %s: %s; it stops, the others go on", self.seeds[k],
-                            type(err).__name__, err)  # fmt: skip
-                return
-        if keep_going is False:
-            self._stop(k)
-
-    def _stop(self, k: int, failure: BaseException | None = None) -> None:
-        """Seed k stops: its member is brought up to date and left alone from now on (its slot
-        in the core draws throwaway random numbers), ``failure`` recorded when given."""
-        self.member(k)
-        self.running[k] = False
-        if failure is not None:
-            self.failures[k] = failure
+    def _retire(self, k: int) -> None:
+        """Seed k stopped: its slot in the core draws throwaway random numbers (and uses a copy
+        of its noise), so its own generator and noise state stay where it stopped."""
         self.core.generator.retire(k)
         if isinstance(getattr(self.core, "noise", None), SeedNoise):
             self.core.noise.retire(k)
+
+
+def make_seed_group(
+    name: str,
+    observation_space: spaces.Box,
+    action_space: spaces.Box,
+    *,
+    seeds: Sequence[int],
+    num_envs: int = 1,
+    device: str | torch.device = "cpu",
+    **hparams: Any,
+) -> SeedGroup | PPOSeedGroup:
+    """The group that trains S seeds of algorithm ``name`` batched (one of
+    ``BATCHED_ALGORITHMS``): a SeedGroup, or for PPO a PPOSeedGroup."""
+    if name == "ppo":
+        from lab.algos.ppo_seeds import PPOSeedGroup  # it builds on this module
+
+        return PPOSeedGroup(observation_space, action_space, seeds=seeds, num_envs=num_envs,
+                            device=device, **hparams)  # fmt: skip
+    return SeedGroup(name, observation_space, action_space, seeds=seeds, num_envs=num_envs,
+                     device=device, **hparams)  # fmt: skip
 
 
 def _stack_adam(

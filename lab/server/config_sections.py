@@ -169,7 +169,7 @@ class TrainConfig(Section):
     (navigation only; None trains the whole budget). ``init_from`` starts from a policy's
     weights — a checkpoint file, a run id or a shipped policy name (lab.server.warm_start).
     ``batched_seeds`` trains the seeds of one `lab train --seeds S` (or of a resumed group) in
-    one batched learner (DDPG, TD3, SAC: lab.server.seed_training) instead of one by one.
+    one batched learner (every algorithm: lab.server.seed_training) instead of one by one.
     """
 
     """The training schedule: budget, parallel envs, seed, checkpoint/eval/log intervals, and

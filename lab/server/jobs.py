@@ -210,9 +210,10 @@ class JobManager:
     def start_batched_group(
         self, config: ExperimentConfig, seeds: int, name: str | None = None
     ) -> list[Job]:
-        """N runs of `config` (DDPG, TD3, SAC) with seeds seed..seed+N-1 trained together in
-        one worker as one batched learner (lab.server.seed_training); a job per run, sharing
-        that process: stopping a job stops its seed, pausing one pauses the group."""
+        """N runs of `config` (an algorithm of BATCHED_ALGORITHMS: every shipped one) with
+        seeds seed..seed+N-1 trained together in one worker as one batched learner
+        (lab.server.seed_training); a job per run, sharing that process: stopping a job stops
+        its seed, pausing one pauses the group."""
         if config.algo.name not in BATCHED_ALGORITHMS:
             raise ParameterError(
                 "algo", f"batched seeds train {', '.join(BATCHED_ALGORITHMS)}, "

@@ -1,7 +1,8 @@
 """Training the seeds of one experiment together: one `~lab.algos.SeedGroup`, S run folders.
 
 `train_batched` takes the runs of one group — the same config but for ``train.seed`` — and
-trains them in this process as one batched learner (DDPG, TD3, SAC). Everything a run has
+trains them in this process as one batched learner (`~lab.algos.make_seed_group`: a
+SeedGroup for DDPG, TD3, SAC, a PPOSeedGroup for PPO). Everything a run has
 alone it has here: each seed keeps its own folder, metric files, evaluations, checkpoints,
 status and schedule, written by the same per-run trainer (lab.server.training), and its
 checkpoints are an unbatched agent's, so `lab eval`, `lab train --resume` of that one run, the
@@ -22,8 +23,7 @@ import logging
 from collections.abc import Sequence
 from contextlib import ExitStack
 
-from lab.algos import NonFiniteLoss, SeedGroup
-from lab.algos.offpolicy import OffPolicyAgent
+from lab.algos import Agent, NonFiniteLoss, PPOSeedGroup, SeedGroup, make_seed_group
 from lab.server.errors import ParameterError
 from lab.server.progress import TrainHooks, TrainingDiverged, TrainResult
 from lab.server.run_lock import hold_run_lock
@@ -39,11 +39,11 @@ class _SeedTrainer(_Trainer):
 
     def __init__(self, run: Run, hooks: TrainHooks) -> None:
         super().__init__(run, hooks)
-        self.group: SeedGroup | None = None
+        self.group: SeedGroup | PPOSeedGroup | None = None
         self.index = 0
 
     @property
-    def agent(self) -> OffPolicyAgent:
+    def agent(self) -> Agent:
         """Seed ``index``'s stand-alone agent, brought up to date from the batched core."""
         assert self.group is not None
         return self.group.member(self.index)
@@ -97,7 +97,7 @@ def train_batched(
         ckpts = [t.prepare(resume) for t in trainers]
         try:
             envs = trainers[0].envs
-            group = SeedGroup(
+            group = make_seed_group(
                 cfg.algo.name,
                 envs.single_observation_space,
                 envs.single_action_space,
@@ -121,7 +121,9 @@ def train_batched(
                 t.envs.close()
 
 
-def _train(group: SeedGroup, trainers: list[_SeedTrainer]) -> list[TrainResult | None]:
+def _train(
+    group: SeedGroup | PPOSeedGroup, trainers: list[_SeedTrainer]
+) -> list[TrainResult | None]:
     total = trainers[0].tc.total_steps
     for t in trainers:
         t.begin()

@@ -13,10 +13,11 @@ live worker — stopped, interrupted (its process was killed), failed, or traine
 session and chosen in the runs list — it continues the run from its latest checkpoint in a new
 worker (``JobManager.resume_run``).
 
-"Seeds" (1 to ``MAX_SEEDS``) above 1 starts a group of seeds (Seed, Seed+1, ...): DDPG, TD3 and
-SAC as one batched learner in one worker (``JobManager.start_batched_group``), PPO in parallel
-workers (``start_group``); ``on_group(run_ids)`` then lets the app overlay every seed and the
-group's mean and band on the plots.
+"Seeds" (1 to ``MAX_SEEDS``) above 1 starts a group of seeds (Seed, Seed+1, ...) as one
+batched learner in one worker (``JobManager.start_batched_group``; an algorithm without a
+batched group, which no shipped one is, in parallel workers: ``start_group``);
+``on_group(run_ids)`` then lets the app overlay every seed and the group's mean and band on
+the plots.
 
 The runs dropdown lists every run under the runs folder plus ``SHIPPED``, the policy the lab
 opens with; choosing one calls ``on_select(run_id | None)`` (the curves and the checkpoint
@@ -106,9 +107,8 @@ class TrainingPanel:
             self.seed = gui.add_number("Seed", 0, step=1)
             self.seeds = gui.add_number(
                 "Seeds", 1, min=1, max=MAX_SEEDS, step=1,
-                hint="Train this many seeds (Seed, Seed+1, ...) together: DDPG, TD3 and SAC in "
-                "one batched learner, PPO in parallel workers. The plots show each seed and "
-                "their mean with a 95 % band.",
+                hint="Train this many seeds (Seed, Seed+1, ...) together in one batched "
+                "learner. The plots show each seed and their mean with a 95 % band.",
             )  # fmt: skip
             self.stop_at = gui.add_number(
                 "Stop at success", 0.95, min=0.0, max=1.0, step=0.05,

@@ -195,7 +195,9 @@ def test_a_member_checkpoint_resumes_alone_and_in_a_group(name, make_vec):
 
 
 def test_bad_arguments_are_refused():
-    with pytest.raises(ValueError, match=r"algorithm: batched seeds train ddpg, sac, td3, got"):
+    with pytest.raises(
+        ValueError, match=r"algorithm: SeedGroup trains ddpg, sac, td3 \(PPO: PPOSeedGroup\)"
+    ):
         SeedGroup("ppo", OBS, ACT, seeds=[0, 1])
     with pytest.raises(ValueError, match="seeds: must be distinct"):
         SeedGroup("sac", OBS, ACT, seeds=[0, 0])

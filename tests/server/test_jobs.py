@@ -125,9 +125,12 @@ def test_seed_groups_existing_runs_and_resuming_a_stopped_run(tmp_path, tiny_con
         assert not group[0].run.episodes().equals(group[1].run.episodes())
 
 
-def test_a_batched_group_is_one_worker_whose_seeds_stop_alone(tmp_path, tiny_config, tiny_dict):
+def test_a_batched_group_is_one_worker_whose_seeds_stop_alone(
+    tmp_path, tiny_config, tiny_dict, monkeypatch
+):
     """start_batched_group: a job per seed, one process; stopping one seed checkpoints and
-    stops it while the others finish; PPO is refused naming the algorithm."""
+    stops it while the others finish; an algorithm without a batched group (as one registered
+    in ALGORITHMS could be: every shipped one has one) is refused naming the algorithm."""
     cfg = tiny_config.with_overrides({"train.total_steps": 2000, "train.eval_every": 1000})
     with JobManager(tmp_path) as jm:
         jobs = jm.start_batched_group(cfg, seeds=3, name="b")
@@ -144,5 +147,6 @@ def test_a_batched_group_is_one_worker_whose_seeds_stop_alone(tmp_path, tiny_con
         from lab.server import ExperimentConfig
 
         ppo = ExperimentConfig.from_dict({**tiny_dict, "algo": {"name": "ppo", "n_steps": 64}})
+        monkeypatch.setattr("lab.server.jobs.BATCHED_ALGORITHMS", ("ddpg", "sac", "td3"))
         with pytest.raises(ValueError, match="algo: batched seeds train ddpg, sac, td3, not 'ppo'"):
             jm.start_batched_group(ppo, seeds=2)

@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 import torch
 
+from lab.algos.ppo_seeds import PPOSeedGroup
 from lab.algos.seed_group import SeedGroup
 from lab.cli import main
 from lab.server import (
@@ -24,10 +25,16 @@ from lab.server import (
 from tests.server.conftest import TINY
 
 TOTAL = 400
+# PPO: a rollout of 25 steps x 4 envs, an update every 100 steps, early stops on the KL
+PPO = {"name": "ppo", "hidden": [16, 16], "n_steps": 25, "batch_size": 32, "n_epochs": 3,
+       "target_kl": 0.005}  # fmt: skip
+ALGOS = ["sac", "ppo"]
 
 
-def config(**train) -> ExperimentConfig:
+def config(algo: str = "sac", **train) -> ExperimentConfig:
     data = json.loads(json.dumps(TINY))
+    if algo == "ppo":  # episodes of at most 20 steps: enough of them, time-limit bootstraps
+        data["algo"], data["env"]["max_episode_steps"] = dict(PPO), 20
     data["train"].update({"total_steps": TOTAL, "checkpoint_every": 200, "eval_every": 200,
                           **train})  # fmt: skip
     return ExperimentConfig.from_dict(data)
@@ -46,14 +53,17 @@ def assert_same_episodes(a: Run, b: Run, exact: bool = False) -> None:
 
 
 def final_actor(run: Run) -> dict[str, torch.Tensor]:
+    """The policy's weights in the run's last checkpoint (PPO's: its actor-critic model)."""
     step = run.checkpoints()[-1][0]
-    return load_checkpoint(run.checkpoint_dir / f"step_{step}.pt")["agent"]["components"]["actor"]
+    parts = load_checkpoint(run.checkpoint_dir / f"step_{step}.pt")["agent"]["components"]
+    return parts["model"] if run.config.algo.name == "ppo" else parts["actor"]
 
 
-def test_batched_seeds_write_the_runs_they_would_alone(tmp_path):
+@pytest.mark.parametrize("algo", ALGOS)
+def test_batched_seeds_write_the_runs_they_would_alone(tmp_path, algo):
     """Each seed of a batched group: the same episodes, evaluations, checkpoint steps and
     (to rounding) final weights as the same seed trained alone."""
-    cfg = config()
+    cfg = config(algo)
     batched = create_runs(cfg, seeds=2, name="b", runs_dir=tmp_path)
     results = train_batched(batched)
     assert [r.status for r in results] == ["finished", "finished"]
@@ -71,10 +81,11 @@ def test_batched_seeds_write_the_runs_they_would_alone(tmp_path):
     assert not episodes(batched[0]).equals(episodes(batched[1]))
 
 
-def test_one_seed_of_a_batched_group_resumes_alone(tmp_path):
+@pytest.mark.parametrize("algo", ALGOS)
+def test_one_seed_of_a_batched_group_resumes_alone(tmp_path, algo):
     """Stopped at step 200, a group resumed batched and one of its seeds resumed alone (plain
     `train_run`) continue the same way."""
-    runs = create_runs(config(), seeds=3, name="g", runs_dir=tmp_path)
+    runs = create_runs(config(algo), seeds=3, name="g", runs_dir=tmp_path)
     hooks = TrainHooks(on_eval=lambda step, row: step < 200)
     train_batched(runs, hooks=hooks)
     assert {r.status()["status"] for r in runs} == {"stopped"}
@@ -87,21 +98,33 @@ def test_one_seed_of_a_batched_group_resumes_alone(tmp_path):
         torch.testing.assert_close(final_actor(runs[1])[key], value, atol=1e-4, rtol=0)
 
 
-def test_a_diverging_seed_fails_alone(tmp_path, monkeypatch):
+@pytest.mark.parametrize("algo", ALGOS)
+def test_a_diverging_seed_fails_alone(tmp_path, monkeypatch, algo):
     """A NaN loss in seed 1 marks its run diverged with the metric and step; seeds 0 and 2
     finish with exactly the episodes they have in a healthy group."""
-    healthy = create_runs(config(), seeds=3, name="h", runs_dir=tmp_path)
+    healthy = create_runs(config(algo), seeds=3, name="h", runs_dir=tmp_path)
     train_batched(healthy)
-    batch = SeedGroup._batch
+    if algo == "ppo":  # seed 1's returns in the update at step 300
+        rows = PPOSeedGroup._rollout_rows
 
-    def poisoned(self, k):
-        b = batch(self, k)
-        if k == 1 and self.members[1].num_steps >= 300:
-            b.rewards[:] = float("nan")
-        return b
+        def poisoned_rows(self, live, last_value):
+            data, n = rows(self, live, last_value)
+            if self.members[1].num_steps >= 300:
+                data[-1][1] = float("nan")
+            return data, n
 
-    monkeypatch.setattr(SeedGroup, "_batch", poisoned)
-    runs = create_runs(config(), seeds=3, name="p", runs_dir=tmp_path)
+        monkeypatch.setattr(PPOSeedGroup, "_rollout_rows", poisoned_rows)
+    else:  # seed 1's rewards in its minibatches from step 300
+        batch = SeedGroup._batch
+
+        def poisoned(self, k):
+            b = batch(self, k)
+            if k == 1 and self.members[1].num_steps >= 300:
+                b.rewards[:] = float("nan")
+            return b
+
+        monkeypatch.setattr(SeedGroup, "_batch", poisoned)
+    runs = create_runs(config(algo), seeds=3, name="p", runs_dir=tmp_path)
     results = train_batched(runs)
     assert results[1] is None and results[0].status == results[2].status == "finished"
     status = runs[1].status()
@@ -131,10 +154,13 @@ def test_cli_batched_seeds_and_resume(tmp_path, monkeypatch, capsys):
     assert calls == [(2, True)]
 
 
-def test_batched_seeds_refuse_what_does_not_batch(tmp_path, capsys):
+def test_batched_seeds_refuse_what_does_not_batch(tmp_path, capsys, monkeypatch):
     data = json.loads(json.dumps(TINY))
-    data["algo"] = {"name": "ppo"}
+    data["algo"] = dict(PPO)
     data["train"]["batched_seeds"] = True
+    assert ExperimentConfig.from_dict(data).train.batched_seeds  # every shipped algorithm batches
+    # an algorithm without a batched group (as one registered in ALGORITHMS could be)
+    monkeypatch.setattr("lab.server.config.BATCHED_ALGORITHMS", ("ddpg", "sac", "td3"))
     with pytest.raises(ConfigError, match=r"train\.batched_seeds: batches ddpg, sac, td3 only"):
         ExperimentConfig.from_dict(data)
     cfg = config()
