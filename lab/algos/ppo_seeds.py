@@ -105,7 +105,11 @@ class SeedAdam:
             s = state.get(index[id(small)], {})
             self.steps[i][k].fill_(float(s["step"]) if s else 0.0)
             for mine, key in ((self.exp_avg[i], "exp_avg"), (self.exp_avg_sq[i], "exp_avg_sq")):
-                view(mine).copy_(s[key] if s else 0.0)
+                part = view(mine)  # seed k's block of the moment
+                if s:
+                    part.copy_(s[key])
+                else:
+                    part.zero_()
 
     def save_seed(self, k: int, views: list[tuple[nn.Parameter, nn.Parameter, View]],
                   single: torch.optim.Optimizer) -> None:  # fmt: skip

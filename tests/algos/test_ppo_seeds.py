@@ -193,6 +193,27 @@ def test_a_member_checkpoint_resumes_alone_and_in_a_group(make_vec):
     assert_same_state(resumed.member(1), alone, atol=1e-4)
 
 
+def test_stack_and_member_carry_each_seeds_own_state(make_vec):
+    """stack() then member(k) gives back every seed's state as loaded, including a seed whose
+    optimiser has not stepped yet (no Adam state, as a fresh agent) beside seeds that have."""
+    envs = [make_vec(lambda: IdentityEnv(dim=2)) for _ in SEEDS]
+    trained = new_group(envs)
+    trained.learn(envs, 100)
+    states = [trained.member(k).state_dict() for k in range(len(SEEDS))]
+    group = new_group(envs)
+    fresh = group.members[1].state_dict()
+    for k in (0, 2):
+        group.members[k].load_state_dict(states[k])
+    group.stack()
+    group._dirty = [True] * len(SEEDS)  # copy everything back out of the group
+    assert group.member(1).optim.state_dict()["state"] == {}
+    for k, want in zip(range(len(SEEDS)), [states[0], fresh, states[2]], strict=True):
+        got = flat_state(group.member(k))
+        assert got.keys() == flat_state_of(want).keys()
+        for key, value in flat_state_of(want).items():
+            assert torch.equal(got[key], value), (k, key)
+
+
 def test_a_stopped_seed_stays_as_it_stopped(make_vec):
     envs = [make_vec(lambda: IdentityEnv(dim=2)) for _ in SEEDS]
     group = new_group(envs)
