@@ -73,24 +73,32 @@ class SeedAdam:
         self.exp_avg = [torch.zeros_like(p) for p in self.params]
         self.exp_avg_sq = [torch.zeros_like(p) for p in self.params]
         self.steps = [[torch.zeros((), device=p.device) for _ in range(seeds)] for p in params]
+        # Seed k's slices of the parameters and moments, made once (views: the kernel updates
+        # them in place); only the gradients' are made per step (backward makes new ones).
+        self._slices = [
+            tuple([self._slice(t, k) for t in ts] for ts in (self.params, self.exp_avg,
+                                                              self.exp_avg_sq))
+            for k in range(seeds)
+        ]  # fmt: skip
 
     def _slice(self, t: torch.Tensor, k: int) -> torch.Tensor:
-        return t.view(self.seeds, -1)[k]
+        return t.detach().view(self.seeds, -1)[k]
 
     @torch.no_grad()
     def step(self, seeds: Sequence[int], group: dict[str, Any]) -> None:
         """One Adam step for ``seeds`` with the hyper-parameters of a stand-alone optimiser's
         param ``group`` (lr, betas, eps, weight decay)."""
-        cut = self._slice
-        pick = [(i, k) for k in seeds for i in range(len(self.params))]
+        params, grads, exp_avgs, exp_avg_sqs, steps = [], [], [], [], []
+        for k in seeds:
+            p, m, v = self._slices[k]
+            params += p
+            exp_avgs += m
+            exp_avg_sqs += v
+            grads += [self._slice(q.grad, k) for q in self.params]  # type: ignore[arg-type]
+            steps += [per_seed[k] for per_seed in self.steps]
         beta1, beta2 = group["betas"]
         adam(
-            [cut(self.params[i], k) for i, k in pick],
-            [cut(self.params[i].grad, k) for i, k in pick],  # type: ignore[arg-type]
-            [cut(self.exp_avg[i], k) for i, k in pick],
-            [cut(self.exp_avg_sq[i], k) for i, k in pick],
-            [],
-            [self.steps[i][k] for i, k in pick],
+            params, grads, exp_avgs, exp_avg_sqs, [], steps,
             fused=True, amsgrad=False, beta1=beta1, beta2=beta2, lr=group["lr"],
             weight_decay=group["weight_decay"], eps=group["eps"], maximize=group["maximize"],
         )  # fmt: skip
