@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import logging
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -75,7 +76,7 @@ class NonFiniteLoss(ArithmeticError):
         self.step, self.key, self.value = step, key, value
 
 
-class SeedCallbacks:
+class SeedCallbacks(ABC):
     """How a group of S seeds lets one seed stop alone — its callback returned False or
     raised, or its update's metrics are not finite (``failures[k]`` says why) — shared by
     SeedGroup and `~lab.algos.ppo_seeds.PPOSeedGroup`. A group provides ``members`` (the
@@ -97,11 +98,13 @@ class SeedCallbacks:
     def __len__(self) -> int:
         return len(self.seeds)
 
+    @abstractmethod
     def member(self, k: int) -> Any:
-        raise NotImplementedError
+        """Seed k's stand-alone agent, brought up to date from the group."""
 
+    @abstractmethod
     def _retire(self, k: int) -> None:
-        raise NotImplementedError
+        """Seed k stopped: from now on its slot must not touch seed k's own random state."""
 
     def _check_learn(
         self, envs: Sequence[Any], callbacks: Sequence[Callback | None] | None
