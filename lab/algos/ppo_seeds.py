@@ -213,8 +213,9 @@ class PPOSeedGroup(SeedCallbacks):
         ``callbacks[k]`` are seed k's (as ``PPO.learn`` alone takes them, and ``reset``
         likewise). A seed stops alone (see the module); the call returns when all have."""
         callbacks = self._check_learn(envs, callbacks)
-        loops = [m._env_loop(e, reset) if run else None
-                 for m, e, run in zip(self.members, envs, self.running, strict=True)]  # fmt: skip
+        loops = {k: m._env_loop(e, reset)
+                 for k, (m, e) in enumerate(zip(self.members, envs, strict=True))
+                 if self.running[k]}  # fmt: skip
         at = {(m.num_steps, m.rollout.t) for m, run in zip(self.members, self.running,
                                                             strict=True) if run}  # fmt: skip
         if len(at) > 1:
@@ -227,7 +228,7 @@ class PPOSeedGroup(SeedCallbacks):
                 break
             obs, valid = self._zeros(), {}
             for k in live:
-                obs[k], valid[k] = self.members[k]._observe(loops[k])  # type: ignore[arg-type]
+                obs[k], valid[k] = self.members[k]._observe(loops[k])
             with torch.no_grad():
                 mean, log_std = self.model.distribution(obs.to(self.device))
                 actions, log_probs = sample_actions(mean.cpu(), log_std.cpu(), self.generator)
@@ -235,9 +236,7 @@ class PPOSeedGroup(SeedCallbacks):
             steps, rewards, cuts = {}, {}, {}
             for k in live:
                 steps[k], rewards[k], cuts[k] = self.members[k]._env_step(
-                    loops[k],
-                    actions[k],
-                    valid[k],  # type: ignore[arg-type]
+                    loops[k], actions[k], valid[k]
                 )
             if any(cuts[k].any() for k in live):  # one batched V(s_final) for every seed
                 final = self._zeros()
@@ -264,7 +263,7 @@ class PPOSeedGroup(SeedCallbacks):
         return self.model.value(obs.to(self.device)).cpu()
 
     def _rollout_end(
-        self, live: list[int], loops: list[EnvLoop | None], total_steps: int
+        self, live: list[int], loops: dict[int, EnvLoop], total_steps: int
     ) -> dict[int, dict[str, float]]:
         """The update at the end of the seeds' rollouts, as ``PPO.learn`` makes it alone: the
         annealed step size, V of the observation after the rollout, the epochs."""
@@ -273,7 +272,7 @@ class PPOSeedGroup(SeedCallbacks):
                 self.members[k]._anneal(total_steps)
         last = self._zeros()
         for k in live:
-            last[k] = self.members[k]._norm_obs(torch.from_numpy(loops[k].obs))  # type: ignore[union-attr]
+            last[k] = self.members[k]._norm_obs(torch.from_numpy(loops[k].obs))
         with torch.no_grad():
             last_value = self._value(last)
         metrics = self._update(live, last_value)
@@ -283,8 +282,9 @@ class PPOSeedGroup(SeedCallbacks):
 
     def _update(self, live: list[int], last_value: torch.Tensor) -> dict[int, dict[str, float]]:
         """``PPO._update`` of every seed in ``live`` at once, from the members' rollouts and
-        ``last_value [S, N]``; per seed its metrics. A seed whose metrics are not finite fails
-        (and stops) here."""
+        ``last_value [S, N]``; per seed its metrics, as alone those of the last minibatch it
+        computed (with target_kl: the one that stopped it). A seed whose metrics are not
+        finite fails (and stops) here."""
         cfg, s = self.cfg, len(self)
         data, rows = self._rollout_rows(live, last_value)
         gens = {k: self.members[k].generator for k in live}
