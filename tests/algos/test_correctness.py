@@ -164,3 +164,14 @@ def test_ppo_anneal_lr_decays_linearly_from_each_rollouts_start(make_vec):
     agent.learn(envs, 40)  # 4 rollouts of 5 steps x 2 envs, one minibatch x 3 epochs each
     expected = [1e-3 * (1 - start / 40) for start in (0, 10, 20, 30) for _ in range(3)]
     np.testing.assert_allclose(used, expected)
+
+
+@pytest.mark.parametrize(("target_kl", "steps"), [(None, 3 * 3), (1e-6, 1)])
+def test_ppo_target_kl_ends_the_update_at_the_first_minibatch_past_it(make_vec, target_kl, steps):
+    """target_kl: the first minibatch (ρ = 1, KL estimate 0) steps; the second, past
+    1.5 × 1e-6, takes no step and ends the update, epochs and all. None: every minibatch of
+    every epoch steps (40 rows less the 10 reset rows: 3 minibatches, 3 epochs)."""
+    envs = make_vec(lambda: CounterEnv(length=3), n=2)
+    agent = build("ppo", envs, n_steps=20, batch_size=8, n_epochs=3, target_kl=target_kl)
+    agent.learn(envs, 40)
+    assert int(agent.optim.state_dict()["state"][0]["step"]) == steps

@@ -20,7 +20,7 @@ from tests.algos.test_seed_group import assert_same_state, flat_state, flat_stat
 SEEDS = [3, 4, 5]
 OBS = spaces.Box(-1.0, 1.0, (3,), np.float32)
 ACT = spaces.Box(-2.0, 2.0, (2,), np.float32)
-# 2 envs x 16 steps: 32 rows less the reset rows, minibatches of 8 (2 to 4 of them a seed)
+# 2 envs x 16 steps: 32 rows less the reset rows, minibatches of 8 (as many a seed as fit)
 UPDATE = {"hidden": (16, 16), "n_steps": 16, "batch_size": 8, "n_epochs": 4,
           "learning_rate": 1e-2, "target_kl": 0.02}  # fmt: skip
 
@@ -53,12 +53,14 @@ def fill_rollout(agents, gen: torch.Generator, k: int) -> int:
     return max(1, int(fields["valid"].sum()) // agents[0].cfg.batch_size)
 
 
-def test_batched_update_equals_unbatched_updates_with_per_seed_kl_stops():
+@pytest.mark.parametrize("target_kl", [0.02, None])
+def test_batched_update_equals_unbatched_updates_with_per_seed_kl_stops(target_kl):
     """From the same weights and rollouts, each batched update of S seeds gives every seed
     what its own update gives alone — weights, Adam moments and step counts, metrics, RNG (to
-    1e-5) — while the seeds stop on target_kl at different epochs."""
-    group = PPOSeedGroup(OBS, ACT, seeds=SEEDS, num_envs=2, **UPDATE)
-    alone = [make_agent("ppo", OBS, ACT, num_envs=2, seed=s, **UPDATE) for s in SEEDS]
+    1e-5) — while the seeds stop on target_kl at different epochs (None: none stops)."""
+    hp = {**UPDATE, "target_kl": target_kl}
+    group = PPOSeedGroup(OBS, ACT, seeds=SEEDS, num_envs=2, **hp)
+    alone = [make_agent("ppo", OBS, ACT, num_envs=2, seed=s, **hp) for s in SEEDS]
     for k, agent in enumerate(alone):
         assert_same_state(group.member(k), agent, atol=0)  # the same start
     gen = torch.Generator().manual_seed(0)
@@ -77,8 +79,11 @@ def test_batched_update_equals_unbatched_updates_with_per_seed_kl_stops():
         stop_epochs.append([n // size for n, size in zip(steps, sizes, strict=True)])
         for k, agent in enumerate(alone):
             assert_same_state(group.member(k), agent)
-    assert any(len(set(epochs)) > 1 and min(epochs) < UPDATE["n_epochs"]
-               for epochs in stop_epochs), stop_epochs  # fmt: skip
+    if target_kl is None:
+        assert all(epochs == [UPDATE["n_epochs"]] * len(SEEDS) for epochs in stop_epochs)
+    else:
+        assert any(len(set(epochs)) > 1 and min(epochs) < UPDATE["n_epochs"]
+                   for epochs in stop_epochs), stop_epochs  # fmt: skip
 
 
 def _adam_steps(agent) -> int:
