@@ -108,7 +108,7 @@ _SHARED_BY_ALGO = {
         "n_epochs": "n_epochs", "gamma": "gamma", "gae_lambda": "gae_lambda",
         "clip_range": "clip_range", "clip_range_vf": "clip_range_vf", "ent_coef": "ent_coef",
         "vf_coef": "vf_coef", "max_grad_norm": "max_grad_norm",
-        "normalize_advantage": "normalize_advantage",
+        "normalize_advantage": "normalize_advantage", "target_kl": "target_kl",
     },
     "sac": {**_SHARED_OFF_POLICY, "target_entropy": "target_entropy"},
     "td3": {
