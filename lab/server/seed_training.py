@@ -1,10 +1,10 @@
-"""Training the seeds of one experiment together: one `~lab.algos.SeedGroup`, S run folders.
+"""Training the seeds of one experiment together: one batched seed group, S run folders.
 
 `train_batched` takes the runs of one group — the same config but for ``train.seed`` — and
 trains them in this process as one batched learner (`~lab.algos.make_seed_group`: a
-SeedGroup for DDPG, TD3, SAC, a PPOSeedGroup for PPO). Everything a run has
-alone it has here: each seed keeps its own folder, metric files, evaluations, checkpoints,
-status and schedule, written by the same per-run trainer (lab.server.training), and its
+SeedGroup for DDPG, TD3, SAC, a PPOSeedGroup for PPO). Everything a run has alone it has
+here: each seed keeps its own folder, metric files, evaluations, checkpoints, status and
+schedule, written by the same per-run trainer (lab.server.training), and its
 checkpoints are an unbatched agent's, so `lab eval`, `lab train --resume` of that one run, the
 UI and warm starts read them as any run's. Each seed also trains on its own vector env, built
 exactly as its run alone builds it (``make_train_envs(num_envs, seed)``), so seed k sees the
