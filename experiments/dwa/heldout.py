@@ -1,6 +1,6 @@
 """Every held-out set (lab.server.eval_sets) × policies: the navigation table's metrics.
 
-    nice -n 19 .venv/bin/python -m experiments.dwa.heldout                   # DWA and default
+    nice -n 19 .venv/bin/python -m experiments.dwa.heldout            # DWA and the shipped policies
     nice -n 19 .venv/bin/python -m experiments.dwa.heldout --policies DWA --sets rooms large
 
 Each (policy, set) cell is `HELDOUT_EPISODES` episodes reset with ``episode_seed(20260, i)``
@@ -34,7 +34,7 @@ from lab.sim import ROBOTS
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
-POLICIES = ("DWA", "default")
+POLICIES = ("DWA", "generalist", "cluttered", "empty", "escape", "moving", "random")
 COMMAND = "nice -n 19 .venv/bin/python -m experiments.dwa.heldout"
 
 

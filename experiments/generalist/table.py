@@ -12,9 +12,15 @@ mean and 95 % Student-t interval (experiments/nav/table.py's `aggregate`). The c
 are read from experiments/dwa/results/heldout.csv (same episodes, same code): DWA, and per set
 the *best specialist* — the shipped per-world policy with the highest success there (ties: SPL).
 
+Which seed is shipped (``lab/policies/generalist.pt``) is decided without the held-out sets:
+each seed's ``best.pt`` drives `SELECTION_EPISODES` fresh episodes of its training family (the
+run's own config: `mixed` layouts, perturbations drawn per episode) on `SELECTION_SEED`, a stream
+neither training, its model selection (10 000) nor the held-out sets (20 260) use; the highest
+success (ties: SPL) is shipped.
+
 Writes results/seeds.csv (one row per seed × set), results/table.csv (one row per set ×
 policy kind) and results/table.json (both, with the training budget and wall-clock of the
-seeds, read from their runs).
+seeds, read from their runs, their selection results and the seed to ship).
 """
 
 from __future__ import annotations
@@ -30,7 +36,7 @@ import pandas as pd
 from experiments.dwa.heldout import RESULTS as HELDOUT_RESULTS
 from experiments.dwa.heldout import cell
 from experiments.nav.table import HELDOUT_EPISODES, aggregate
-from lab.server import EVAL_SETS, find_runs
+from lab.server import EVAL_SETS, checkpoint_config, evaluate, find_runs, load_policy
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results"
@@ -51,6 +57,8 @@ TARGETS = {
     **{s: (0.95, None) for s in ("rooms", "large", "lidar_noise", "speed_error")},
 }
 COMMAND = "nice -n 19 .venv/bin/python -m experiments.generalist.table"
+SELECTION_EPISODES = 1000
+SELECTION_SEED = 424_242
 
 
 def _cell(args: tuple[str, str, int]) -> dict[str, Any]:
@@ -148,19 +156,38 @@ def markdown(table: pd.DataFrame) -> str:
     return "\n".join(out)
 
 
-def training_budget(runs: list[Any]) -> dict[str, Any]:
+def _selection(path: Path) -> dict[str, float]:
+    cfg = checkpoint_config(path)
+    result = evaluate(
+        load_policy(path), episodes=SELECTION_EPISODES, seed=SELECTION_SEED, config=cfg
+    )
+    return {"success_rate": result.success_rate, "spl": result.spl}
+
+
+def training_budget(runs: list[Any], jobs: int) -> dict[str, Any]:
     """Each seed's training steps and wall-clock (its train.csv's last row, evaluations
-    included) and its best model-selection evaluation."""
+    included), its best model-selection evaluation, and its ``best.pt`` on the selection
+    episodes (module docstring)."""
+    paths = [run.path / "checkpoints" / "best.pt" for run in runs]
+    with ProcessPoolExecutor(jobs) as pool:
+        selection = list(pool.map(_selection, paths))
     out = {}
-    for run in runs:
+    for run, chosen in zip(runs, selection, strict=True):
         log = run.train_log()
         last = log.iloc[-1] if len(log) else None
         out[run.path.name] = {
             "steps": None if last is None else int(last["step"]),
             "train_wall_s": None if last is None else float(last["time_s"]),
             "best_eval": run.best_eval(),
+            "selection": chosen,
         }
     return out
+
+
+def shipped_seed(training: dict[str, Any]) -> str:
+    """The run whose best.pt did best on the selection episodes (success, then SPL)."""
+    return max(training, key=lambda r: (training[r]["selection"]["success_rate"],
+                                        training[r]["selection"]["spl"]))  # fmt: skip
 
 
 def main() -> None:
@@ -182,10 +209,16 @@ def main() -> None:
     RESULTS.mkdir(parents=True, exist_ok=True)
     seeds.to_csv(RESULTS / "seeds.csv", index=False, float_format="%.4f")
     table.to_csv(RESULTS / "table.csv", index=False, float_format="%.4f")
-    meta = {"command": COMMAND, "group": args.group, "training": training_budget(runs)}
+    training = training_budget(runs, args.jobs)
+    ship = shipped_seed(training)
+    meta = {"command": COMMAND, "group": args.group, "training": training, "shipped_seed": ship}
     payload = {**meta, "table": table.to_dict(orient="records")}
     (RESULTS / "table.json").write_text(json.dumps(payload, indent=1, default=str) + "\n")
     print(markdown(table))
+    print(
+        f"ship: python -m experiments.nav.ship {args.runs_dir}/{ship}/checkpoints/best.pt "
+        "generalist --row random --default generalist"
+    )
 
 
 if __name__ == "__main__":

@@ -19,7 +19,9 @@ PPO rollout or replay buffer, RNG states. A shipped policy only has to drive —
 warm start, so the optimiser and rollout states are replaced by those of a freshly built agent
 of the same config (empty Adam moments, an empty rollout), and the torch RNG state is dropped.
 The network weights and observation/return normalisers are kept exactly. The result is
-still a valid checkpoint (`load_checkpoint` accepts it), a fraction of the size.
+still a valid checkpoint (`load_checkpoint` accepts it), a fraction of the size. A policy trained
+with randomised perturbations (the generalist) ships with its env nominal (`nominal_env`); the
+run's own config.toml keeps what it trained with.
 """
 
 from __future__ import annotations
@@ -57,6 +59,21 @@ def slim(state: dict[str, Any]) -> dict[str, Any]:
     agent.pop("buffer", None)
     out = {k: v for k, v in state.items() if k not in ("format", "torch_rng")}
     out["agent"] = agent
+    if cfg.env.randomize_perturbations:
+        out["config"] = nominal_env(state["config"])
+    return out
+
+
+def nominal_env(config: dict[str, Any]) -> dict[str, Any]:
+    """A config trained with per-episode perturbations (domain randomisation) with its env
+    made nominal: clean LiDAR, exact speeds, no draws. What the policy drives in unless a
+    user asks for perturbations (``lab eval --lidar-noise``, the held-out sets) is then the
+    same episode everywhere: the browser's player, its stress map and their replays."""
+    out = {table: dict(values) if isinstance(values, dict) else values
+           for table, values in config.items()}  # fmt: skip
+    out.setdefault("lidar", {})["noise_std"] = 0.0
+    out.setdefault("robot", {})["speed_error"] = 0.0
+    out.setdefault("env", {})["randomize_perturbations"] = False
     return out
 
 

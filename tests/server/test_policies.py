@@ -27,7 +27,7 @@ from lab.server.policies import CATALOGUE, shipped_dir
 from tests.server.conftest import TINY
 
 PACKAGE = Path(__file__).resolve().parents[2] / "lab" / "policies"
-NAMES = ["cluttered", "DWA", "empty", "escape", "moving", "random"]
+NAMES = ["generalist", "DWA", "cluttered", "empty", "escape", "moving", "random"]
 FILES = {"DWA": "dwa.toml"}  # the planner; the networks are <name>.pt
 
 
@@ -68,7 +68,7 @@ def test_a_shipped_name_or_default_resolves_to_the_package_file(tmp_path, monkey
     monkeypatch.chdir(tmp_path)  # no runs/ here, nothing relative to the source tree
     for name in NAMES:
         assert resolve_policy(name) == PACKAGE / FILES.get(name, f"{name}.pt")
-    assert resolve_policy("default") == PACKAGE / "cluttered.pt"
+    assert resolve_policy("default") == PACKAGE / "generalist.pt"
 
 
 def test_a_file_a_run_folder_and_a_run_id_resolve_to_checkpoints(tmp_path: Path) -> None:
@@ -108,7 +108,7 @@ def test_shipped_names_come_before_run_ids_and_the_run_folder_still_works(tmp_pa
             "nope",
             FileNotFoundError,
             "policy 'nope': not a checkpoint file, a run folder, a run in runs/ nor a shipped "
-            "policy (shipped: DWA, cluttered, default, empty, escape, moving, random)",
+            "policy (shipped: DWA, cluttered, default, empty, escape, generalist, moving, random)",
         ),
     ],
 )
@@ -131,9 +131,9 @@ def test_a_missing_policy_file_names_the_file_and_how_to_get_it(no_files: Path) 
     with pytest.raises(FileNotFoundError) as caught:
         resolve_policy("default")
     text = str(caught.value)
-    assert f"shipped policy 'cluttered': its file {no_files / 'cluttered.pt'} is missing" in text
+    assert f"shipped policy 'generalist': its file {no_files / 'generalist.pt'} is missing" in text
     assert "pip install --force-reinstall mapless-lab" in text
-    assert "git checkout -- lab/policies/cluttered.pt" in text
+    assert "git checkout -- lab/policies/generalist.pt" in text
     assert not shipped_policies()[0].available
 
 
@@ -147,7 +147,7 @@ def test_lab_serve_refuses_to_start_without_its_policy(no_files: Path, capsys) -
     """A lab that would open with nothing driving is an error before any server starts."""
     assert main(["serve", "--port", "0", "--world", "empty"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("lab serve: error: shipped policy 'cluttered': its file ")
+    assert err.startswith("lab serve: error: shipped policy 'generalist': its file ")
     assert "is missing; reinstall" in err and err.count("\n") == 1
 
 
@@ -156,14 +156,15 @@ def test_lab_policies_lists_world_heldout_success_and_observation(capsys) -> Non
     header, *rows = capsys.readouterr().out.splitlines()
     assert header.split()[:3] == ["policy", "world", "algo"] and "observation" in header
     assert [r.split()[0] for r in rows] == NAMES
-    assert rows[0].startswith("cluttered (default)  cluttered ")
-    assert "98.0% of 200 (cluttered)" in rows[0] and "95.5% of 200 (random_heldout)" in rows[5]
+    assert rows[0].startswith("generalist (default)  mixed ")
+    assert "of 200 (random_heldout)" in rows[0] and "98.0% of 200 (cluttered)" in rows[2]
+    assert "95.5% of 200 (random_heldout)" in rows[6]
     assert rows[1].startswith("DWA  ") and " dwa (planner) " in rows[1] and "dwa.toml" in rows[1]
     assert all("41: 36 beams 360° 0.12–3.5 m, goal, previous action" in r for r in rows)
     assert main(["policies", "--json"]) == 0
     listed = json.loads(capsys.readouterr().out)
     assert [p["name"] for p in listed] == NAMES
-    assert listed[3]["world"] == "escape, random start/goal" and listed[3]["algo"] == "ppo"
+    assert listed[4]["world"] == "escape, random start/goal" and listed[4]["algo"] == "ppo"
 
 
 def test_lab_policies_marks_a_missing_file(no_files: Path, capsys) -> None:
@@ -182,7 +183,7 @@ def test_commands_take_a_shipped_policy_by_name(tmp_path: Path, monkeypatch, cap
     obs = np.random.default_rng(0).uniform(-1, 1, size=(3, 41)).astype(np.float32)
     session = ort.InferenceSession("p.onnx", providers=["CPUExecutionProvider"])
     (actions,) = session.run(["action"], {"obs": obs})
-    expected = load_policy(PACKAGE / "cluttered.pt")(torch.from_numpy(obs)).numpy()
+    expected = load_policy(PACKAGE / "generalist.pt")(torch.from_numpy(obs)).numpy()
     np.testing.assert_allclose(actions, expected, rtol=1e-5, atol=1e-6)
     capsys.readouterr()
     args = ["--episodes", "1", "--every", "25", "--seed", "4"]

@@ -48,7 +48,7 @@ def test_shipping_a_run_checkpoint_adds_a_policy_the_lab_finds_by_name(folder, t
     assert entry["world"] == "cluttered" and entry["observation"]["size"] == 41
     assert entry["heldout"]["episodes"] == 4 and entry["heldout"]["eval_set"] == "cluttered"
     catalogue = json.loads((folder / CATALOGUE).read_text())
-    assert catalogue["default"] == "cluttered"  # kept
+    assert catalogue["default"] == "generalist"  # kept
     assert [p["name"] for p in catalogue["policies"]] == sorted(
         p["name"] for p in catalogue["policies"]
     )
@@ -61,3 +61,16 @@ def test_ship_refuses_a_path_like_name_and_an_unknown_default(folder) -> None:
     with pytest.raises(ValueError, match=r"--default: 'nope' is not shipped"):
         ship.write_catalogue([], "nope")
     assert not (folder / "v1.pt.pt").exists()
+
+
+def test_a_domain_randomised_policy_ships_with_its_env_nominal() -> None:
+    trained = {
+        "lidar": {"noise_std": 0.04, "beams": 24},
+        "robot": {"speed_error": 0.08},
+        "env": {"randomize_perturbations": True, "max_episode_steps": 800},
+    }
+    shipped = ship.nominal_env(trained)
+    assert shipped["lidar"] == {"noise_std": 0.0, "beams": 24}
+    assert shipped["robot"] == {"speed_error": 0.0}
+    assert shipped["env"] == {"randomize_perturbations": False, "max_episode_steps": 800}
+    assert trained["lidar"]["noise_std"] == 0.04  # the run's own config is untouched

@@ -22,6 +22,7 @@ import pytest
 from lab.server import (
     checkpoint_config,
     checkpoint_observation,
+    eval_set,
     evaluate,
     is_planner_file,
     load_checkpoint,
@@ -40,6 +41,7 @@ SEED = 31_337  # neither the training eval set (10 000) nor the README table's s
 
 # name -> (evaluation worlds, or None for the world it was trained in; minimum success rate)
 SHIPPED: dict[str, tuple[str | None, float]] = {
+    "generalist": (None, 0.9),  # its training family: a fresh `mixed` layout every episode
     "cluttered": (None, 0.85),
     "empty": (None, 0.9),
     "escape": (None, 0.8),
@@ -48,6 +50,20 @@ SHIPPED: dict[str, tuple[str | None, float]] = {
     "DWA": (str(HELDOUT / "random_heldout"), 0.85),  # the planner: 100% of its 200 held out
 }
 MAX_BYTES = 1_000_000
+FAMILY_EPISODES = 40
+# set -> minimum success of the shipped generalist on FAMILY_EPISODES other episodes of it: a few
+# points below the shipped seed's row in experiments/generalist/results/ (200 episodes each)
+GENERALIST_FAMILIES = {
+    "random": 0.95,  # row: 100 % (every set at 100 % gets 0.95: two failures in 40)
+    "empty": 0.95,
+    "cluttered": 0.95,
+    "escape": 0.8,  # row: 85.5 %
+    "moving": 0.8,  # row: 86.5 %
+    "rooms": 0.75,  # row: 80.0 %
+    "large": 0.95,
+    "lidar_noise": 0.95,
+    "speed_error": 0.95,
+}
 
 
 def _names() -> list[str]:
@@ -64,13 +80,30 @@ def test_the_package_holds_each_catalogued_file_once_and_nothing_else() -> None:
     assert all(re.fullmatch(r"[A-Za-z0-9_-]+", p.name) for p in shipped_policies())  # no path
 
 
-def test_default_policy_is_the_cluttered_one() -> None:
+def test_default_policy_is_the_generalist() -> None:
     default = shipped_policy("default")
-    assert default.name == "cluttered" and default.aliases == ("default",)
+    assert default.name == "generalist" and default.aliases == ("default",)
     assert shipped_policies()[0] == default  # listed first
     cfg = checkpoint_config(default.path)
-    assert cfg.make_world().name == "cluttered"
-    assert (cfg.robot.preset, cfg.lidar.beams) == ("burger", 36)
+    assert cfg.make_world().generator == "mixed" and cfg.make_world().procedural
+    assert (cfg.robot.preset, cfg.lidar.beams, cfg.env.obs_version) == ("burger", 36, 2)
+    # trained with per-episode LiDAR noise and speed error, shipped with its env nominal
+    assert (cfg.lidar.noise_std, cfg.robot.speed_error, cfg.env.randomize_perturbations) == (
+        0.0,
+        0.0,
+        False,
+    )
+
+
+@pytest.mark.parametrize("set_name", list(GENERALIST_FAMILIES))
+def test_the_generalist_drives_every_held_out_family(set_name: str) -> None:
+    """Its table row's set (lab.server.eval_sets), a sample of other episodes of it."""
+    path = shipped_policy("generalist").path
+    chosen = eval_set(set_name)
+    cfg = chosen.configure(checkpoint_config(path))
+    result = evaluate(load_policy(path), chosen.worlds(), episodes=FAMILY_EPISODES, seed=SEED,
+                      config=cfg)  # fmt: skip
+    assert result.success_rate >= GENERALIST_FAMILIES[set_name], result.to_dict()
 
 
 @pytest.mark.parametrize("name", _names())

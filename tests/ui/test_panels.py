@@ -118,10 +118,10 @@ def test_the_shipped_dropdown_switches_between_the_shipped_policies(tiny_run: Ru
     app = LabApp(server, World.preset("cluttered"), runs_dir=tiny_run.path.parent)
     try:
         choice = app.policy.shipped_choice
-        names = ("cluttered", "DWA", "empty", "escape", "moving", "random")
+        names = ("generalist", "DWA", "cluttered", "empty", "escape", "moving", "random")
         assert tuple(choice.options) == names and not choice.disabled
-        assert app.player.policy_name == "shipped:cluttered.pt"
-        assert "trained on `cluttered`" in app.policy.driving_md.content
+        assert app.player.policy_name == "shipped:generalist.pt"
+        assert "trained on `mixed`" in app.policy.driving_md.content
         choice.value = "DWA"  # the classical planner drives like a checkpoint
         assert app.player.policy_name == "shipped:dwa.toml"
         assert isinstance(app.player.policy, DWAPlanner)
