@@ -25,7 +25,7 @@ RESULTS = HERE / "results"
 POLICY = "generalist"
 EPISODES = 3
 CONTRASTS = ("escape", "moving", "rooms")
-GIF = {"seed": HELDOUT_SEED, "every": 3, "size_px": 300}
+GIF = {"seed": HELDOUT_SEED, "every": 4, "size_px": 240}
 
 
 def outcomes(policy: str, set_name: str) -> list[str]:
