@@ -34,6 +34,7 @@ goals, as in ``escape``, build once).
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -211,3 +212,14 @@ def goal_distance_field(geom: Geometry, goal: tuple[float, float], radius: float
     field = np.empty(free.shape)
     build_field(free, float(goal[0]), float(goal[1]), MOVES, MOVE_LENGTH, CROSSED, field)
     return field
+
+
+SHARED = 16  # free masks or fields a batch keeps for its other envs (a 20 m arena's: 1.3 MB)
+
+
+def remember(cache: dict[Any, Any], key: Any, value: Any) -> None:
+    """Keep ``value`` under ``key``, forgetting the oldest entry beyond `SHARED` (the batch
+    simulator's shared free masks and fields: bounded memory whatever the layouts)."""
+    cache[key] = value
+    if len(cache) > SHARED:
+        del cache[next(iter(cache))]

@@ -162,3 +162,18 @@ def test_presets_without_the_term_build_no_field(monkeypatch: pytest.MonkeyPatch
     assert venv.sim.field.shape == (3, 1, 1)
     with pytest.raises(AssertionError, match="a field was built"):
         NavEnv("escape", reward="geodesic").reset(seed=0)
+
+
+def test_envs_with_one_layout_and_goal_share_one_field_equal_to_their_own() -> None:
+    """A batch builds a (layout, goal) field once and copies it (a stress map's 2 000 episodes
+    to one goal): every env's field is the one it would build alone, bit for bit."""
+    goal = {"goal": {"x": 1.0, "y": 1.0}}
+    vec = NavVecEnv(num_envs=3, worlds="cluttered", reward="geodesic", shortest_path=False,
+                    autoreset_mode="disabled")  # fmt: skip
+    vec.reset(seed=5, options=goal)
+    alone = NavEnv("cluttered", reward="geodesic", shortest_path=False)
+    alone.reset(seed=5, options=goal)
+    nx, ny = vec.sim.grid[2]
+    assert len(vec.sim._fields) == 1 and len(vec.sim._masks) == 1
+    for i in range(3):
+        np.testing.assert_array_equal(vec.sim.field[i, :ny, :nx], alone.sim.field[0, :ny, :nx])

@@ -97,7 +97,7 @@ def test_serve_opens_playing_trains_and_stops_cleanly_on_ctrl_c(serve, tmp_path:
     assert listening_addresses(port) == {LOCALHOST_HEX}  # and only there
 
     with WireClient(url) as page:
-        page.wait_for(lambda: page.shows("Driving: shipped policy · cluttered.pt"), 30, "policy")
+        page.wait_for(lambda: page.shows("Driving: shipped policy · generalist.pt"), 30, "policy")
         assert page.element("Preset")["value"] == "empty"  # the world it was asked for
         page.wait_for(lambda: page.moves.get("/robot", 0) >= 3, 10, "the robot to drive")
 
