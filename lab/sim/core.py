@@ -27,15 +27,7 @@ import numpy as np
 from lab.sim.batch_arrays import Outputs, Scene, Setup
 from lab.sim.batch_kernels import observe_batch, step_batch
 from lab.sim.episodes import choose_start_goal
-from lab.sim.geodesic import (
-    CROSSED,
-    MOVE_LENGTH,
-    MOVES,
-    build_field,
-    field_distance,
-    free_mask,
-    remember,
-)
+from lab.sim.geodesic import SharedFields, field_distance
 from lab.sim.geometry import Geometry, body_centre, compile_world
 from lab.sim.kernels import (
     S_A0,
@@ -166,10 +158,7 @@ class BatchSim:
         self.grid = np.zeros((num_envs, 2), dtype=np.int64)  # each env's field (nx, ny)
         self._field_keys: list[tuple[Geometry, tuple[float, float]] | None] = [None] * num_envs
         self._free: list[tuple[Geometry, np.ndarray] | None] = [None] * num_envs  # per layout
-        # free masks and fields built lately, shared by envs with the same layout (and goal): a
-        # stress map's thousands of episodes to one goal build one of each, not thousands
-        self._masks: dict[int, tuple[Geometry, np.ndarray]] = {}
-        self._fields: dict[tuple[int, tuple[float, float]], tuple[Geometry, np.ndarray]] = {}
+        self.shared = SharedFields()  # a stress map's 2 000 resets to one goal build one field
         self._alloc((1, 1, 1, 1))
         self.worlds: list[World | None] = [None] * num_envs  # the world each env was given
         self.episode_worlds: list[World | None] = [None] * num_envs  # this episode's layout
@@ -324,11 +313,7 @@ class BatchSim:
         static = self._compiled(world)[1]
         goal = self.goal(i)
         if self._free[i] is None or self._free[i][0] is not static:
-            hit = self._masks.get(id(static))
-            if hit is None or hit[0] is not static:
-                hit = (static, free_mask(static, self.robot.radius))
-                remember(self._masks, id(static), hit)
-            self._free[i] = hit
+            self._free[i] = (static, self.shared.mask(static, self.robot.radius))
         free = self._free[i][1]
         ny, nx = free.shape
         key = self._field_keys[i]
@@ -338,13 +323,7 @@ class BatchSim:
                 grown = np.full((self.num_envs, max(ny, cy), max(nx, cx)), math.inf)
                 grown[:, :cy, :cx] = self.field
                 self.field = grown
-            out = self.field[i, :ny, :nx]
-            built = self._fields.get((id(static), goal))
-            if built is not None and built[0] is static:
-                out[:] = built[1]  # the same function of the same mask and goal
-            else:
-                build_field(free, goal[0], goal[1], MOVES, MOVE_LENGTH, CROSSED, out)
-                remember(self._fields, (id(static), goal), (static, out.copy()))
+            self.shared.fill(static, free, goal, self.field[i, :ny, :nx])
             self.grid[i] = nx, ny
             self._field_keys[i] = (static, goal)
         x, y, _ = self.pose(i)

@@ -217,9 +217,39 @@ def goal_distance_field(geom: Geometry, goal: tuple[float, float], radius: float
 SHARED = 16  # free masks or fields a batch keeps for its other envs (a 20 m arena's: 1.3 MB)
 
 
-def remember(cache: dict[Any, Any], key: Any, value: Any) -> None:
-    """Keep ``value`` under ``key``, forgetting the oldest entry beyond `SHARED` (the batch
-    simulator's shared free masks and fields: bounded memory whatever the layouts)."""
+class SharedFields:
+    """The free masks and distance fields of a batch's envs, shared: envs with one layout (and
+    goal) get copies of one, built once. A layout is its static Geometry object (compiled once
+    per layout, immutable); the last `SHARED` masks and fields are kept, so memory is bounded
+    whatever the layouts."""
+
+    def __init__(self) -> None:
+        self.masks: dict[int, tuple[Geometry, np.ndarray]] = {}
+        self.fields: dict[tuple[int, tuple[float, float]], tuple[Geometry, np.ndarray]] = {}
+
+    def mask(self, static: Geometry, radius: float) -> np.ndarray:
+        """`free_mask` of ``static`` for ``radius`` (one robot per batch: the radius is fixed)."""
+        hit = self.masks.get(id(static))
+        if hit is None or hit[0] is not static:
+            hit = (static, free_mask(static, radius))
+            _remember(self.masks, id(static), hit)
+        return hit[1]
+
+    def fill(
+        self, static: Geometry, free: np.ndarray, goal: tuple[float, float], out: np.ndarray
+    ) -> None:
+        """Write the distance field of ``free`` (``static``'s mask) to ``goal`` into ``out``:
+        a copy of one built before, bit for bit the same function of the same inputs."""
+        hit = self.fields.get((id(static), goal))
+        if hit is not None and hit[0] is static:
+            out[:] = hit[1]
+            return
+        build_field(free, goal[0], goal[1], MOVES, MOVE_LENGTH, CROSSED, out)
+        _remember(self.fields, (id(static), goal), (static, out.copy()))
+
+
+def _remember(cache: dict[Any, Any], key: Any, value: Any) -> None:
+    """Keep ``value`` under ``key``, forgetting the oldest entry beyond `SHARED`."""
     cache[key] = value
     if len(cache) > SHARED:
         del cache[next(iter(cache))]

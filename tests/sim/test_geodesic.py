@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-import lab.sim.core
+import lab.sim.geodesic
 from lab.sim import NavEnv, NavVecEnv, World
 from lab.sim.geodesic import field_distance, goal_distance_field
 from lab.sim.geometry import compile_world
@@ -106,13 +106,13 @@ def test_path_progress_pays_the_detour_and_restarts_every_episode() -> None:
 
 def count_builds(monkeypatch: pytest.MonkeyPatch) -> list[int]:
     calls: list[int] = []
-    build = lab.sim.core.build_field
+    build = lab.sim.geodesic.build_field
 
     def counted(*args) -> None:
         calls.append(1)
         build(*args)
 
-    monkeypatch.setattr(lab.sim.core, "build_field", counted)
+    monkeypatch.setattr(lab.sim.geodesic, "build_field", counted)
     return calls
 
 
@@ -136,23 +136,25 @@ def test_set_world_rebuilds_the_field_from_the_robot_on(monkeypatch: pytest.Monk
 def test_each_layout_and_goal_gets_its_field(monkeypatch: pytest.MonkeyPatch) -> None:
     calls = count_builds(monkeypatch)
     env = NavEnv("random", reward="geodesic")
+    seen = []
     for seed in range(4):
         _, info = env.reset(seed=seed)
-        world = env.unwrapped.world
-        expected = distance(world, env.unwrapped.goal, *info["pose"][:2])
-        assert env.unwrapped.sim.path_distance_to_goal(0) == pytest.approx(expected, abs=1e-12)
+        got = env.unwrapped.sim.path_distance_to_goal(0)
+        seen.append((env.unwrapped.world, env.unwrapped.goal, info["pose"][:2], got))
     assert len(calls) == 4
     fixed = NavEnv("escape", reward="geodesic")  # fixed layout and goal: one field serves
     for seed in range(3):
         fixed.reset(seed=seed)
     assert len(calls) == 5
+    for world, goal, pose, got in seen:  # (the reference builds fields too: counted above)
+        assert got == pytest.approx(distance(world, goal, *pose), abs=1e-12)
 
 
 def test_presets_without_the_term_build_no_field(monkeypatch: pytest.MonkeyPatch) -> None:
     def fail(*args) -> None:
         raise AssertionError("a field was built")
 
-    monkeypatch.setattr(lab.sim.core, "build_field", fail)
+    monkeypatch.setattr(lab.sim.geodesic, "build_field", fail)
     venv = NavVecEnv(3, ["random", "escape", "moving"], seed=0, reward="default")
     venv.reset()
     for _ in range(60):
@@ -174,6 +176,6 @@ def test_envs_with_one_layout_and_goal_share_one_field_equal_to_their_own() -> N
     alone = NavEnv("cluttered", reward="geodesic", shortest_path=False)
     alone.reset(seed=5, options=goal)
     nx, ny = vec.sim.grid[2]
-    assert len(vec.sim._fields) == 1 and len(vec.sim._masks) == 1
+    assert len(vec.sim.shared.fields) == 1 and len(vec.sim.shared.masks) == 1
     for i in range(3):
         np.testing.assert_array_equal(vec.sim.field[i, :ny, :nx], alone.sim.field[0, :ny, :nx])
