@@ -37,7 +37,7 @@ def _read(page, pattern: re.Pattern) -> int | None:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("url", help="the lab's address, as `lab serve` prints it")
-    parser.add_argument("--policy", default="cluttered.pt", help="the file that should drive")
+    parser.add_argument("--policy", default="generalist.pt", help="the file that should drive")
     parser.add_argument("--timeout", type=float, default=90.0, help="seconds for each wait")
     args = parser.parse_args()
     wire = _wire()
