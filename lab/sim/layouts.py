@@ -30,7 +30,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from lab.sim.shapes import Arena, Box, Circle, Obstacle, Segment
+from lab.sim.shapes import Arena, Box, Circle, Obstacle, Segment, translated
 
 GAP = 0.45  # m between bounding circles: wide enough for either robot
 WALL_MARGIN = 0.2  # m between a bounding circle and the arena's walls
@@ -150,16 +150,9 @@ def moving(maker: Maker) -> Maker:
         speed = float(rng.uniform(*MOVER_SPEED))
         heading = float(rng.uniform(-math.pi, math.pi))
         v = (speed * math.cos(heading), speed * math.sin(heading))
-        return bound, lambda x, y: [_with_velocity(ob, v) for ob in build(x, y)]
+        return bound, lambda x, y: [translated(ob, 0.0, 0.0, v) for ob in build(x, y)]
 
     return make
-
-
-def _with_velocity(ob: Obstacle, v: tuple[float, float]) -> Obstacle:
-    if isinstance(ob, Circle):
-        return Circle(ob.x, ob.y, ob.radius, v)
-    assert isinstance(ob, Box)
-    return Box(ob.x, ob.y, ob.width, ob.height, ob.yaw, v)
 
 
 def _pick(rng: np.random.Generator, options: list[Maker], n: int) -> list[Maker]:
