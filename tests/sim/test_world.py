@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from importlib import resources
 
 import numpy as np
@@ -65,7 +66,8 @@ obstacle = st.one_of(
     goal=st.none() | st.builds(Point, coord, coord),
 )
 def test_json_round_trip(obstacles: list, start: Pose | None, goal: Point | None) -> None:
-    assume(start is None or goal is None or (start.x, start.y) != (goal.x, goal.y))  # refused
+    apart = start is None or goal is None or math.hypot(goal.x - start.x, goal.y - start.y) >= 1e-6
+    assume(apart)  # World refuses a goal within 1e-6 m of the start
     world = World(Arena(3.7, 3.85), obstacles, start, goal, name="w")
     assert World.from_json(world.to_json()) == world
     assert World.from_dict(json.loads(json.dumps(world.to_dict()))) == world
