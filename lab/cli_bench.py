@@ -23,6 +23,8 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
                        "and S Stable-Baselines3 processes (aggregate steps/s)")  # fmt: skip
     train.add_argument("--bf16", action="store_true",
                        help="with --seeds: lab's updates in bfloat16 (SB3: float32)")  # fmt: skip
+    train.add_argument("--threads", type=int, default=1,
+                       help="with --seeds: the batched learner's threads (default 1)")  # fmt: skip
     learn = which.add_parser(
         "learn", help="time to competence: held-out success against training wall-clock"
     )
@@ -60,12 +62,14 @@ def run_bench(args: argparse.Namespace) -> int:
         from lab.server import bench_seeds
 
         rows = bench_seeds.run_seeds_benchmark(seeds=args.seeds, steps=args.steps or 300,
-                                               bf16=args.bf16)  # fmt: skip
+                                               bf16=args.bf16, threads=args.threads)  # fmt: skip
         print(json.dumps(rows, indent=2) if args.json else bench_seeds.format_table(rows))
         return 0
     if args.bench == "train":
         if args.bf16:
             raise ValueError("--bf16: goes with --seeds (lab bench train measures both precisions)")
+        if args.threads != 1:
+            raise ValueError("--threads: goes with --seeds (the batched learner's threads)")
         from lab.server.bench_train import format_table, run_train_benchmark
 
         rows = run_train_benchmark(steps=args.steps or 1000)

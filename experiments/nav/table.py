@@ -21,6 +21,7 @@ in `results/table.csv`.
 from __future__ import annotations
 
 import argparse
+import fcntl
 import json
 import math
 from dataclasses import dataclass
@@ -174,13 +175,20 @@ def run_group(group: str, row: str, runs_dir: str, episodes: int, failures: bool
     }
     RESULTS.mkdir(parents=True, exist_ok=True)
     (RESULTS / f"{group}.json").write_text(json.dumps(result, indent=1) + "\n")
-    table_path = RESULTS / "table.csv"
-    line = pd.DataFrame([table_row(group, row, agg, target, episodes)])
-    if table_path.is_file():
-        old = pd.read_csv(table_path)
-        line = pd.concat([old[old["group"] != group], line], ignore_index=True)
-    line.to_csv(table_path, index=False)
+    _replace_line(RESULTS / "table.csv", table_row(group, row, agg, target, episodes))
     return result
+
+
+def _replace_line(table_path: Path, row: dict[str, Any]) -> None:
+    """Put the group's line into the table, replacing its old one, under an exclusive lock so
+    that groups evaluated side by side (experiments/nav/compare.sh) do not lose each other's."""
+    with open(table_path.with_suffix(".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        line = pd.DataFrame([row])
+        if table_path.is_file():
+            old = pd.read_csv(table_path)
+            line = pd.concat([old[old["group"] != row["group"]], line], ignore_index=True)
+        line.to_csv(table_path, index=False)
 
 
 def main() -> None:

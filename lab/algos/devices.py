@@ -4,6 +4,8 @@ this machine's torch."""
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 import torch
 
@@ -35,3 +37,20 @@ def resolve_device(name: str) -> torch.device:
     if device.index is not None and device.index >= count:
         raise ValueError(f"{name!r} requested, but there are {count} CUDA devices (0..{count - 1})")
     return device
+
+
+@contextmanager
+def torch_threads(threads: int) -> Iterator[None]:
+    """torch's intra-op threads set to ``threads`` for the block, restored after it.
+
+    One thread is fastest for one seed's small networks (the lab's default, set when
+    lab.algos is imported); a batched group of seeds does enough arithmetic per op that one
+    thread per core trains it faster on an otherwise idle machine (experiments/README.md,
+    "Many seeds in one learner"). Under load, threads that wait on each other make it slower.
+    """
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)

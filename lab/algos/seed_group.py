@@ -26,12 +26,9 @@ numbers.
 
 Updates start at the first step at which every running seed's buffer holds a batch and the
 warm-up is over: the step each seed starts at alone whenever ``learning_starts`` exceeds
-``batch_size`` plus the episode resets of the warm-up (every recipe). PPO batches too, in a
-group of its own (`~lab.algos.ppo_seeds.PPOSeedGroup`): its update — epochs of shuffled
-minibatches over rollouts whose row counts differ by seed, with per-seed early stopping on
-the KL divergence — does not keep this one-step-per-seed lockstep, so it pads and masks the
-seeds' minibatches and keeps an Adam step count per seed (see that module).
-:func:`make_seed_group` builds the group of any algorithm in ``BATCHED_ALGORITHMS``.
+``batch_size`` plus the episode resets of the warm-up (every recipe). PPO, whose epochs of
+shuffled minibatches and per-seed KL early stops break this lockstep, batches in a group of
+its own (`~lab.algos.ppo_seeds.PPOSeedGroup`); :func:`make_seed_group` builds either.
 """
 
 from __future__ import annotations

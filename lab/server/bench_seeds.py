@@ -4,8 +4,8 @@ For SAC and TD3 at each network size, three ways to train S seeds of one experim
 machine's cores, each timed for ``steps`` env steps per seed after the same random warm-up
 (`lab.server.bench_train`'s settings: batch 256, one update per env step, one env per seed):
 
-* ``lab_batched_sps``: one process, one `~lab.algos.SeedGroup` of the S seeds (torch at one
-  thread, as every lab process);
+* ``lab_batched_sps``: one process, one `~lab.algos.SeedGroup` of the S seeds, torch at
+  ``threads`` threads (1, as every lab process, unless told: ``train.threads``);
 * ``lab_unbatched_sps``: S lab processes at once, one seed each;
 * ``sb3_sps``: S Stable-Baselines3 processes at once, one seed each.
 
@@ -30,7 +30,9 @@ import torch
 
 import lab.sim  # noqa: F401  (registers lab/MaplessNav-v0 for gym.make)
 from lab.algos import SeedGroup
+from lab.algos.devices import torch_threads
 from lab.server.bench_train import WARMUP, _lab_trainer, _make_env, _sb3_trainer, require_sb3
+from lab.server.config_sections import MAX_THREADS
 from lab.server.errors import ParameterError
 
 log = logging.getLogger(__name__)
@@ -41,19 +43,21 @@ ENV = "lab/MaplessNav-v0"
 
 
 def _batched_sps(
-    algo: str, env_id: str, hidden: tuple[int, ...], seeds: list[int], steps: int, bf16: bool
-) -> float:
-    """Aggregate steps/s of one SeedGroup training ``seeds`` here."""
+    algo: str, env_id: str, hidden: tuple[int, ...], seeds: list[int], steps: int, bf16: bool,
+    threads: int = 1,
+) -> float:  # fmt: skip
+    """Aggregate steps/s of one SeedGroup training ``seeds`` here at ``threads`` threads."""
     envs = [gym.vector.SyncVectorEnv([lambda s=s: _make_env(env_id, s)]) for s in seeds]
     space = envs[0]
     group = SeedGroup(
         algo, space.single_observation_space, space.single_action_space, seeds=seeds,
         hidden=hidden, batch_size=256, learning_starts=WARMUP, bf16=bf16,
     )  # fmt: skip
-    group.learn(envs, WARMUP)
-    start = time.perf_counter()
-    group.learn(envs, WARMUP + steps)
-    return len(seeds) * steps / (time.perf_counter() - start)
+    with torch_threads(threads):
+        group.learn(envs, WARMUP)
+        start = time.perf_counter()
+        group.learn(envs, WARMUP + steps)
+        return len(seeds) * steps / (time.perf_counter() - start)
 
 
 def _worker(
@@ -120,20 +124,25 @@ def run_seeds_benchmark(
     env_id: str = ENV,
     seed: int = 0,
     bf16: bool = False,
+    threads: int = 1,
 ) -> list[dict[str, Any]]:
     """One row per (algo, hidden): the three aggregate rates and the batched one's ratios.
-    ``bf16``: both lab sides update in bfloat16 (``precision`` in the row; SB3 is float32)."""
+    ``bf16``: both lab sides update in bfloat16 (``precision`` in the row; SB3 is float32).
+    ``threads``: the batched learner's torch threads (``threads`` in the row); the S-process
+    baselines use one each, as they would side by side."""
     if seeds < 1:
         raise ParameterError("seeds", f"must be >= 1, got {seeds}")
     if steps < 1:
         raise ParameterError("steps", f"must be >= 1, got {steps}")
+    if not 1 <= threads <= MAX_THREADS:
+        raise ParameterError("threads", f"must be in 1..{MAX_THREADS}, got {threads}")
     require_sb3()
     torch.set_num_threads(1)
     seed_list = list(range(seed, seed + seeds))
     rows = []
     for algo in algos:
         for hidden in hiddens:
-            batched = _batched_sps(algo, env_id, hidden, seed_list, steps, bf16)
+            batched = _batched_sps(algo, env_id, hidden, seed_list, steps, bf16, threads)
             unbatched = _parallel_sps("lab", algo, env_id, hidden, seed_list, steps, bf16)
             sb3 = _parallel_sps("sb3", algo, env_id, hidden, seed_list, steps)
             rows.append(
@@ -148,6 +157,7 @@ def run_seeds_benchmark(
                     "ratio_sb3": round(batched / sb3, 2),
                     "ratio_unbatched": round(batched / unbatched, 2),
                     "precision": "bf16" if bf16 else "fp32",
+                    "threads": threads,
                 }
             )
             log.info("%s %s x%d: batched %.0f, unbatched %.0f, sb3 %.0f steps/s",

@@ -52,6 +52,7 @@ Device = Annotated[str, BeforeValidator(check_device_name)]
 
 
 MAX_SEED = 2**31 - 1  # the range of every seed: train.seed, train.eval_seed, lab eval --seed
+MAX_THREADS = 64  # train.threads: torch intra-op threads (more than cores only waits)
 
 
 class ConfigError(ValueError):
@@ -170,12 +171,12 @@ class TrainConfig(Section):
     weights — a checkpoint file, a run id or a shipped policy name (lab.server.warm_start).
     ``batched_seeds`` trains the seeds of one `lab train --seeds S` (or of a resumed group) in
     one batched learner (every algorithm: lab.server.seed_training) instead of one by one.
-    """
-
-    """The training schedule: budget, parallel envs, seed, checkpoint/eval/log intervals, and
-    the device the networks train and evaluate on ("auto": CUDA when torch sees a GPU; the
+    ``device``: where the networks train and evaluate ("auto": CUDA when torch sees a GPU; the
     default "cpu" keeps runs reproducible bit for bit; a missing GPU fails when training
-    starts, so a checkpoint trained on a GPU still loads anywhere)."""
+    starts, so a checkpoint trained on a GPU still loads anywhere). ``threads``: torch's
+    intra-op threads while the run trains (lab.algos.devices.torch_threads): 1 unless a
+    batched group has the machine's cores to itself.
+    """
 
     total_steps: Int = Field(default=100_000, ge=1, le=10**10)
     num_envs: Int = Field(default=1, ge=1, le=1024)
@@ -191,3 +192,4 @@ class TrainConfig(Section):
     init_from: str | None = Field(default=None, min_length=1)
     device: Device = "cpu"
     batched_seeds: StrictBool = False
+    threads: Int = Field(default=1, ge=1, le=MAX_THREADS)

@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from contextlib import ExitStack
 
 from lab.algos import Agent, NonFiniteLoss, PPOSeedGroup, SeedGroup, make_seed_group
+from lab.algos.devices import torch_threads
 from lab.server.errors import ParameterError
 from lab.server.progress import TrainHooks, TrainingDiverged, TrainResult
 from lab.server.run_lock import hold_run_lock
@@ -91,6 +92,7 @@ def train_batched(
     if len(per_run) != len(runs):
         raise ParameterError("hooks", f"one per run ({len(runs)}), got {len(per_run)}")
     with ExitStack() as stack:
+        stack.enter_context(torch_threads(cfg.train.threads))
         for run in runs:
             stack.enter_context(hold_run_lock(run.path))
         trainers = [_SeedTrainer(run, h) for run, h in zip(runs, per_run, strict=True)]

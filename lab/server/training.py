@@ -29,13 +29,15 @@ from typing import Any
 import torch
 
 from lab.algos import LoopStep, make_agent
-from lab.server.checkpoint import load_checkpoint, save_checkpoint
+from lab.algos.devices import torch_threads
+from lab.server.checkpoint import save_checkpoint
 from lab.server.config import ExperimentConfig, train_device
 from lab.server.evaluate import evaluate
-from lab.server.fsio import atomic_copy, remove_temp_files
-from lab.server.metrics_io import EVAL_COLUMNS, CsvLog, eval_rank, truncate_after
+from lab.server.fsio import atomic_copy
+from lab.server.metrics_io import EVAL_COLUMNS, CsvLog, eval_rank
 from lab.server.progress import Progress, TrainHooks, TrainingDiverged, TrainResult
 from lab.server.recorder import Recorder
+from lab.server.rewind import latest_checkpoint, rewind
 from lab.server.run_lock import hold_run_lock
 from lab.server.run_status import RunStatus
 from lab.server.runs import Run, create_run
@@ -89,11 +91,11 @@ class _Trainer:
         """Before the agent exists: the device, the run folder made consistent with the latest
         checkpoint (returned; None for a fresh run) and the envs."""
         self.device = train_device(self.tc.device)  # a missing GPU fails before anything else
-        ckpt = self._latest_state() if resume else None
+        ckpt = latest_checkpoint(self.run) if resume else None
         if not resume and (self.run.checkpoints() or self.run.episodes().shape[0]):
             raise ValueError(f"run {self.run.id} already has progress; resume it instead")
         step = int(ckpt["step"]) if ckpt else 0
-        self._restore_files(step, ckpt)
+        rewind(self.run, step, ckpt)
         self.envs = self.cfg.make_train_envs(self.tc.num_envs, self.tc.seed)
         return ckpt
 
@@ -130,30 +132,6 @@ class _Trainer:
             )
             log.info("%s: resuming from step %d", self.run.id, step)
         self.start_step = step
-
-    def _latest_state(self) -> dict[str, Any] | None:
-        for _, path in reversed(self.run.checkpoints()):
-            try:
-                return load_checkpoint(path)
-            except ValueError as err:
-                log.warning("skipping unreadable checkpoint %s: %s", path, err)
-        return None
-
-    def _restore_files(self, step: int, ckpt: dict[str, Any] | None) -> None:
-        """Make the run folder consistent with `step`: rows, later checkpoints, best.pt."""
-        remove_temp_files(self.run.path)
-        remove_temp_files(self.run.checkpoint_dir)
-        for name in ("episodes", "evals", "train"):
-            truncate_after(self.run.path / f"{name}.csv", step)
-        for s, path in self.run.checkpoints():
-            if s > step:
-                path.unlink()
-        best_path = self.run.checkpoint_dir / "best.pt"
-        best = ckpt["best"] if ckpt else None
-        if best is None:
-            best_path.unlink(missing_ok=True)
-        else:
-            atomic_copy(self.run.checkpoint_dir / f"step_{int(best['step'])}.pt", best_path)
 
     # -- the learn callback -------------------------------------------------------------------
 
@@ -383,7 +361,7 @@ def train_run(
     training the run (lab.server.run_lock).
     """
     run = run if isinstance(run, Run) else Run(run)
-    with hold_run_lock(run.path):
+    with hold_run_lock(run.path), torch_threads(run.config.train.threads):
         trainer = _Trainer(run, hooks or TrainHooks())
         try:
             trainer.setup(resume)

@@ -16,6 +16,7 @@ EXAMPLES = sorted((Path(__file__).parents[2] / "experiments" / "nav").glob("*.to
     ("data", "expected"),
     [
         ({"train": {"num_envs": 0}}, "train.num_envs: must be greater than or equal to 1, got 0"),
+        ({"train": {"threads": 65}}, "train.threads: must be less than or equal to 64, got 65"),
         ({"train": {"total_steps": "x"}}, "train.total_steps: must be an integer, got 'x'"),
         # Strict types: lax pydantic would read these strings as 100 / False / 5.0.
         ({"train": {"total_steps": "100"}}, "train.total_steps: must be an integer, got '100'"),

@@ -190,3 +190,19 @@ def test_batched_seeds_that_do_not_fit_in_memory_are_refused_before_any_folder(t
     assert main([*args, "--runs-dir", str(runs_dir)]) == 2
     assert "--seeds: 64 batched seeds would need" in capsys.readouterr().err
     assert not runs_dir.exists()
+
+
+@pytest.mark.parametrize("batched", [False, True])
+def test_runs_train_at_their_thread_count_and_give_it_back(tmp_path, batched):
+    """train.threads is torch's thread count while a run (or a batched group) trains, and the
+    process's own afterwards."""
+    seen: list[int] = []
+    hooks = TrainHooks(on_progress=lambda p: seen.append(torch.get_num_threads()))
+    runs = create_runs(config(total_steps=200, threads=2), seeds=2 if batched else 1,
+                       runs_dir=tmp_path)  # fmt: skip
+    if batched:
+        train_batched(runs, hooks=hooks)
+    else:
+        train_run(runs[0], hooks=hooks)
+    assert seen and set(seen) == {2}
+    assert torch.get_num_threads() == 1
