@@ -23,8 +23,8 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
                        "and S Stable-Baselines3 processes (aggregate steps/s)")  # fmt: skip
     train.add_argument("--bf16", action="store_true",
                        help="with --seeds: lab's updates in bfloat16 (SB3: float32)")  # fmt: skip
-    train.add_argument("--threads", type=int, default=1,
-                       help="with --seeds: the batched learner's threads (default 1)")  # fmt: skip
+    train.add_argument("--threads", default="1", help="with --seeds: "
+                       "the batched learner's threads, e.g. 1,2 (default 1)")  # fmt: skip
     learn = which.add_parser(
         "learn", help="time to competence: held-out success against training wall-clock"
     )
@@ -51,6 +51,14 @@ def add_bench(sub: argparse._SubParsersAction) -> None:
     serve.add_argument("--json", action="store_true", help="print JSON instead of a summary")
 
 
+def thread_counts(text: str) -> tuple[int, ...]:
+    """``--threads``: comma-separated thread counts ("1,2")."""
+    try:
+        return tuple(int(t) for t in text.split(","))
+    except ValueError:
+        raise ValueError(f"--threads: comma-separated integers, got {text!r}") from None
+
+
 def run_bench(args: argparse.Namespace) -> int:
     if args.bench == "sim":
         from lab.sim.benchmark import format_table, run_sim_benchmark
@@ -61,14 +69,15 @@ def run_bench(args: argparse.Namespace) -> int:
     if args.bench == "train" and args.seeds is not None:
         from lab.server import bench_seeds
 
+        threads = thread_counts(args.threads)
         rows = bench_seeds.run_seeds_benchmark(seeds=args.seeds, steps=args.steps or 300,
-                                               bf16=args.bf16, threads=args.threads)  # fmt: skip
+                                               bf16=args.bf16, threads=threads)  # fmt: skip
         print(json.dumps(rows, indent=2) if args.json else bench_seeds.format_table(rows))
         return 0
     if args.bench == "train":
         if args.bf16:
             raise ValueError("--bf16: goes with --seeds (lab bench train measures both precisions)")
-        if args.threads != 1:
+        if args.threads != "1":
             raise ValueError("--threads: goes with --seeds (the batched learner's threads)")
         from lab.server.bench_train import format_table, run_train_benchmark
 

@@ -5,7 +5,8 @@ machine's cores, each timed for ``steps`` env steps per seed after the same rand
 (`lab.server.bench_train`'s settings: batch 256, one update per env step, one env per seed):
 
 * ``lab_batched_sps``: one process, one `~lab.algos.SeedGroup` of the S seeds, torch at
-  ``threads`` threads (1, as every lab process, unless told: ``train.threads``);
+  ``threads`` threads (1, as every lab process, unless told: ``train.threads``; one row per
+  thread count asked for, the baselines measured once for them);
 * ``lab_unbatched_sps``: S lab processes at once, one seed each;
 * ``sb3_sps``: S Stable-Baselines3 processes at once, one seed each.
 
@@ -124,54 +125,56 @@ def run_seeds_benchmark(
     env_id: str = ENV,
     seed: int = 0,
     bf16: bool = False,
-    threads: int = 1,
+    threads: tuple[int, ...] = (1,),
 ) -> list[dict[str, Any]]:
-    """One row per (algo, hidden): the three aggregate rates and the batched one's ratios.
-    ``bf16``: both lab sides update in bfloat16 (``precision`` in the row; SB3 is float32).
-    ``threads``: the batched learner's torch threads (``threads`` in the row); the S-process
-    baselines use one each, as they would side by side."""
+    """One row per (algo, hidden, thread count): the three aggregate rates and the batched
+    one's ratios. ``bf16``: both lab sides update in bfloat16 (``precision`` in the row; SB3 is
+    float32). ``threads``: the batched learner's torch threads (``threads`` in the row); the
+    S-process baselines use one each, as they would side by side."""
     if seeds < 1:
         raise ParameterError("seeds", f"must be >= 1, got {seeds}")
     if steps < 1:
         raise ParameterError("steps", f"must be >= 1, got {steps}")
-    if not 1 <= threads <= MAX_THREADS:
-        raise ParameterError("threads", f"must be in 1..{MAX_THREADS}, got {threads}")
+    if not threads or not all(1 <= t <= MAX_THREADS for t in threads):
+        raise ParameterError("threads", f"each must be in 1..{MAX_THREADS}, got {list(threads)}")
     require_sb3()
     torch.set_num_threads(1)
     seed_list = list(range(seed, seed + seeds))
     rows = []
     for algo in algos:
         for hidden in hiddens:
-            batched = _batched_sps(algo, env_id, hidden, seed_list, steps, bf16, threads)
+            rates = {t: _batched_sps(algo, env_id, hidden, seed_list, steps, bf16, t)
+                     for t in threads}  # fmt: skip
             unbatched = _parallel_sps("lab", algo, env_id, hidden, seed_list, steps, bf16)
             sb3 = _parallel_sps("sb3", algo, env_id, hidden, seed_list, steps)
-            rows.append(
-                {
-                    "algo": algo,
-                    "env": env_id,
-                    "hidden": "x".join(map(str, hidden)),
-                    "seeds": seeds,
-                    "lab_batched_sps": round(batched, 1),
-                    "lab_unbatched_sps": round(unbatched, 1),
-                    "sb3_sps": round(sb3, 1),
-                    "ratio_sb3": round(batched / sb3, 2),
-                    "ratio_unbatched": round(batched / unbatched, 2),
-                    "precision": "bf16" if bf16 else "fp32",
-                    "threads": threads,
-                }
-            )
-            log.info("%s %s x%d: batched %.0f, unbatched %.0f, sb3 %.0f steps/s",
-                     algo, rows[-1]["hidden"], seeds, batched, unbatched, sb3)  # fmt: skip
+            for t, batched in rates.items():
+                rows.append(
+                    {
+                        "algo": algo,
+                        "env": env_id,
+                        "hidden": "x".join(map(str, hidden)),
+                        "seeds": seeds,
+                        "lab_batched_sps": round(batched, 1),
+                        "lab_unbatched_sps": round(unbatched, 1),
+                        "sb3_sps": round(sb3, 1),
+                        "ratio_sb3": round(batched / sb3, 2),
+                        "ratio_unbatched": round(batched / unbatched, 2),
+                        "precision": "bf16" if bf16 else "fp32",
+                        "threads": t,
+                    }
+                )
+                log.info("%s %s x%d (%d threads): batched %.0f, unbatched %.0f, sb3 %.0f steps/s",
+                         algo, rows[-1]["hidden"], seeds, t, batched, unbatched, sb3)  # fmt: skip
     return rows
 
 
 def format_table(rows: list[dict[str, Any]]) -> str:
     """A fixed-width text table of the rows."""
-    head = f"{'algo':<6}{'hidden':<9}{'seeds':>6}{'batched':>10}{'unbatched':>11}{'sb3':>9}"
-    lines = [head + f"{'/sb3':>7}{'/unb':>7}"]
+    head = f"{'algo':<6}{'hidden':<9}{'seeds':>6}{'threads':>8}{'batched':>10}{'unbatched':>11}"
+    lines = [head + f"{'sb3':>9}{'/sb3':>7}{'/unb':>7}"]
     for r in rows:
         lines.append(
-            f"{r['algo']:<6}{r['hidden']:<9}{r['seeds']:>6}{r['lab_batched_sps']:>10.1f}"
+            f"{r['algo']:<6}{r['hidden']:<9}{r['seeds']:>6}{r['threads']:>8}{r['lab_batched_sps']:>10.1f}"
             f"{r['lab_unbatched_sps']:>11.1f}{r['sb3_sps']:>9.1f}"
             f"{r['ratio_sb3']:>7.2f}{r['ratio_unbatched']:>7.2f}"
         )

@@ -14,12 +14,14 @@ KEYS = ["algo", "env", "hidden", "seeds", "lab_batched_sps", "lab_unbatched_sps"
 
 def test_rows_hold_the_three_aggregate_rates_and_their_ratios():
     pytest.importorskip("stable_baselines3")
-    rows = run_seeds_benchmark(seeds=2, steps=5, algos=("td3",), hiddens=((16, 16),), threads=2)
-    assert len(rows) == 1
-    row = rows[0]
+    rows = run_seeds_benchmark(seeds=2, steps=5, algos=("td3",), hiddens=((16, 16),),
+                               threads=(1, 2))  # fmt: skip
+    assert [r["threads"] for r in rows] == [1, 2]
+    assert rows[0]["sb3_sps"] == rows[1]["sb3_sps"]  # the baselines measured once for both
+    row = rows[1]
     assert list(row) == KEYS
-    assert (row["algo"], row["hidden"], row["seeds"], row["precision"], row["threads"]) == (
-        "td3", "16x16", 2, "fp32", 2)  # fmt: skip
+    assert (row["algo"], row["hidden"], row["seeds"], row["precision"]) == ("td3", "16x16", 2,
+                                                                         "fp32")  # fmt: skip
     assert torch.get_num_threads() == 1  # the batched learner's threads were its own
     for key in ("lab_batched_sps", "lab_unbatched_sps", "sb3_sps"):
         assert row[key] > 0
@@ -36,7 +38,8 @@ def test_bad_seed_count_is_one_line(capsys):
 
 
 @pytest.mark.parametrize(("argv", "message"), [
-    (["--seeds", "2", "--threads", "0"], "threads: must be in 1..64, got 0"),
+    (["--seeds", "2", "--threads", "1,0"], "threads: each must be in 1..64, got [1, 0]"),
+    (["--seeds", "2", "--threads", "two"], "comma-separated integers, got 'two'"),
     (["--threads", "2"], "--threads: goes with --seeds"),
 ])  # fmt: skip
 def test_bad_thread_count_is_one_line(capsys, argv, message):
