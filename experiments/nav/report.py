@@ -19,7 +19,7 @@ import pandas as pd
 RESULTS = Path(__file__).resolve().parent / "results"
 ROW_ORDER = ("empty", "cluttered", "random", "escape", "moving")  # verification table order
 
-# comparison -> (title, [(group, label)]): SAC + `default` on `cluttered`, 120k steps, 3 seeds,
+# comparison -> (title, [(group, label)]): SAC + `default` on `cluttered`, 120k steps, 5 seeds,
 # is the common reference (`cmp_sac`); each other group changes one thing.
 COMPARISONS: dict[str, tuple[str, list[tuple[str, str]]]] = {
     "algos": (
@@ -82,13 +82,15 @@ def markdown(table: pd.DataFrame) -> str:
 
 
 def comparison_markdown(table: pd.DataFrame, name: str) -> str:
-    """One comparison's table: the groups of COMPARISONS[name] that have been evaluated."""
+    """One comparison's table: the groups of COMPARISONS[name] that have been evaluated. A
+    batched group's wall-clock is that of all its seeds together (one learner)."""
     title, groups = COMPARISONS[name]
     by_group = table.set_index("group")
     head = (
         f"**{title}** — held-out `cluttered`, 200 episodes, mean ± 95% CI over seeds\n\n"
-        "| variant | group | success | collision | timeout | SPL | spins | near-goal fail "
-        "| still | train wall-clock (s) |\n|---|---|---|---|---|---|---|---|---|---|\n"
+        "| variant | group | seeds | success | collision | timeout | SPL | spins "
+        "| near-goal fail | still | train wall-clock (s) |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = []
     for group, label in groups:
@@ -96,7 +98,8 @@ def comparison_markdown(table: pd.DataFrame, name: str) -> str:
             continue
         r = by_group.loc[group]
         lines.append(
-            f"| {label} | {group} | {_cell(r, 'success_rate')} | {_cell(r, 'collision_rate')} "
+            f"| {label} | {group} | {r['seeds']} | {_cell(r, 'success_rate')} "
+            f"| {_cell(r, 'collision_rate')} "
             f"| {_cell(r, 'timeout_rate')} | {_cell(r, 'spl', pct=False, digits=3)} "
             f"| {_cell(r, 'spin_rate')} | {_cell(r, 'near_goal_fail_rate')} "
             f"| {_cell(r, 'still_rate')} | {_cell(r, 'train_wall_s', pct=False, digits=0)} |"
