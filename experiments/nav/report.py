@@ -126,7 +126,8 @@ def comparison_chart(table: pd.DataFrame, name: str, path: Path) -> None:
     ax.barh(y, means, xerr=halves, color="#3a76d8", ecolor="black", capsize=4)
     ax.set_yticks(y, [label for _, label in present])
     ax.set_xlim(0, 100)
-    ax.set_xlabel("held-out success rate (%), mean and 95% CI over 3 seeds")
+    seeds = "/".join(map(str, sorted({int(by_group.loc[g, "seeds"]) for g, _ in present})))
+    ax.set_xlabel(f"held-out success rate (%), mean and 95% CI over {seeds} seeds")
     ax.set_title(title, fontsize=10)
     for yi, m in zip(y, means, strict=True):
         ax.text(2, yi, f"{m:.1f}%", va="center", color="white", fontsize=9)
