@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# The navigation comparison tables (algorithms, reward presets, ablations; issue 18): every
-# group is experiments/nav/cluttered.toml (PPO: its recipe-search configuration) with one thing
-# changed, 5 seeds trained together in one batched learner (`--seeds 5 --batched`), two groups
-# at a time on the 2 cores; then each seed's best.pt on the same 200 held-out episodes and the
-# report (README "Algorithms, reward presets and ablations at equal budget").
+# The navigation comparison tables (algorithms, reward presets, ablations, precision; issue
+# 18): every group is experiments/nav/cluttered.toml (PPO: its recipe-search configuration)
+# with one thing changed, 5 seeds trained together in one batched learner (`--seeds 5
+# --batched`), two groups at a time on the 2 cores (the two precision groups alone, at 2
+# threads); then each seed's best.pt on the same 200 held-out episodes and the report
+# (experiments/README.md, "Algorithms, reward presets and ablations at equal budget").
 #   bash experiments/nav/compare.sh            # train, evaluate, report
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -32,10 +33,14 @@ stream_b() {
 stream_a > runs/compare_a.log 2>&1 &
 stream_b > runs/compare_b.log 2>&1
 wait
-groups=(cmp_sac cmp_td3 cmp_ddpg cmp_ppo cmp_reward_sparse cmp_reward_thesis cmp_reward_cimurs
-        cmp_reward_progress_time cmp_reward_geodesic cmp_no_angular cmp_no_time cmp_no_prev_action)
-for g in "${groups[@]::6}"; do nice -n 5 .venv/bin/python -m experiments.nav.table --group "$g" --row cluttered; done &
-for g in "${groups[@]:6}"; do nice -n 5 .venv/bin/python -m experiments.nav.table --group "$g" --row cluttered; done
+# Precision: float32 against bfloat16 updates, each group alone on the machine at 2 threads.
+train cmp_sac_t2 experiments/nav/cluttered.toml --set train.threads=2
+train cmp_sac_bf16 experiments/nav/cluttered.toml --set train.threads=2 --set algo.bf16=true
+groups=(cmp_sac cmp_td3 cmp_ddpg cmp_ppo cmp_reward_sparse cmp_reward_thesis cmp_sac_t2
+        cmp_reward_cimurs cmp_reward_progress_time cmp_reward_geodesic cmp_no_angular cmp_no_time
+        cmp_no_prev_action cmp_sac_bf16)
+for g in "${groups[@]::7}"; do nice -n 5 .venv/bin/python -m experiments.nav.table --group "$g" --row cluttered; done &
+for g in "${groups[@]:7}"; do nice -n 5 .venv/bin/python -m experiments.nav.table --group "$g" --row cluttered; done
 wait
 "$LAB" plot cmp_sac cmp_td3 cmp_ddpg cmp_ppo -o experiments/nav/results/compare_algos_curves.png
 "$LAB" plot cmp_sac cmp_reward_geodesic cmp_reward_progress_time cmp_reward_thesis cmp_reward_cimurs \

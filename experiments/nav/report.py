@@ -4,9 +4,9 @@
     .venv/bin/python -m experiments.nav.report
 
 Prints the verification table (every group not in a comparison), then one table per
-comparison in ``COMPARISONS`` — the four algorithms, the reward presets and the ablations on
-`cluttered` at one budget — and draws each comparison's success rates with their 95%
-intervals to ``results/compare_<name>.png``.
+comparison in ``COMPARISONS`` — the four algorithms, the reward presets, the ablations and
+the update precision on `cluttered` at one budget — and draws each comparison's success
+rates with their 95% intervals to ``results/compare_<name>.png``.
 """
 
 from __future__ import annotations
@@ -45,6 +45,10 @@ COMPARISONS: dict[str, tuple[str, list[tuple[str, str]]]] = {
             ("cmp_no_time", "without the time penalty"),
             ("cmp_no_prev_action", "without the previous action in the observation"),
         ],
+    ),
+    "precision": (
+        "Float32 and bfloat16 updates, each group alone at 2 threads (cluttered, 120k steps, SAC)",
+        [("cmp_sac_t2", "float32"), ("cmp_sac_bf16", "bfloat16 (algo.bf16)")],
     ),
 }
 
