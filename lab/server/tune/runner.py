@@ -54,6 +54,8 @@ from lab.server.tune.study import (
 
 log = logging.getLogger(__name__)
 POLL_S = 1.0
+#: How long the command waits for each stopped worker to exit before it terminates it (s).
+WORKER_JOIN_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -272,7 +274,7 @@ def _run_workers(
         raise
     finally:
         for w in workers:
-            w.join(timeout=30)
+            w.join(timeout=WORKER_JOIN_S)
             if w.is_alive():
                 w.terminate()
     crashed = [w.name for w in workers if w.exitcode != 0]

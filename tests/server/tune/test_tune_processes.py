@@ -21,7 +21,7 @@ from optuna.storages import RDBStorage
 from optuna.trial import FrozenTrial, TrialState
 
 from lab.cli import main
-from lab.server.tune import TuneSettings, tune
+from lab.server.tune import TuneSettings, runner, tune
 from lab.server.tune.study import make_storage, storage_url
 
 SEARCH = '"algo.learning_rate" = { type = "float", low = 1e-4, high = 1e-2, log = true }'
@@ -220,7 +220,9 @@ def test_sigterm_fails_the_running_trials_and_exits(write_experiment, tmp_path, 
         assert time.time() < deadline, f"trials did not start in 120 s:\n{log.read_text()}"
         time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)
-    assert proc.wait(timeout=45) == 128 + signal.SIGTERM, log.read_text()
+    # the command's own bound: it waits WORKER_JOIN_S for each worker, then terminates it
+    exit_bound = runner.WORKER_JOIN_S * jobs + 30
+    assert proc.wait(timeout=exit_bound) == 128 + signal.SIGTERM, log.read_text()
     trials = trials_of("s", store)
     assert len(trials) == jobs
     assert [t.state for t in trials] == [TrialState.FAIL] * jobs, log.read_text()
