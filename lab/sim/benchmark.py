@@ -35,9 +35,11 @@ def _timed(step: Any, seconds: float, per_call: int) -> dict[str, float]:
     one dedicated core would do when other work shares the machine)."""
     step()  # warm-up (compilation is cached on disk, but caches and allocators are not)
     calls, start, cpu = 0, time.perf_counter(), time.process_time()
-    while (elapsed := time.perf_counter() - start) < seconds:
+    while True:  # at least one timed call, however long the OS keeps this process waiting
         step()
         calls += 1
+        if (elapsed := time.perf_counter() - start) >= seconds:
+            break
     cpu_elapsed = max(time.process_time() - cpu, 1e-9)
     return {
         "env_steps_per_s": round(calls * per_call / elapsed, 1),
