@@ -61,14 +61,24 @@ class DeployedPolicy:
         layout: ScanLayout,
         goal_xy: tuple[float, float],
         prev_cmd: tuple[float, float] | None = None,
+        prev_scan_ranges: np.ndarray | None = None,
     ) -> tuple[float, float]:
-        """The next (v m/s, ω rad/s) from one scan, the goal in the robot frame (m) and the
-        command sent last (None at the start of a run: ``start_command``)."""
+        """The next (v m/s, ω rad/s) from one scan, the goal in the robot frame (m), the
+        command sent last (None at the start of a run: ``start_command``) and, for a policy
+        that reads the previous scan, the scan of the step before in the same layout (None at
+        the start of a run: this scan again)."""
         if prev_cmd is None:
             prev_cmd = self.start_command
-        ranges = self.resampler(layout).ranges(scan_ranges).astype(np.float32)[None]
+        resampler = self.resampler(layout)
+        ranges = resampler.ranges(scan_ranges).astype(np.float32)[None]
         feeds = {"ranges": ranges, "goal": np.asarray([goal_xy], dtype=np.float32)}
         if self.spec.previous_action:
             feeds["prev_cmd"] = np.asarray([prev_cmd], dtype=np.float32)
+        if self.spec.previous_scan:
+            feeds["prev_ranges"] = (
+                ranges
+                if prev_scan_ranges is None
+                else resampler.ranges(prev_scan_ranges).astype(np.float32)[None]
+            )
         (cmd,) = self.session.run(["cmd"], feeds)
         return float(cmd[0, 0]), float(cmd[0, 1])

@@ -37,6 +37,7 @@ class PolicyNode(Node):
         self.pose: tuple[float, float, float] | None = None
         self.scan: LaserScan | None = None
         self.prev_cmd: tuple[float, float] | None = None  # None: the episode's first step
+        self.prev_ranges: list[float] | None = None  # the scan the last command was made from
         self.cmd_pub = self.create_publisher(Twist, "cmd_vel", 10)
         self.create_subscription(LaserScan, "scan", self.on_scan, 10)
         self.create_subscription(Odometry, "odom", self.on_odom, 10)
@@ -63,8 +64,8 @@ class PolicyNode(Node):
         layout = ScanLayout(
             len(s.ranges), s.angle_min, s.angle_increment, s.range_min, s.range_max, self.scan_yaw
         )
-        v, w = self.policy.command(s.ranges, layout, goal, self.prev_cmd)
-        self.prev_cmd = (v, w)
+        v, w = self.policy.command(s.ranges, layout, goal, self.prev_cmd, self.prev_ranges)
+        self.prev_cmd, self.prev_ranges = (v, w), list(s.ranges)
         twist.linear.x, twist.angular.z = v, w
         self.cmd_pub.publish(twist)
 

@@ -271,6 +271,7 @@ class ExperimentConfig(Section):
             goal_range=self.env.goal_range,
             speed_error=self.robot.speed_error,
             randomize_perturbations=self.env.randomize_perturbations,
+            previous_scan=self.env.previous_scan,
         )
 
     def env_kwargs(self) -> dict[str, Any]:
@@ -291,6 +292,7 @@ class ExperimentConfig(Section):
             self.env.goal_range,
             self.env.previous_action,
             math.hypot(arena.width, arena.height),
+            self.env.previous_scan,
         )
 
     # -- checks that need the lower layers ----------------------------------------------------

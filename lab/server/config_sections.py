@@ -122,7 +122,8 @@ class EnvConfig(Section):
     checkpoints trained before versioned specs did), and `randomize_perturbations` (true: each
     episode draws its LiDAR noise σ from U[0, lidar.noise_std] and its speed error from
     U[0, robot.speed_error], so one run trains across perturbations; false: the values as
-    given)."""
+    given), and `previous_scan` (true: the observation ends with the previous step's scan, n
+    more entries, so a policy sees how obstacles move)."""
 
     id: str | None = None
     max_episode_steps: Int = Field(default=DEFAULT_SPEC.max_episode_steps, ge=1, le=100_000)
@@ -134,6 +135,7 @@ class EnvConfig(Section):
     )
     goal_range: Number = Field(default=DEFAULT_SPEC.goal_range, gt=0.0, le=MAX_GOAL_RANGE)
     randomize_perturbations: StrictBool = DEFAULT_SPEC.randomize_perturbations
+    previous_scan: StrictBool = DEFAULT_SPEC.previous_scan
 
 
 class RewardConfig(Section):

@@ -2,9 +2,9 @@
 
 An ONNX file is only usable on a robot if it says what its inputs mean. ``policy_contract``
 collects it from the checkpoint — the observation spec (beam count, angles and order, range
-clip, goal encoding, previous action), the policy's own observation normalisation, the action
-mapping onto (v, ω) with the robot's limits, the control period, the robot and the training
-world — as flat string key/values, which ``lab export`` writes into the file's
+clip, goal encoding, previous action and scan), the policy's own observation normalisation,
+the action mapping onto (v, ω) with the robot's limits, the control period, the robot and the
+training world — as flat string key/values, which ``lab export`` writes into the file's
 ``metadata_props`` (keys prefixed ``mapless.``; structures as JSON). docs/DEPLOY.md lists them.
 """
 
@@ -33,6 +33,11 @@ def policy_contract(cfg: Any, spec: Any, policy_metadata: dict[str, Any], raw_io
         }
         if spec.previous_action:
             inputs["prev_cmd"] = "float32[B, 2] the previous command (v m/s, omega rad/s)"
+        if spec.previous_scan:
+            inputs["prev_ranges"] = (
+                f"float32[B, {spec.beams}] the previous step's LiDAR ranges in metres, as "
+                "ranges (at the start of an episode: ranges again)"
+            )
         outputs = {"cmd": "float32[B, 2] the command (v m/s, omega rad/s)"}
     else:
         inputs = {"obs": f"float32[B, {spec.size}] the observation of obs_layout"}
@@ -61,6 +66,12 @@ def policy_contract(cfg: Any, spec: Any, policy_metadata: dict[str, Any], raw_io
         "at the start of an episode, i.e. prev_cmd = ((v_min + v_max) / 2, 0) for the raw-io "
         "graph (a0 = 2 (v - v_min) / (v_max - v_min) - 1, a1 = omega / w_max)"
         if spec.previous_action
+        else "not part of the observation",
+        "previous_scan": spec.previous_scan,
+        "previous_scan_encoding": "the previous control step's scaled ranges, encoded as the "
+        "current ones, after the previous action; at the start of an episode the current ranges "
+        "again"
+        if spec.previous_scan
         else "not part of the observation",
         "obs_normalization": (
             {

@@ -3,8 +3,9 @@
 Two graphs: the observation graph (input "obs" [B, d] float32 in the policy's observation
 layout, output "action" [B, a] in the env's action bounds) and, for navigation policies, the
 ``raw_io`` graph a robot can call with sensor units — "ranges" [B, n] LiDAR ranges in metres,
-"goal" [B, 2] the goal in the robot frame in metres and, when the policy reads its previous
-action, "prev_cmd" [B, 2] the previous (v m/s, ω rad/s) — that outputs "cmd" [B, 2] (v m/s,
+"goal" [B, 2] the goal in the robot frame in metres, when the policy reads its previous
+action "prev_cmd" [B, 2] the previous (v m/s, ω rad/s) and, when it reads the previous scan,
+"prev_ranges" [B, n] the previous step's ranges in metres — that outputs "cmd" [B, 2] (v m/s,
 ω rad/s). The raw graph holds the whole feature pipeline (range clip and scale, goal encoding,
 previous command to action, the policy's own observation normalisation) and the action
 mapping. Both files carry the contract (lab.server.contract) in ``metadata_props``.
@@ -41,11 +42,16 @@ class RawIOPolicy(nn.Module):
         self.range_min, self.range_max = float(spec.range_min), float(spec.range_max)
         self.goal_scale = float(spec.goal_scale())
         self.previous_action = bool(spec.previous_action)
+        self.previous_scan = bool(spec.previous_scan)
         self.v_min, self.v_max, self.w_max = float(robot.v_min), float(robot.v_max), robot.w_max
 
-    def forward(self, ranges: torch.Tensor, goal: torch.Tensor, *prev_cmd: torch.Tensor):
+    def _scaled(self, ranges: torch.Tensor) -> torch.Tensor:
         r = torch.where(torch.isfinite(ranges), ranges, torch.full_like(ranges, self.range_max))
-        parts = [r.clamp(self.range_min, self.range_max) / self.range_max]
+        return r.clamp(self.range_min, self.range_max) / self.range_max
+
+    def forward(self, ranges: torch.Tensor, goal: torch.Tensor, *previous: torch.Tensor):
+        """``previous``: prev_cmd with the previous action, then prev_ranges with the scan."""
+        parts = [self._scaled(ranges)]
         gx, gy = goal[:, 0:1], goal[:, 1:2]
         d = torch.sqrt(gx * gx + gy * gy)
         positive = d > 0
@@ -56,9 +62,11 @@ class RawIOPolicy(nn.Module):
             torch.where(positive, gx / safe, torch.ones_like(d)),
         ]
         if self.previous_action:
-            v, w = prev_cmd[0][:, 0:1], prev_cmd[0][:, 1:2]
+            v, w = previous[0][:, 0:1], previous[0][:, 1:2]
             a0 = 2.0 * (v - self.v_min) / (self.v_max - self.v_min) - 1.0
             parts += [a0.clamp(-1.0, 1.0), (w / self.w_max).clamp(-1.0, 1.0)]
+        if self.previous_scan:
+            parts.append(self._scaled(previous[-1]))
         a = self.policy(torch.cat(parts, dim=1)).clamp(-1.0, 1.0)
         v = self.v_min + (a[:, 0:1] + 1.0) * 0.5 * (self.v_max - self.v_min)
         return torch.cat([v, a[:, 1:2] * self.w_max], dim=1)
@@ -95,6 +103,8 @@ def export_onnx(checkpoint: str | Path, out: str | Path, raw_io: bool = False) -
         example = [torch.zeros(1, spec.beams), torch.ones(1, 2)]
         names = ["ranges", "goal"] + (["prev_cmd"] if spec.previous_action else [])
         example += [torch.zeros(1, 2)] if spec.previous_action else []
+        names += ["prev_ranges"] if spec.previous_scan else []
+        example += [torch.zeros(1, spec.beams)] if spec.previous_scan else []
         output = "cmd"
     else:
         module = policy

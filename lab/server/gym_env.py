@@ -21,7 +21,7 @@ from lab.server.config_sections import ConfigError
 # Settings that only the navigation env reads: whole tables, then single keys of a table.
 NAV_ONLY_TABLES = ("world", "robot", "lidar", "reward")
 NAV_ONLY_KEYS = {
-    "env": ("dt", "goal_radius", "previous_action", "obs_version", "goal_range"),
+    "env": ("dt", "goal_radius", "previous_action", "previous_scan", "obs_version", "goal_range"),
     "train": ("eval_worlds", "stop_at_success"),
 }
 

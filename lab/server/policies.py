@@ -222,20 +222,21 @@ def observation_spec(config: ExperimentConfig) -> dict[str, Any]:
     """What a navigation policy trained with ``config`` observes, in the layout NavEnv's
     docstring tables: ``size`` entries, the LiDAR's beams (field of view in degrees, range
     clip in metres, noise), the goal (distance over the arena diagonal, sin and cos of its
-    bearing) and whether the previous action is appended. The goal's scale is the config's
-    ObservationSpec's: the arena diagonal for version 1, the fixed goal range for version 2."""
+    bearing) and whether the previous action and the previous scan are appended. The goal's
+    scale is the config's ObservationSpec's: the arena diagonal for version 1, the fixed goal
+    range for version 2."""
     lidar = config.lidar
-    previous = bool(config.env.previous_action)
     spec = config.observation_spec()
     scale = "arena diagonal" if spec.version == 1 else f"{spec.goal_range:g} m (clipped to 1)"
     return {
-        "size": lidar.beams + (5 if previous else 3),
+        "size": spec.size,
         "lidar_beams": lidar.beams,
         "lidar_fov_deg": round(math.degrees(lidar.fov), 6),
         "lidar_range_m": [lidar.range_min, lidar.range_max],
         "lidar_noise_std_m": lidar.noise_std,
         "goal": f"distance / {scale}, sin and cos of the bearing",
-        "previous_action": previous,
+        "previous_action": spec.previous_action,
+        "previous_scan": spec.previous_scan,
     }
 
 
@@ -246,4 +247,5 @@ def describe_observation(spec: dict[str, Any]) -> str:
     text = f"{spec['size']}: {spec['lidar_beams']} beams {spec['lidar_fov_deg']:g}° {lo:g}–{hi:g} m"
     if spec["lidar_noise_std_m"]:
         text += f" ±{spec['lidar_noise_std_m']:g} m"
-    return text + ", goal" + (", previous action" if spec["previous_action"] else "")
+    text += ", goal" + (", previous action" if spec["previous_action"] else "")
+    return text + (", previous scan" if spec.get("previous_scan") else "")

@@ -16,6 +16,7 @@ from typing import Any
 
 from lab.algos import ALGORITHMS
 from lab.server.config_sections import ConfigError
+from lab.sim import observation_size
 
 #: float32 copies per network parameter: weights, gradients, Adam's two moments, a target copy.
 _COPIES_PER_PARAM = 5
@@ -67,7 +68,7 @@ def _spaces(cfg: Any) -> tuple[int, int]:
 
         obs, act = env_spaces(cfg.env.id)
         return int(obs.shape[0]), int(act.shape[0])
-    return cfg.lidar.beams + (5 if cfg.env.previous_action else 3), 2
+    return observation_size(cfg.lidar.beams, cfg.env.previous_action, cfg.env.previous_scan), 2
 
 
 def _mlp_params(sizes: list[int]) -> int:

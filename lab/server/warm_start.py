@@ -75,7 +75,7 @@ def check_compatible(
 OBSERVATION_KEYS = {
     "robot": None,
     "lidar": None,
-    "env": ("obs_version", "goal_range", "previous_action"),
+    "env": ("obs_version", "goal_range", "previous_action", "previous_scan"),
 }
 
 

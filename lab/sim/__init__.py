@@ -16,7 +16,13 @@ from lab.sim.env import NavEnv, TimeoutOutcome
 from lab.sim.episodes import free_points
 from lab.sim.lidar import LidarSpec
 from lab.sim.nav_spec import DEFAULT_SPEC, NavSpec
-from lab.sim.observation import GOAL_RANGE, OBS_VERSION, OBS_VERSIONS, ObservationSpec
+from lab.sim.observation import (
+    GOAL_RANGE,
+    OBS_VERSION,
+    OBS_VERSIONS,
+    ObservationSpec,
+    observation_size,
+)
 from lab.sim.planning import shortest_path_length
 from lab.sim.rewards import REWARD_PRESETS, REWARD_TERMS, RewardSpec
 from lab.sim.robot import ROBOTS, RobotSpec
@@ -73,6 +79,7 @@ __all__ = [
     "WorldError",
     "extent",
     "free_points",
+    "observation_size",
     "obstacle_from_dict",
     "shortest_path_length",
 ]

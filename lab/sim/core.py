@@ -46,7 +46,13 @@ from lab.sim.kernels import (
     wrap,
 )
 from lab.sim.lidar import LidarSpec
-from lab.sim.observation import GOAL_RANGE, OBS_VERSION, ObservationSpec, check_obs_settings
+from lab.sim.observation import (
+    GOAL_RANGE,
+    OBS_VERSION,
+    ObservationSpec,
+    check_obs_settings,
+    observation_size,
+)
 from lab.sim.planning import shortest_path_length
 from lab.sim.rewards import TERM_NAMES, RewardSpec
 from lab.sim.robot import RobotSpec
@@ -94,6 +100,7 @@ class BatchSim:
         goal_range: float = GOAL_RANGE,
         speed_error: float = 0.0,
         randomize_perturbations: bool = False,
+        previous_scan: bool = False,
     ) -> None:
         self.obs_version, self.goal_range = check_obs_settings(obs_version, goal_range)
         self.speed_error = check_speed_error(speed_error)
@@ -102,8 +109,9 @@ class BatchSim:
                 f"randomize_perturbations: must be True or False, got {randomize_perturbations!r}"
             )
         self.randomize_perturbations = randomize_perturbations
-        if not isinstance(previous_action, bool):
-            raise ValueError(f"previous_action: must be True or False, got {previous_action!r}")
+        for name, flag in (("previous_action", previous_action), ("previous_scan", previous_scan)):
+            if not isinstance(flag, bool):
+                raise ValueError(f"{name}: must be True or False, got {flag!r}")
         if not dt > 0:
             raise ValueError(f"dt: must be > 0, got {dt}")
         if not goal_radius > 0:
@@ -116,6 +124,7 @@ class BatchSim:
             )
         self.num_envs, self.robot, self.lidar, self.reward = num_envs, robot, lidar, reward
         self.shortest_path, self.previous_action = shortest_path, previous_action
+        self.previous_scan = previous_scan
         n = lidar.beams
         spacing = lidar.spacing if n > 1 else 2.0 * math.pi
         self.params = np.array(
@@ -147,7 +156,14 @@ class BatchSim:
         self.speed = np.ones((num_envs, 2))
         self.scratch = np.zeros((3, n))
         self.ranges = np.zeros((num_envs, n), dtype=np.float32)
-        self.obs = np.zeros((num_envs, n + (5 if previous_action else 3)), dtype=np.float32)
+        # the kernels write one frame's observation into `frame`; with previous_scan, `obs`
+        # is that frame followed by the previous step's scaled ranges (_stack_scans)
+        self.frame = np.zeros((num_envs, observation_size(n, previous_action, False)), np.float32)
+        self.obs = (
+            np.zeros((num_envs, observation_size(n, previous_action, True)), dtype=np.float32)
+            if previous_scan
+            else self.frame
+        )
         self.terms = np.zeros((num_envs, len(TERM_NAMES)))
         self.rewards = np.zeros(num_envs)
         self.outcomes = np.zeros(num_envs, dtype=np.int8)
@@ -169,7 +185,12 @@ class BatchSim:
         world = self.worlds[0]
         diagonal = math.hypot(world.arena.width, world.arena.height) if world else None
         return ObservationSpec.build(
-            self.lidar, self.obs_version, self.goal_range, self.previous_action, diagonal
+            self.lidar,
+            self.obs_version,
+            self.goal_range,
+            self.previous_action,
+            diagonal,
+            self.previous_scan,
         )
 
     def scene(self) -> Scene:
@@ -197,7 +218,7 @@ class BatchSim:
 
     def outputs(self) -> Outputs:
         """The arrays the kernels write."""
-        return Outputs(self.ranges, self.obs, self.terms, self.rewards, self.outcomes)
+        return Outputs(self.ranges, self.frame, self.terms, self.rewards, self.outcomes)
 
     def _alloc(self, cap: tuple[int, int, int, int]) -> None:
         """(Re)allocate the padded geometry arrays for capacities (C, O, S, M), keeping rows."""
@@ -260,9 +281,19 @@ class BatchSim:
         for i, rng, opts in zip(idx, rngs, each, strict=True):
             self._begin(i, rng, opts)
         self._draw_noise(idx, rngs)
-        observe_batch(
-            np.asarray(idx, dtype=np.int64), self.state, self.scene(), self.setup(), self.outputs()
-        )
+        rows = np.asarray(idx, dtype=np.int64)
+        observe_batch(rows, self.state, self.scene(), self.setup(), self.outputs())
+        self._stack_scans(rows, first=True)
+
+    def _stack_scans(self, rows: np.ndarray, first: bool) -> None:
+        """With previous_scan: obs[rows] = this frame, then the previous step's scaled ranges
+        (read from obs before it is overwritten; the frame's own at an episode's first step)."""
+        if not self.previous_scan or rows.size == 0:
+            return
+        n, width = self.lidar.beams, self.frame.shape[1]
+        before = self.frame[rows, :n] if first else self.obs[rows, :n]
+        self.obs[rows, width:] = before
+        self.obs[rows, :width] = self.frame[rows]
 
     def _begin(self, i: int, rng: np.random.Generator, options: Mapping[str, Any]) -> None:
         """Env i's world (procedural ones regenerated), start, goal and shortest path."""
@@ -346,6 +377,7 @@ class BatchSim:
                 e = self.episode_speed_error[i]
                 self.speed[i] = rngs[i].uniform(1.0 - e, 1.0 + e, 2)
         step_batch(active, actions, self.state, self.scene(), self.setup(), self.outputs())
+        self._stack_scans(np.flatnonzero(active), first=False)
 
     def set_world(self, i: int, world: World) -> None:
         """Replace env i's world mid-episode, keeping the robot and goal where they are (and

@@ -13,7 +13,7 @@ import numpy as np
 from lab.sim.core import OUTCOMES
 from lab.sim.kernels import OUT_COLLISION, OUT_GOAL, OUT_NONE, OUT_TIMEOUT
 from lab.sim.nav_spec import DEFAULT_SPEC, NavSpec
-from lab.sim.observation import ObservationSpec
+from lab.sim.observation import ObservationSpec, observation_size
 from lab.sim.render import draw_env
 from lab.sim.rewards import TERM_NAMES, RewardSpec
 from lab.sim.robot import RobotSpec
@@ -23,12 +23,17 @@ from lab.sim.world import World
 _OPTION_KEYS = {"start", "goal", "world"}
 
 
-def observation_space(beams: int, previous_action: bool = True) -> gym.spaces.Box:
-    """Box of the observation layout documented on NavEnv (n + 5 entries, or n + 3 without
-    the previous action)."""
-    tail = 4 if previous_action else 2
-    low = np.concatenate([np.zeros(beams + 1), -np.ones(tail)]).astype(np.float32)
-    return gym.spaces.Box(low, np.ones(beams + 1 + tail, dtype=np.float32), dtype=np.float32)
+def observation_space(
+    beams: int, previous_action: bool = True, previous_scan: bool = False
+) -> gym.spaces.Box:
+    """Box of the observation layout documented on NavEnv (n + 5 entries; 2 fewer without
+    the previous action, n more with the previous scan)."""
+    signed = 4 if previous_action else 2  # sin, cos of the bearing and the previous action
+    low = np.concatenate(
+        [np.zeros(beams + 1), -np.ones(signed), np.zeros(beams if previous_scan else 0)]
+    ).astype(np.float32)
+    size = observation_size(beams, previous_action, previous_scan)
+    return gym.spaces.Box(low, np.ones(size, dtype=np.float32), dtype=np.float32)
 
 
 def action_space() -> gym.spaces.Box:
@@ -55,6 +60,8 @@ class NavEnv(gym.Env):
     | n+1, n+2 | sin, cos of the goal bearing in the robot frame            | [−1, 1] |
     | n+3, n+4 | previous action (a0, a1) as applied (clipped); 0 at reset  | [−1, 1] |
     |          | (only with ``previous_action=True``, the default)          |         |
+    | then n   | the previous step's range / range_max, beam by beam; the   | [0, 1]  |
+    |          | current ones again at reset (only with ``previous_scan``)  |         |
 
     Beams start at the robot's centre; 360° scans put beam 0 straight ahead and go
     counter-clockwise at 2π·i/n. Readings are clipped to [range_min, range_max]; a beam that
@@ -108,7 +115,8 @@ class NavEnv(gym.Env):
     a RobotSpec), ``lidar_beams``, ``lidar_fov`` (rad), ``lidar_range`` (min, max) m,
     ``lidar_noise_std`` m, ``reward``, ``max_episode_steps`` (None: no limit), ``dt`` s,
     ``goal_radius`` m, ``allow_reverse``, ``shortest_path`` (plan the optimum each reset),
-    ``previous_action`` (append the previous action to the observation), ``obs_version``
+    ``previous_action`` (append the previous action to the observation), ``previous_scan``
+    (default False; append the previous step's scan, so motion is visible), ``obs_version``
     (1 or 2, the goal encoding above), ``goal_range`` (m, in (0, 1000]; version 2's scale),
     ``speed_error`` (a fraction in [0, 0.5], default 0: each step the driven v and ω are the
     command times independent factors uniform in [1 − e, 1 + e], an evaluation perturbation),
@@ -138,6 +146,7 @@ class NavEnv(gym.Env):
         goal_range: float = DEFAULT_SPEC.goal_range,
         speed_error: float = DEFAULT_SPEC.speed_error,
         randomize_perturbations: bool = DEFAULT_SPEC.randomize_perturbations,
+        previous_scan: bool = DEFAULT_SPEC.previous_scan,
         render_mode: str | None = None,
     ) -> None:
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -162,10 +171,13 @@ class NavEnv(gym.Env):
             goal_range=goal_range,
             speed_error=speed_error,
             randomize_perturbations=randomize_perturbations,
+            previous_scan=previous_scan,
         )
         self.sim = self.nav_spec.build_sim(1, shortest_path)
         self.sim.worlds[0] = World.resolve(world)
-        self.observation_space = observation_space(self.sim.lidar.beams, previous_action)
+        self.observation_space = observation_space(
+            self.sim.lidar.beams, previous_action, previous_scan
+        )
         self.action_space = action_space()
         self.beam_angles = self.sim.angles.astype(np.float32)
         self.metadata = {**self.metadata, "render_fps": 1.0 / float(dt)}  # real time

@@ -47,6 +47,7 @@ class NavSpec:
     goal_range: float = GOAL_RANGE  # m, observation version 2's goal-distance scale
     speed_error: float = 0.0  # fraction: driven v, ω = command × U[1 − e, 1 + e] each step
     randomize_perturbations: bool = False  # each episode draws σ ~ U[0, noise], e ~ U[0, error]
+    previous_scan: bool = False  # append the previous step's scan to the observation
 
     @classmethod
     def from_kwargs(cls, kwargs: Mapping[str, Any]) -> NavSpec:
@@ -96,6 +97,7 @@ class NavSpec:
             self.goal_range,
             self.speed_error,
             self.randomize_perturbations,
+            self.previous_scan,
         )
 
 

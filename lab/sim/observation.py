@@ -17,7 +17,11 @@ Versions (``version``):
 Layout for n beams (both versions): ``range_i / range_max`` (i < n, ranges clipped to
 [range_min, range_max]), the scaled goal distance, sin and cos of the goal bearing in the robot
 frame (x ahead, y left; 0 and 1 at the goal itself), then, with ``previous_action``, the
-previous action (a0, a1) as applied (clipped to [−1, 1]; 0 at reset).
+previous action (a0, a1) as applied (clipped to [−1, 1]; 0 at reset), then, with
+``previous_scan``, the previous step's n scaled ranges (the current ones again at reset). One
+LiDAR frame shows where things are, two show how they move: ``previous_scan`` lets a policy
+without memory tell a moving obstacle from a standing one. Like the previous action it is
+state a consumer carries from one step to the next.
 """
 
 from __future__ import annotations
@@ -34,6 +38,11 @@ OBS_VERSIONS = (1, 2)
 OBS_VERSION = 2  # what new envs and new training runs use
 GOAL_RANGE = 5.0  # m, version 2's default goal-distance scale
 MAX_GOAL_RANGE = 1000.0
+
+
+def observation_size(beams: int, previous_action: bool, previous_scan: bool) -> int:
+    """Entries of an observation for ``beams`` beams (the layout in the module docstring)."""
+    return beams + 3 + (2 if previous_action else 0) + (beams if previous_scan else 0)
 
 
 def check_obs_settings(obs_version: Any, goal_range: Any) -> tuple[int, float]:
@@ -66,6 +75,7 @@ class ObservationSpec:
     goal_range: float | None
     previous_action: bool
     arena_diagonal: float | None = None
+    previous_scan: bool = False
 
     @classmethod
     def build(
@@ -75,6 +85,7 @@ class ObservationSpec:
         goal_range: float = GOAL_RANGE,
         previous_action: bool = True,
         arena_diagonal: float | None = None,
+        previous_scan: bool = False,
     ) -> ObservationSpec:
         """The spec of an env with this LiDAR and these observation settings (``goal_range``
         is dropped for version 1; ``arena_diagonal`` is kept for version 1 only)."""
@@ -87,6 +98,7 @@ class ObservationSpec:
             goal_range=goal_range if version >= 2 else None,
             previous_action=bool(previous_action),
             arena_diagonal=arena_diagonal if version == 1 else None,
+            previous_scan=bool(previous_scan),
         )
 
     @property
@@ -95,7 +107,7 @@ class ObservationSpec:
 
     @property
     def size(self) -> int:
-        return self.beams + (5 if self.previous_action else 3)
+        return observation_size(self.beams, self.previous_action, self.previous_scan)
 
     @property
     def goal_encoding(self) -> str:
@@ -117,6 +129,8 @@ class ObservationSpec:
         names += ["goal distance (scaled, clipped to 1)", "sin(goal bearing)", "cos(goal bearing)"]
         if self.previous_action:
             names += ["previous a0 (linear)", "previous a1 (angular)"]
+        if self.previous_scan:
+            names += [f"previous range[{i}] / {self.range_max:g} m" for i in range(n)]
         return names
 
     def to_dict(self) -> dict[str, Any]:
@@ -137,6 +151,7 @@ class ObservationSpec:
             arena_diagonal=(
                 None if data.get("arena_diagonal") is None else float(data["arena_diagonal"])
             ),
+            previous_scan=bool(data.get("previous_scan", False)),  # absent before it existed
         )
 
     def goal_scale(self, arena_diagonal: float | None = None) -> float:
@@ -155,22 +170,39 @@ class ObservationSpec:
         goal_xy: tuple[float, float],
         previous_action: tuple[float, float] = (0.0, 0.0),
         arena_diagonal: float | None = None,
+        previous_ranges: np.ndarray | None = None,
     ) -> np.ndarray:
         """The observation (float32[size]) from ranges in metres (one per beam, in order; inf
-        or nan for no return read as range_max), the goal in the robot frame in metres and the
-        previous action — the same numbers the simulator produces."""
-        r = np.asarray(ranges, dtype=np.float64).reshape(-1)
-        if r.shape[0] != self.beams:
-            raise ValueError(f"ranges: expected {self.beams} beams, got {r.shape[0]}")
-        r = np.where(np.isfinite(r), r, self.range_max)
-        r = np.clip(r, self.range_min, self.range_max)
+        or nan for no return read as range_max), the goal in the robot frame in metres, the
+        previous action and, with ``previous_scan``, the previous step's ranges (None: the
+        first step of an episode, which repeats the current ones) — the same numbers the
+        simulator produces."""
+        r = self._scaled_ranges(ranges, "ranges")
         gx, gy = float(goal_xy[0]), float(goal_xy[1])
         d = math.hypot(gx, gy)
         out = np.empty(self.size, dtype=np.float32)
-        out[: self.beams] = r / self.range_max
+        out[: self.beams] = r
         out[self.beams] = min(d / self.goal_scale(arena_diagonal), 1.0)
         out[self.beams + 1] = gy / d if d > 0 else 0.0
         out[self.beams + 2] = gx / d if d > 0 else 1.0
+        tail = self.beams + 3
         if self.previous_action:
-            out[self.beams + 3 :] = np.clip(np.asarray(previous_action, dtype=np.float64), -1, 1)
+            out[tail : tail + 2] = np.clip(np.asarray(previous_action, dtype=np.float64), -1, 1)
+            tail += 2
+        if self.previous_scan:
+            before = (
+                r
+                if previous_ranges is None
+                else self._scaled_ranges(previous_ranges, "previous_ranges")
+            )
+            out[tail:] = before
         return out
+
+    def _scaled_ranges(self, ranges: np.ndarray, name: str) -> np.ndarray:
+        """Ranges in metres as the observation holds them: no return read as range_max,
+        clipped to [range_min, range_max], divided by range_max."""
+        r = np.asarray(ranges, dtype=np.float64).reshape(-1)
+        if r.shape[0] != self.beams:
+            raise ValueError(f"{name}: expected {self.beams} beams, got {r.shape[0]}")
+        r = np.where(np.isfinite(r), r, self.range_max)
+        return np.clip(r, self.range_min, self.range_max) / self.range_max

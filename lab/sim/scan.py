@@ -99,11 +99,15 @@ class ScanResampler:
         goal_xy: tuple[float, float],
         previous_action: tuple[float, float] = (0.0, 0.0),
         arena_diagonal: float | None = None,
+        previous_scan_ranges: np.ndarray | None = None,
     ) -> np.ndarray:
         """The policy's observation (float32[spec.size]) from a scan, the goal in the robot
-        frame (m) and the previous action in [−1, 1]² (``spec.features``)."""
+        frame (m), the previous action in [−1, 1]² and, for a spec with ``previous_scan``, the
+        previous scan's ranges in this layout (None at an episode's first step)
+        (``spec.features``)."""
+        before = None if previous_scan_ranges is None else self.ranges(previous_scan_ranges)
         return self.spec.features(
-            self.ranges(scan_ranges), goal_xy, previous_action, arena_diagonal
+            self.ranges(scan_ranges), goal_xy, previous_action, arena_diagonal, before
         )
 
 

@@ -83,6 +83,7 @@ class NavVecEnv(gym.vector.VectorEnv):
         goal_range: float = DEFAULT_SPEC.goal_range,
         speed_error: float = DEFAULT_SPEC.speed_error,
         randomize_perturbations: bool = DEFAULT_SPEC.randomize_perturbations,
+        previous_scan: bool = DEFAULT_SPEC.previous_scan,
         render_mode: str | None = None,
         world: WorldLike | None = None,
     ) -> None:
@@ -106,6 +107,7 @@ class NavVecEnv(gym.vector.VectorEnv):
             goal_range=goal_range,
             speed_error=speed_error,
             randomize_perturbations=randomize_perturbations,
+            previous_scan=previous_scan,
         )
         self.sim = self.nav_spec.build_sim(num_envs, shortest_path)
         if world is not None and worlds is not None:
@@ -127,7 +129,9 @@ class NavVecEnv(gym.vector.VectorEnv):
             "render_fps": 1.0 / float(dt),
         }
         self._paths: list[list[tuple[float, float]]] = [[] for _ in range(num_envs)]
-        self.single_observation_space = observation_space(self.sim.lidar.beams, previous_action)
+        self.single_observation_space = observation_space(
+            self.sim.lidar.beams, previous_action, previous_scan
+        )
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)

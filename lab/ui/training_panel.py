@@ -130,6 +130,12 @@ class TrainingPanel:
                     "takes the setting from each checkpoint."
                 ),
             )
+            self.previous_scan = gui.add_checkbox(
+                "Previous scan in observation", False,
+                hint="Append the LiDAR scan of the step before, so the policy can see which "
+                "obstacles move and how fast (n inputs more). Playback takes the setting from "
+                "each checkpoint.",
+            )  # fmt: skip
             self.start_button = gui.add_button("Start", color="green", icon=viser.Icon.PLAYER_PLAY)
             self.control = gui.add_button_group("Run", ("Pause", "Resume", "Stop"))
             self.progress = gui.add_progress_bar(0.0, animated=False)
@@ -181,6 +187,7 @@ class TrainingPanel:
         else:
             env = data.setdefault("env", {})
             env["previous_action"] = bool(self.previous_action.value)
+            env["previous_scan"] = bool(self.previous_scan.value)
         algo = data["algo"]["name"]
         hparams = dict(data["algo"])
         hparams["learning_rate"] = float(self.lr.value)

@@ -33,6 +33,7 @@ EXAMPLES = sorted((Path(__file__).parents[2] / "experiments" / "nav").glob("*.to
         ({"lidar": {"range_min": 4.0}}, "lidar: range_min must be < range_max"),
         ({"env": {"dt": 0}}, "env.dt: must be greater than 0"),
         ({"env": {"previous_action": "no"}}, "env.previous_action: must be a valid boolean"),
+        ({"env": {"previous_scan": 1}}, "env.previous_scan: must be a valid boolean"),
         ({"reward": {"weights": {"path_progress": "x"}}}, "reward.weights.path_progress: must be"),
         ({"world": {"preset": "moon"}}, "world.preset: unknown value 'moon' (allowed: cluttered,"),
         ({"world": {"preset": "empty", "path": "w.json"}}, "world: give exactly one of"),

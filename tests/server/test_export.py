@@ -54,6 +54,7 @@ def checkpoints(tmp_path_factory) -> dict[str, Path]:
         "escape (v1 PPO, normalised)": POLICIES / "escape.pt",
         "v2 without previous action": _tiny(tmp_path_factory, previous_action=False),
         "v2 reverse, goal_range 3": _tiny(tmp_path_factory, goal_range=3.0, reverse=True),
+        "v2 with previous scan": _tiny(tmp_path_factory, previous_scan=True),
     }
 
 
@@ -62,12 +63,14 @@ def _rollout(path: Path, steps: int = 120):
     cfg, policy = checkpoint_config(path), load_policy(path)
     env = cfg.make_eval_env()
     robot = env.robot
-    obs_rows, ranges, goals, prev = [], [], [], []
+    obs_rows, ranges, goals, prev, prev_ranges = [], [], [], [], []
     obs, info = env.reset(seed=0)
-    last = np.zeros(2)
+    last, before = np.zeros(2), info["ranges"]
     for t in range(steps):
         obs_rows.append(obs)
         ranges.append(info["ranges"])
+        prev_ranges.append(before)
+        before = info["ranges"]
         goals.append(goal_in_robot_frame(info["pose"], env.goal))
         v, w = robot.velocities(last)
         prev.append((float(v), float(w)))
@@ -76,10 +79,10 @@ def _rollout(path: Path, steps: int = 120):
         last = np.clip(action, -1, 1)
         if terminated or truncated:
             obs, info = env.reset(seed=t + 1)
-            last = np.zeros(2)
+            last, before = np.zeros(2), info["ranges"]
     f32 = np.float32
     return (np.array(obs_rows, f32), np.array(ranges, f32), np.array(goals, f32),
-            np.array(prev, f32), robot)  # fmt: skip
+            np.array(prev, f32), np.array(prev_ranges, f32), robot)  # fmt: skip
 
 
 def _props(path: Path) -> dict[str, str]:
@@ -89,13 +92,13 @@ def _props(path: Path) -> dict[str, str]:
 @pytest.mark.parametrize(
     "name",
     ["default (v1 SAC)", "escape (v1 PPO, normalised)", "v2 without previous action",
-     "v2 reverse, goal_range 3"],
+     "v2 reverse, goal_range 3", "v2 with previous scan"],
 )  # fmt: skip
 def test_both_graphs_match_torch_over_env_observations(checkpoints, tmp_path, name) -> None:
     path = checkpoints[name]
     policy = load_policy(path)
     spec = checkpoint_observation(path)
-    obs, ranges, goals, prev, robot = _rollout(path)
+    obs, ranges, goals, prev, prev_ranges, robot = _rollout(path)
     with torch.no_grad():
         actions = policy(torch.from_numpy(obs)).clamp(-1, 1).numpy().astype(np.float64)
     v, w = robot.velocities(actions)
@@ -111,6 +114,8 @@ def test_both_graphs_match_torch_over_env_observations(checkpoints, tmp_path, na
     feeds = {"ranges": ranges, "goal": goals}
     if spec.previous_action:
         feeds["prev_cmd"] = prev
+    if spec.previous_scan:
+        feeds["prev_ranges"] = prev_ranges
     assert sorted(i.name for i in session.get_inputs()) == sorted(feeds)
     (cmd,) = session.run(["cmd"], feeds)
     np.testing.assert_allclose(cmd, expected_cmd, atol=TOL, rtol=0)

@@ -44,24 +44,28 @@ def test_start_a_tiny_run_from_the_form(app: LabApp) -> None:
     assert cfg.train.seed == 7 and jobs[0].run.seed == 7
     assert cfg.make_world().to_dict() == app.doc.world.to_dict()  # the edited world is saved
     assert cfg.env.previous_action is True  # the box starts ticked, like the config's default
+    assert cfg.env.previous_scan is False  # and this one unticked, like its default
     t.control.value = "Stop"
     app.jobs.wait(jobs[0].id, timeout=60)
     assert app.jobs.get(jobs[0].id).status in ("stopped", "finished")
     assert not app.jobs.get(jobs[0].id).alive
 
 
-def test_a_run_started_without_the_previous_action_records_it(app: LabApp) -> None:
+def test_a_run_started_with_other_observation_settings_records_them(app: LabApp) -> None:
     t = app.training
     t.algo.value = "td3"
     t.total_steps.value = 12_000
     t.num_envs.value = 1
     t.previous_action.value = False
+    t.previous_scan.value = True
     t.start_button.value = True
     (job,) = app.jobs.jobs()
     try:
         assert job.run.config.env.previous_action is False
+        assert job.run.config.env.previous_scan is True
         resolved = tomllib.loads((job.run.path / "config.toml").read_text())
         assert resolved["env"]["previous_action"] is False
+        assert resolved["env"]["previous_scan"] is True
     finally:
         t.control.value = "Stop"
         app.jobs.wait(job.id, timeout=60)
