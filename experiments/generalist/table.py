@@ -3,6 +3,8 @@
     nice -n 19 .venv/bin/python -m experiments.generalist.table                 # runs/generalist-s*
     nice -n 19 .venv/bin/python -m experiments.generalist.table --group generalist --jobs 2
     .venv/bin/python -m experiments.generalist.table --markdown                 # print only
+    nice -n 19 .venv/bin/python -m experiments.generalist.table --group generalist_pscan \
+        --out experiments/generalist/results/previous_scan       # another group, its own folder
 
 Each seed's ``best.pt`` (chosen during training on fresh `mixed` layouts, never on a held-out
 set) is evaluated on every set of lab.server.eval_sets exactly as experiments/dwa/heldout.py
@@ -27,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -196,24 +199,27 @@ def main() -> None:
     parser.add_argument("--runs-dir", default="runs")
     parser.add_argument("--episodes", type=int, default=HELDOUT_EPISODES)
     parser.add_argument("--jobs", type=int, default=2)
-    parser.add_argument("--markdown", action="store_true", help="print results/table.csv only")
+    parser.add_argument("--out", type=Path, default=RESULTS, help="folder for the three files")
+    parser.add_argument("--markdown", action="store_true", help="print OUT/table.csv only")
     args = parser.parse_args()
+    out = args.out
     if args.markdown:
-        print(markdown(pd.read_csv(RESULTS / "table.csv")))
+        print(markdown(pd.read_csv(out / "table.csv")))
         return
     runs = find_runs(args.group, args.runs_dir)
     checkpoints = {run.path.name: run.path / "checkpoints" / "best.pt" for run in runs}
     seeds = evaluate_seeds(checkpoints, args.episodes, args.jobs)
     heldout = pd.read_csv(HELDOUT_RESULTS / "heldout.csv")
     table = summarise(seeds, heldout)
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    seeds.to_csv(RESULTS / "seeds.csv", index=False, float_format="%.4f")
-    table.to_csv(RESULTS / "table.csv", index=False, float_format="%.4f")
+    out.mkdir(parents=True, exist_ok=True)
+    seeds.to_csv(out / "seeds.csv", index=False, float_format="%.4f")
+    table.to_csv(out / "table.csv", index=False, float_format="%.4f")
     training = training_budget(runs, args.jobs)
     ship = shipped_seed(training)
-    meta = {"command": COMMAND, "group": args.group, "training": training, "shipped_seed": ship}
+    command = " ".join([COMMAND, *sys.argv[1:]])
+    meta = {"command": command, "group": args.group, "training": training, "shipped_seed": ship}
     payload = {**meta, "table": table.to_dict(orient="records")}
-    (RESULTS / "table.json").write_text(json.dumps(payload, indent=1, default=str) + "\n")
+    (out / "table.json").write_text(json.dumps(payload, indent=1, default=str) + "\n")
     print(markdown(table))
     print(
         f"ship: python -m experiments.nav.ship {args.runs_dir}/{ship}/checkpoints/best.pt "
