@@ -22,10 +22,10 @@ from pydantic import (
 )
 
 from lab.algos.devices import check_device_name
-from lab.sim.core import MAX_SPEED_ERROR
 from lab.sim.lidar import MAX_NOISE_STD
 from lab.sim.nav_spec import DEFAULT_SPEC
 from lab.sim.observation import MAX_GOAL_RANGE, OBS_VERSIONS
+from lab.sim.sim_settings import MAX_SPEED_ERROR
 
 
 def check_integer(value: Any) -> int:

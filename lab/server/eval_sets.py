@@ -36,9 +36,9 @@ from typing import Any
 from lab.server.config import ConfigError, ExperimentConfig
 from lab.server.errors import ParameterError
 from lab.sim import World
-from lab.sim.core import MAX_SPEED_ERROR
 from lab.sim.eval_worlds import large_world, rooms_world
 from lab.sim.lidar import MAX_NOISE_STD
+from lab.sim.sim_settings import MAX_SPEED_ERROR
 
 LAYOUTS = 100
 RANDOM_SEED = 900_000  # experiments/nav/heldout_worlds.py's

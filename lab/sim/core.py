@@ -57,24 +57,16 @@ from lab.sim.planning import shortest_path_length
 from lab.sim.rewards import TERM_NAMES, RewardSpec
 from lab.sim.robot import RobotSpec
 from lab.sim.shapes import Obstacle, Point, Pose, WorldError, translated
+from lab.sim.sim_settings import (
+    check_episode_settings,
+    check_flags,
+    check_speed_error,
+    kernel_params,
+)
 from lab.sim.world import World
 
 OUTCOMES = (None, "goal", "collision", "timeout")
 _LAYOUT_TRIES = 20
-MAX_SPEED_ERROR = 0.5  # a fraction of the commanded speed
-
-
-def check_speed_error(value: Any) -> float:
-    """``speed_error`` as a float, or a one-line ValueError naming it and its range."""
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, int | float)
-        or not 0.0 <= value <= MAX_SPEED_ERROR
-    ):
-        raise ValueError(
-            f"speed_error: must be a fraction in [0, {MAX_SPEED_ERROR:g}], got {value!r}"
-        )
-    return float(value)
 
 
 class BatchSim:
@@ -104,47 +96,19 @@ class BatchSim:
     ) -> None:
         self.obs_version, self.goal_range = check_obs_settings(obs_version, goal_range)
         self.speed_error = check_speed_error(speed_error)
-        if not isinstance(randomize_perturbations, bool):
-            raise ValueError(
-                f"randomize_perturbations: must be True or False, got {randomize_perturbations!r}"
-            )
+        check_flags(
+            randomize_perturbations=randomize_perturbations,
+            previous_action=previous_action,
+            previous_scan=previous_scan,
+        )
+        check_episode_settings(dt, goal_radius, max_episode_steps)
         self.randomize_perturbations = randomize_perturbations
-        for name, flag in (("previous_action", previous_action), ("previous_scan", previous_scan)):
-            if not isinstance(flag, bool):
-                raise ValueError(f"{name}: must be True or False, got {flag!r}")
-        if not dt > 0:
-            raise ValueError(f"dt: must be > 0, got {dt}")
-        if not goal_radius > 0:
-            raise ValueError(f"goal_radius: must be > 0, got {goal_radius}")
-        if max_episode_steps is not None and (
-            not isinstance(max_episode_steps, int) or max_episode_steps < 1
-        ):
-            raise ValueError(
-                f"max_episode_steps: must be a positive integer or None, got {max_episode_steps!r}"
-            )
         self.num_envs, self.robot, self.lidar, self.reward = num_envs, robot, lidar, reward
         self.shortest_path, self.previous_action = shortest_path, previous_action
         self.previous_scan = previous_scan
         n = lidar.beams
-        spacing = lidar.spacing if n > 1 else 2.0 * math.pi
-        self.params = np.array(
-            [
-                robot.v_min,
-                robot.v_max,
-                robot.w_max,
-                robot.radius,
-                dt,
-                lidar.range_min,
-                lidar.range_max,
-                goal_radius,
-                lidar.first_angle,
-                spacing,
-                float(lidar.full_circle or n == 1),
-                float(max_episode_steps or 0),
-                self.goal_range if self.obs_version >= 2 else 0.0,  # 0: the arena's diagonal
-            ],
-            dtype=np.float64,
-        )
+        goal_scale = self.goal_range if self.obs_version >= 2 else 0.0
+        self.params = kernel_params(robot, lidar, dt, goal_radius, max_episode_steps, goal_scale)
         self.weights = reward.vector()
         self.geodesic = bool(self.weights[T_PATH] != 0.0)
         self.angles = lidar.angles()
