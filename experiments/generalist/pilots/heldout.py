@@ -1,0 +1,63 @@
+"""A pilot's checkpoints on the generalist's three hard held-out sets, one JSON line per cell.
+
+    nice -n 5 .venv/bin/python -m experiments.generalist.pilots.heldout \\
+        pilot3_base-s0 pilot3_base-s1 pilot3_base-s2 > results/pilots/base_300k.jsonl
+    nice -n 5 .venv/bin/python -m experiments.generalist.pilots.heldout \\
+        generalist_dense-s{0..4} --steps 300000,600000,900000,1200000,1500000   # held-out curves
+
+Each argument is a run name (its ``runs/<name>/checkpoints/best.pt``, or with ``--steps`` its
+``step_<N>.pt`` for each N) or a checkpoint path; each is evaluated on ``escape``, ``moving`` and
+``rooms`` (the sets the generalist misses its targets on) with the table's 200 episodes and seed
+(`experiments.dwa.heldout.cell`), so a pilot's cells compare with the table's. The last lines
+are the means over the arguments, per set (and per step with ``--steps``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from statistics import fmean
+
+from experiments.dwa.heldout import cell
+
+SETS = ("escape", "moving", "rooms")
+KEYS = ("success_rate", "collision_rate", "timeout_rate", "spin_rate")
+EPISODES = 200
+
+
+def checkpoint(run: str, step: int | None) -> str:
+    """``run`` itself when it names a file, else its run folder's best or step-N checkpoint."""
+    if Path(run).is_file():
+        return run
+    return f"runs/{run}/checkpoints/{'best' if step is None else f'step_{step}'}.pt"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", help="run names or checkpoint paths")
+    parser.add_argument(
+        "--steps", help="comma-separated env steps: each run's step_<N>.pt instead of best.pt"
+    )
+    args = parser.parse_args()
+    steps: list[int | None] = [int(s) for s in args.steps.split(",")] if args.steps else [None]
+    cells: dict[tuple[int | None, str], list[dict[str, float]]] = {}
+    for run in args.runs:
+        for step in steps:
+            for name in SETS:
+                row = cell(checkpoint(run, step), name, EPISODES)
+                kept = {key: row[key] for key in KEYS}
+                cells.setdefault((step, name), []).append(kept)
+                at = {} if step is None else {"step": step}
+                print(json.dumps({"run": run, **at, "set": name, **kept}), flush=True)
+    for step in steps:
+        means = {
+            name: {key: round(fmean(r[key] for r in cells[step, name]), 4) for key in KEYS}
+            for name in SETS
+        }
+        at = {} if step is None else {"step": step}
+        print(json.dumps({"mean_of": len(args.runs), **at, **means}))
+
+
+if __name__ == "__main__":
+    main()
