@@ -13,7 +13,12 @@ import viser
 from playwright.sync_api import Browser
 
 from lab.ui.access import lab_server, make_guard
-from tests.e2e.browser import open_lab, wait_until
+from tests.e2e.browser import CHROMIUM, open_lab, wait_until
+
+pytestmark = [
+    pytest.mark.e2e,
+    pytest.mark.skipif(not CHROMIUM.exists(), reason="needs Debian's chromium"),
+]
 
 ATTACK = """
 <script>
