@@ -70,15 +70,15 @@ class DeployedPolicy:
         if prev_cmd is None:
             prev_cmd = self.start_command
         resampler = self.resampler(layout)
-        ranges = resampler.ranges(scan_ranges).astype(np.float32)[None]
+
+        def batch(scan: np.ndarray) -> np.ndarray:
+            return resampler.ranges(scan).astype(np.float32)[None]
+
+        ranges = batch(scan_ranges)
         feeds = {"ranges": ranges, "goal": np.asarray([goal_xy], dtype=np.float32)}
         if self.spec.previous_action:
             feeds["prev_cmd"] = np.asarray([prev_cmd], dtype=np.float32)
         if self.spec.previous_scan:
-            feeds["prev_ranges"] = (
-                ranges
-                if prev_scan_ranges is None
-                else resampler.ranges(prev_scan_ranges).astype(np.float32)[None]
-            )
+            feeds["prev_ranges"] = ranges if prev_scan_ranges is None else batch(prev_scan_ranges)
         (cmd,) = self.session.run(["cmd"], feeds)
         return float(cmd[0, 0]), float(cmd[0, 1])

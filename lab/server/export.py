@@ -100,12 +100,12 @@ def export_onnx(checkpoint: str | Path, out: str | Path, raw_io: bool = False) -
         props = policy_contract(cfg, spec, policy.metadata, raw_io)
     if raw_io:
         module: nn.Module = RawIOPolicy(policy, spec, cfg.make_eval_env().robot)
-        example = [torch.zeros(1, spec.beams), torch.ones(1, 2)]
-        names = ["ranges", "goal"] + (["prev_cmd"] if spec.previous_action else [])
-        example += [torch.zeros(1, 2)] if spec.previous_action else []
-        names += ["prev_ranges"] if spec.previous_scan else []
-        example += [torch.zeros(1, spec.beams)] if spec.previous_scan else []
-        output = "cmd"
+        inputs = {"ranges": torch.zeros(1, spec.beams), "goal": torch.ones(1, 2)}
+        if spec.previous_action:
+            inputs["prev_cmd"] = torch.zeros(1, 2)
+        if spec.previous_scan:
+            inputs["prev_ranges"] = torch.zeros(1, spec.beams)
+        names, example, output = list(inputs), list(inputs.values()), "cmd"
     else:
         module = policy
         example = [torch.zeros(1, int(policy.metadata["obs_shape"][0]))]
