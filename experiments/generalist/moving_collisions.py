@@ -29,18 +29,17 @@ from typing import Any
 
 import numpy as np
 
+from experiments.nav.table import HELDOUT_EPISODES, HELDOUT_SEED
 from lab.server import checkpoint_config, load_policy
 from lab.server.eval_sets import eval_set
 from lab.server.evaluate import episode_seed
 from lab.server.policies import resolve_policy
 from lab.sim.geometry import clearance_np, compile_world
 
-EPISODES = 200
-HELDOUT_SEED = 20_260
 SLOW = 0.25  # of v_max
 
 
-def classify(policy_name: str, episodes: int = EPISODES) -> dict[str, Any]:
+def classify(policy_name: str, episodes: int = HELDOUT_EPISODES) -> dict[str, Any]:
     """Outcome counts on `moving`, collisions split by what was hit and from where."""
     path = resolve_policy(policy_name)
     chosen = eval_set("moving")
@@ -80,7 +79,7 @@ def classify(policy_name: str, episodes: int = EPISODES) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("policies", nargs="+", help="shipped policy names or checkpoint paths")
-    parser.add_argument("--episodes", type=int, default=EPISODES)
+    parser.add_argument("--episodes", type=int, default=HELDOUT_EPISODES)
     args = parser.parse_args(argv)
     for name in args.policies:
         print(json.dumps(classify(name, args.episodes)), flush=True)

@@ -20,10 +20,10 @@ from pathlib import Path
 from statistics import fmean
 
 from experiments.dwa.heldout import cell
+from experiments.nav.table import HELDOUT_EPISODES
 
 SETS = ("escape", "moving", "rooms")
 KEYS = ("success_rate", "collision_rate", "timeout_rate", "spin_rate")
-EPISODES = 200
 
 
 def checkpoint(run: str, step: int | None) -> str:
@@ -45,7 +45,7 @@ def main() -> None:
     for run in args.runs:
         for step in steps:
             for name in SETS:
-                row = cell(checkpoint(run, step), name, EPISODES)
+                row = cell(checkpoint(run, step), name, HELDOUT_EPISODES)
                 kept = {key: row[key] for key in KEYS}
                 cells.setdefault((step, name), []).append(kept)
                 at = {} if step is None else {"step": step}
