@@ -22,6 +22,12 @@ from torch import nn
 from lab.algos.sampling import SQUASHES, check_noise, sample_action, squash
 
 _ACTIVATIONS: dict[str, type[nn.Module]] = {"relu": nn.ReLU, "tanh": nn.Tanh}
+# A deterministic policy's batches are padded to at least this many rows: torch's CPU GEMM
+# takes other kernels for 1-3 rows, which sum in another order, so an observation's action
+# differed in the last bits between a batch of one (lab render, the stress map's last
+# episodes) and of 32 (lab eval), and a chaotic episode (a robot grazing a wall end) could end
+# differently. From 4 rows on every batch size gives each row the same bits (tested).
+MIN_ROWS = 4
 
 
 class Policy(nn.Module):
@@ -76,10 +82,16 @@ class Policy(nn.Module):
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Actions (float32) for a batch ``[B, d]`` or a single observation ``[d]``, computed
-        on the policy's device (``policy.to("cuda")``; the CPU by default)."""
+        on the policy's device (``policy.to("cuda")``; the CPU by default). Deterministic
+        actions do not depend on the batch an observation comes in (`MIN_ROWS`)."""
         with torch.no_grad():
             obs_t = torch.as_tensor(obs, dtype=torch.float32).to(self.center.device)
-            return self(obs_t).cpu().numpy()
+            n = obs_t.shape[0] if obs_t.ndim == 2 else 1
+            if not self.deterministic or obs_t.ndim not in (1, 2) or not 0 < n < MIN_ROWS:
+                return self(obs_t).cpu().numpy()
+            rows = obs_t.reshape(n, -1)
+            padded = torch.cat([rows, rows[-1:].expand(MIN_ROWS - n, -1)])
+            return self(padded)[:n].reshape(*obs_t.shape[:-1], -1).cpu().numpy()
 
     def export_state(self) -> dict[str, Any]:
         """Layers and metadata as tensors and plain Python values only."""

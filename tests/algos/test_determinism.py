@@ -135,3 +135,23 @@ def test_learn_again_on_the_same_envs_continues(pendulum):
 def test_reset_false_without_a_checkpoint_raises(pendulum):
     with pytest.raises(ValueError, match="no saved observation"):
         build("td3", pendulum(1)).learn(pendulum(1), 10, reset=False)
+
+
+@pytest.mark.parametrize("name", ["generalist", "cluttered", "escape"])
+def test_deterministic_action_does_not_depend_on_the_batch(name):
+    """A shipped policy gives each observation the same action bits alone, in a batch of 2-3
+    (torch's small-batch GEMM kernels sum in another order) and in a batch of 64, so lab
+    render's single env replays lab eval's batched episodes exactly."""
+    from pathlib import Path
+
+    from lab.algos.policy import load_policy_state
+
+    path = Path(__file__).resolve().parents[2] / "lab" / "policies" / f"{name}.pt"
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    policy = load_policy_state(state["policy"])
+    dim = int(np.prod(policy.metadata["obs_shape"]))
+    obs = np.random.default_rng(0).uniform(0.0, 1.0, (64, dim)).astype(np.float32)
+    batched = policy.act(obs)
+    for n in (1, 2, 3, 5):
+        np.testing.assert_array_equal(policy.act(obs[:n]), batched[:n])
+    np.testing.assert_array_equal(policy.act(obs[7]), batched[7])
