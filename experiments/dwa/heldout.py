@@ -38,14 +38,21 @@ POLICIES = ("DWA", "generalist", "cluttered", "empty", "escape", "moving", "rand
 COMMAND = "nice -n 19 .venv/bin/python -m experiments.dwa.heldout"
 
 
-def cell(policy: str, set_name: str, episodes: int) -> dict[str, Any]:
-    """One policy on one held-out set."""
+def cell(
+    policy: str, set_name: str, episodes: int, sample_seed: int | None = None
+) -> dict[str, Any]:
+    """One policy on one held-out set; with ``sample_seed`` a network samples its actions
+    (``load_policy(deterministic=False, seed=sample_seed)``) instead of taking the mean."""
     path = resolve_policy(policy)
     chosen = eval_set(set_name)
     cfg = chosen.configure(checkpoint_config(path))
     start = time.perf_counter()
     res = evaluate(
-        load_policy(path), chosen.worlds(), episodes=episodes, seed=HELDOUT_SEED, config=cfg
+        load_policy(path, deterministic=sample_seed is None, seed=sample_seed or 0),
+        chosen.worlds(),
+        episodes=episodes,
+        seed=HELDOUT_SEED,
+        config=cfg,
     )
     wall = time.perf_counter() - start
     v_max, dt, radius = ROBOTS[cfg.robot.preset].v_max, cfg.env.dt, cfg.env.goal_radius
