@@ -142,13 +142,10 @@ def test_deterministic_action_does_not_depend_on_the_batch(name):
     """A shipped policy gives each observation the same action bits alone, in a batch of 2-3
     (torch's small-batch GEMM kernels sum in another order) and in a batch of 64, so lab
     render's single env replays lab eval's batched episodes exactly."""
-    from pathlib import Path
+    from lab.server import load_policy
+    from lab.server.policies import shipped_policy
 
-    from lab.algos.policy import load_policy_state
-
-    path = Path(__file__).resolve().parents[2] / "lab" / "policies" / f"{name}.pt"
-    state = torch.load(path, map_location="cpu", weights_only=True)
-    policy = load_policy_state(state["policy"])
+    policy = load_policy(shipped_policy(name).path)
     dim = int(np.prod(policy.metadata["obs_shape"]))
     obs = np.random.default_rng(0).uniform(0.0, 1.0, (64, dim)).astype(np.float32)
     batched = policy.act(obs)

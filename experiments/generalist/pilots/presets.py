@@ -27,12 +27,13 @@ from lab.sim.world import World
 
 PRESETS = ("escape", "moving", "cluttered")
 PRESET_SHARE = 0.25
+PRESET_WORLDS = tuple(World.resolve(name) for name in PRESETS)  # resolved once, not per episode
 
 
 def with_presets(arena: Arena, rng: np.random.Generator) -> tuple[Arena, list[Obstacle]]:
     """A preset world's layout with probability `PRESET_SHARE`, else a `mixed` one."""
     if rng.uniform() < PRESET_SHARE:
-        world = World.resolve(PRESETS[int(rng.integers(len(PRESETS)))])
+        world = PRESET_WORLDS[int(rng.integers(len(PRESET_WORLDS)))]
         return world.arena, list(world.obstacles)
     return layouts.mixed_layout(arena, rng)
 

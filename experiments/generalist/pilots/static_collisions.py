@@ -41,9 +41,10 @@ def collisions(policy_name: str, set_name: str) -> list[dict[str, float]]:
     policy, worlds = load_policy(path), chosen.worlds()
     floor = cfg.lidar.range_min
     found = []
+    env = cfg.make_eval_env(worlds[0])
     for i in range(HELDOUT_EPISODES):
-        env = cfg.make_eval_env(worlds[i % len(worlds)])
-        obs, info = env.reset(seed=episode_seed(HELDOUT_SEED, i))
+        world = worlds[i % len(worlds)]
+        obs, info = env.reset(seed=episode_seed(HELDOUT_SEED, i), options={"world": world})
         seen: list[tuple[float, np.ndarray]] = [(float(np.min(info["ranges"])), info["pose"])]
         while True:
             obs, _, terminated, truncated, info = env.step(policy.act(obs))
@@ -52,7 +53,7 @@ def collisions(policy_name: str, set_name: str) -> list[dict[str, float]]:
             seen.append((float(np.min(info["ranges"])), info["pose"]))
         if info["outcome"] != "collision":
             continue
-        static = compile_world(env.sim.episode_worlds[0] or worlds[i % len(worlds)], True)
+        static = compile_world(env.sim.episode_worlds[0] or world, True)
         nearest, pose = seen[-1]
         clearance = float(clearance_np(static, np.array([pose[:2]]))[0])
         at_floor = 0
