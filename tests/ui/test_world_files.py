@@ -124,8 +124,9 @@ def test_a_refused_upload_shows_only_its_error_and_keeps_the_selection(app: LabA
 
         good = World.preset("escape").to_json().encode()
         _upload(page, app, "ok.json", good, "t-ok")
-        wait_for(lambda: app.doc.data["name"] == "escape", 10, "the uploaded world")
-        assert app.editor.selected is None
+        # The doc holds the new world a moment before the upload handler clears the selection.
+        wait_for(lambda: app.doc.data["name"] == "escape" and app.editor.selected is None, 10,
+                 "the uploaded world, nothing selected")  # fmt: skip
         page.pump(0.5)
         removed = [m["uuid"] for m in _notes(page) if m["type"] == "RemoveNotificationMessage"]
         assert removed == ["upload-t-bad", "upload-t-big"]  # a good upload keeps its toast
