@@ -66,12 +66,15 @@ class Section(BaseModel):
 
 
 class WorldConfig(Section):
-    """Where the training world comes from: one of a preset, a JSON file or an inline dict."""
+    """Where the training world comes from: one of a preset, a JSON file or an inline dict.
+    ``generator`` (a procedural world only) replaces the world's layout generator
+    (lab.sim.layouts ``GENERATORS``), e.g. ``mixed_presets`` on the ``mixed`` preset."""
 
     preset: str | None = None
     seed: Int | None = Field(default=None, ge=0)
     path: str | None = None
     inline: dict[str, Any] | None = None
+    generator: str | None = None
 
     @model_validator(mode="after")
     def _one_source(self) -> WorldConfig:

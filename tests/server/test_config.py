@@ -160,6 +160,16 @@ def test_world_path_is_relative_to_the_toml_and_inlined_when_resolved(tmp_path):
     assert resolved.world.inline == json.loads(World.preset("escape").to_json())
 
 
+def test_a_config_trains_the_mixed_preset_on_mixed_presets_layouts() -> None:
+    cfg = ExperimentConfig.from_dict({"world": {"preset": "mixed", "generator": "mixed_presets"}})
+    assert cfg.make_world().generator == "mixed_presets"
+    assert cfg.resolved().make_world().generator == "mixed_presets"
+    with pytest.raises(ConfigError, match=r"^world\.generator: applies to a procedural world only"):
+        ExperimentConfig.from_dict({"world": {"preset": "escape", "generator": "mixed_presets"}})
+    with pytest.raises(ConfigError, match=r"^world\.generator: unknown generator 'maze'"):
+        ExperimentConfig.from_dict({"world": {"preset": "mixed", "generator": "maze"}})
+
+
 def test_file_errors_are_one_line(tmp_path):
     with pytest.raises(FileNotFoundError, match="experiment file not found"):
         load_config(tmp_path / "missing.toml")

@@ -1,4 +1,5 @@
-"""Procedural layouts (lab.sim.layouts): the `mixed` family the generalist trains on.
+"""Procedural layouts (lab.sim.layouts): the `mixed` family and `mixed_presets`, the
+generalist's training layouts.
 
 Each layout is a pure function of its RNG, within the world format's limits, of every family,
 and connected: a start and a goal anywhere free are joined by a collision-free path. (That the
@@ -15,7 +16,14 @@ import pytest
 
 from lab.sim import NavEnv, World, WorldError
 from lab.sim.episodes import free_points
-from lab.sim.layouts import FAMILIES, THESIS_ARENA, mixed_layout
+from lab.sim.layouts import (
+    FAMILIES,
+    PRESET_LAYOUTS,
+    PRESET_SHARE,
+    THESIS_ARENA,
+    mixed_layout,
+    mixed_presets_layout,
+)
 from lab.sim.planning import shortest_path_length
 from lab.sim.shapes import Segment
 
@@ -66,3 +74,21 @@ def test_the_mixed_preset_trains_on_a_fresh_layout_every_episode() -> None:
 def test_an_unknown_generator_names_the_field() -> None:
     with pytest.raises(WorldError, match="generator: unknown generator 'maze'"):
         World.from_dict({"arena": {"width": 3, "height": 3}, "generator": "maze"})
+
+
+def test_mixed_presets_lays_out_a_preset_world_in_its_share_of_episodes() -> None:
+    def draw(seed: int) -> list[World]:
+        rng = np.random.default_rng(seed)
+        return [World(*mixed_presets_layout(THESIS_ARENA, rng)) for _ in range(800)]
+
+    worlds = draw(3)
+    assert [w.to_dict() for w in worlds] == [w.to_dict() for w in draw(3)]
+    presets = {name: World.preset(name) for name in PRESET_LAYOUTS}
+    drawn = {name: 0 for name in PRESET_LAYOUTS}
+    for world in worlds:
+        for name, preset in presets.items():
+            drawn[name] += (world.arena, world.obstacles) == (preset.arena, preset.obstacles)
+    share = sum(drawn.values()) / len(worlds)
+    assert abs(share - PRESET_SHARE) < 0.05, share  # 800 draws: sd 1.5 points
+    assert min(drawn.values()) > 0.2 * PRESET_SHARE * len(worlds)  # each preset, uniformly
+    assert len({w.arena for w in worlds}) > 0.7 * len(worlds)  # the rest: fresh mixed arenas
