@@ -17,7 +17,8 @@ them). Every collision is classified at the step it happens:
 
 Prints one JSON object per policy and line; results/moving_collisions.jsonl holds the committed
 run (the shipped generalist and moving specialist, then the 5 seeds of `generalist` and of
-`generalist_pscan`, each its `best.pt`).
+`generalist_pscan`, each its `best.pt`, all of the 128×128 recipe on `mixed` alone);
+results/moving_collisions_presets.jsonl the 5 seeds of the current recipe (`mixed_presets`).
 """
 
 from __future__ import annotations

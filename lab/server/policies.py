@@ -203,7 +203,14 @@ def trained_world(config: ExperimentConfig) -> str:
     """The world a checkpoint was trained on, as its config (`checkpoint_config`) names it:
     the preset; for a saved world, the preset it is a copy of (same arena and obstacles, so
     Edit → Preset loads it), with "random start/goal" where the preset's fixed ones were left
-    out; else the world file's stem or the saved world's own name."""
+    out; else the world file's stem or the saved world's own name. A ``world.generator`` in
+    place of the world's own is named after it ("mixed, mixed_presets layouts")."""
+    name = _world_name(config)
+    generator = config.world.generator
+    return name if generator is None else f"{name}, {generator} layouts"
+
+
+def _world_name(config: ExperimentConfig) -> str:
     world = config.world
     if world.preset:
         return world.preset

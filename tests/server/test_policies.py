@@ -156,7 +156,7 @@ def test_lab_policies_lists_world_heldout_success_and_observation(capsys) -> Non
     header, *rows = capsys.readouterr().out.splitlines()
     assert header.split()[:3] == ["policy", "world", "algo"] and "observation" in header
     assert [r.split()[0] for r in rows] == NAMES
-    assert rows[0].startswith("generalist (default)  mixed ")
+    assert rows[0].startswith("generalist (default)  mixed, mixed_presets layouts  sac ")
     assert "of 200 (random_heldout)" in rows[0] and "98.0% of 200 (cluttered)" in rows[2]
     assert "95.5% of 200 (random_heldout)" in rows[6]
     assert rows[1].startswith("DWA  ") and " dwa (planner) " in rows[1] and "dwa.toml" in rows[1]

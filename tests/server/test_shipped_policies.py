@@ -41,7 +41,7 @@ SEED = 31_337  # neither the training eval set (10 000) nor the README table's s
 
 # name -> (evaluation worlds, or None for the world it was trained in; minimum success rate)
 SHIPPED: dict[str, tuple[str | None, float]] = {
-    "generalist": (None, 0.9),  # its training family: a fresh `mixed` layout every episode
+    "generalist": (None, 0.9),  # its training family: a fresh `mixed_presets` layout each episode
     "cluttered": (None, 0.85),
     "empty": (None, 0.9),
     "escape": (None, 0.8),
@@ -57,9 +57,9 @@ GENERALIST_FAMILIES = {
     "random": 0.95,  # row: 100 % (every set at 100 % gets 0.95: two failures in 40)
     "empty": 0.95,
     "cluttered": 0.95,
-    "escape": 0.85,  # row: 93.5 %
-    "moving": 0.75,  # row: 86.0 % (this sample: 77.5 %)
-    "rooms": 0.7,  # row: 76.5 %
+    "escape": 0.92,  # row: 98.5 % (this sample: 100 %)
+    "moving": 0.8,  # row: 91.5 % (this sample: 87.5 %)
+    "rooms": 0.75,  # row: 81.5 % (this sample: 85 %)
     "large": 0.95,
     "lidar_noise": 0.95,
     "speed_error": 0.95,
@@ -85,7 +85,7 @@ def test_default_policy_is_the_generalist() -> None:
     assert default.name == "generalist" and default.aliases == ("default",)
     assert shipped_policies()[0] == default  # listed first
     cfg = checkpoint_config(default.path)
-    assert cfg.make_world().generator == "mixed" and cfg.make_world().procedural
+    assert cfg.make_world().generator == "mixed_presets" and cfg.make_world().procedural
     assert (cfg.robot.preset, cfg.lidar.beams, cfg.env.obs_version) == ("burger", 36, 2)
     # trained with per-episode LiDAR noise and speed error, shipped with its env nominal
     assert (cfg.lidar.noise_std, cfg.robot.speed_error, cfg.env.randomize_perturbations) == (

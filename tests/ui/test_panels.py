@@ -125,7 +125,7 @@ def test_the_shipped_dropdown_switches_between_the_shipped_policies(tiny_run: Ru
         names = ("generalist", "DWA", "cluttered", "empty", "escape", "moving", "random")
         assert tuple(choice.options) == names and not choice.disabled
         assert app.player.policy_name == "shipped:generalist.pt"
-        assert "trained on `mixed`" in app.policy.driving_md.content
+        assert "trained on `mixed, mixed_presets layouts`" in app.policy.driving_md.content
         choice.value = "DWA"  # the classical planner drives like a checkpoint
         assert app.player.policy_name == "shipped:dwa.toml"
         assert isinstance(app.player.policy, DWAPlanner)
