@@ -236,24 +236,8 @@ class ExperimentConfig(Section):
         return self.env.max_episode_steps if given else None
 
     def make_world(self):
-        """The training World (lab.sim), with ``world.generator`` in place of its own."""
-        w = self.world
-        if w.preset is not None:
-            world = World.preset(w.preset, seed=w.seed)
-        elif w.path is not None:
-            world = World.from_json(Path(w.path))
-        else:
-            world = World.from_dict(w.inline)
-        if w.generator is None:
-            return world
-        if not world.procedural:
-            raise ConfigError(
-                f"world.generator: applies to a procedural world only, not to {world.name!r}"
-            )
-        try:
-            return dataclasses.replace(world, generator=w.generator)
-        except WorldError as err:
-            raise ConfigError(f"world.{err}") from None
+        """The training World (lab.sim): `WorldConfig.make`."""
+        return self.world.make()
 
     def make_eval_worlds(self) -> list:
         """The evaluation worlds: `train.eval_worlds`, or the training world when empty."""

@@ -10,6 +10,8 @@ unnoticed. Integers still accept whole floats (``total_steps = 1e5``) and floats
 from __future__ import annotations
 
 import math
+from dataclasses import replace
+from pathlib import Path
 from typing import Annotated, Any
 
 from pydantic import (
@@ -26,6 +28,7 @@ from lab.sim.lidar import MAX_NOISE_STD
 from lab.sim.nav_spec import DEFAULT_SPEC
 from lab.sim.observation import MAX_GOAL_RANGE, OBS_VERSIONS
 from lab.sim.sim_settings import MAX_SPEED_ERROR
+from lab.sim.world import World, WorldError
 
 
 def check_integer(value: Any) -> int:
@@ -84,6 +87,25 @@ class WorldConfig(Section):
         if not given:
             self.preset = "cluttered"
         return self
+
+    def make(self) -> World:
+        """The World this section names, with ``generator`` in place of its own."""
+        if self.preset is not None:
+            world = World.preset(self.preset, seed=self.seed)
+        elif self.path is not None:
+            world = World.from_json(Path(self.path))
+        else:
+            world = World.from_dict(self.inline)
+        if self.generator is None:
+            return world
+        if not world.procedural:
+            raise ConfigError(
+                f"world.generator: applies to a procedural world only, not to {world.name!r}"
+            )
+        try:
+            return replace(world, generator=self.generator)
+        except WorldError as err:
+            raise ConfigError(f"world.{err}") from None
 
 
 class RobotConfig(Section):
