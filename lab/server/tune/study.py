@@ -15,9 +15,11 @@ for `GRACE_PERIOD_S` is marked failed and re-queued once with the same parameter
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import logging
 import random
+import sqlite3
 import time
 import warnings
 from pathlib import Path
@@ -67,6 +69,7 @@ def make_storage(url: str) -> RDBStorage:
     if url.startswith("sqlite"):
         # several worker processes share one file: wait for the write lock instead of failing
         engine_kwargs["connect_args"] = {"timeout": 60}
+        _write_ahead_log(url)
     else:
         engine_kwargs["pool_pre_ping"] = True
     for _ in range(2):
@@ -76,6 +79,17 @@ def make_storage(url: str) -> RDBStorage:
             # workers started together on a fresh database race to create Optuna's tables
             time.sleep(0.5 + random.random())
     return _rdb_storage(url, engine_kwargs)
+
+
+def _write_ahead_log(url: str) -> None:
+    """Put a SQLite file in WAL mode (it stays so): a commit then never waits for readers. In
+    the default rollback journal two workers failing their trials at once after a SIGTERM
+    could each wait on the other's lock (one committing, one reading) past every timeout."""
+    if url in ("sqlite://", "sqlite:///:memory:") or not url.startswith("sqlite:///"):
+        return
+    storage_url(url)  # creates the file's folder
+    with contextlib.closing(sqlite3.connect(url.removeprefix("sqlite:///"), timeout=60)) as db:
+        db.execute("PRAGMA journal_mode=WAL")
 
 
 def _rdb_storage(url: str, engine_kwargs: dict[str, Any]) -> RDBStorage:

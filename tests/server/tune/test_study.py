@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import re
+import sqlite3
 import time
 from pathlib import Path
 
@@ -146,3 +148,11 @@ def test_best_toml_needs_the_best_trials_seed(tmp_path: Path) -> None:
     study.add_trial(optuna.trial.create_trial(state=optuna.trial.TrialState.COMPLETE, value=1.0))
     with pytest.raises(ValueError, match="trial 0 of study 'manual' has no seed"):
         write_best_config("manual", url, tmp_path / "best.toml")
+
+
+def test_a_sqlite_study_file_uses_the_write_ahead_log(tmp_path: Path) -> None:
+    """WAL: a commit never waits for readers (the rollback journal let two workers failing
+    their trials at once after a SIGTERM wait on each other's locks)."""
+    make_storage(f"sqlite:///{tmp_path}/sub/optuna.db")
+    with contextlib.closing(sqlite3.connect(tmp_path / "sub" / "optuna.db")) as db:
+        assert db.execute("PRAGMA journal_mode").fetchone() == ("wal",)
