@@ -20,7 +20,7 @@ env's RNG, so the layouts are a pure function of the env's seed.
   (their movers included), drawn uniformly, otherwise a ``mixed`` layout. Start and goal are
   drawn anywhere free as for every procedural layout, so a preset's held-out episodes (fixed
   start/goal pairs of their own seeds) stay unseen. At 5 seeds × 1.5M steps it lifted held-out
-  escape from 88 to 94 % and moving from 85 to 89 % (experiments/README.md, "The generalist").
+  escape from 88 to 96 % and moving from 85 to 91 % (experiments/README.md, "The generalist").
 
 Every compound shape (a corridor, a U, a wedge) is placed whole inside its bounding circle, and
 bounding circles keep `GAP` m between each other and 0.2 m from the walls, as `random_layout`

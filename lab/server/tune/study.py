@@ -1,7 +1,7 @@
 """Optuna plumbing for `lab tune`: storages, samplers, pruners, and opening a shared study.
 
-A study lives in an Optuna RDB storage — ``sqlite:///runs/optuna.db`` by default (one file,
-nothing to start) or any SQLAlchemy URL such as ``postgresql://user@host/db``, which lets many
+A study lives in an Optuna RDB storage — ``sqlite:///runs/optuna.db`` by default (one file in
+write-ahead-log mode, with its ``-wal`` and ``-shm`` companions beside it; nothing to start) or any SQLAlchemy URL such as ``postgresql://user@host/db``, which lets many
 `lab tune` processes on many machines work on one study. Opening is create-or-load
 (``load_if_exists``), so re-running a command resumes its study. What a study optimises (the
 objective metric, its direction, the `[search]` table and the base experiment config) is
@@ -58,9 +58,17 @@ def storage_url(url: str) -> str:
                 )
             return f"postgresql+psycopg2://{rest}"
         return f"postgresql+psycopg://{rest}" if scheme == "postgres" else url
-    if url.startswith("sqlite:///") and url != "sqlite:///:memory:":
-        Path(url.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+    path = _sqlite_file(url)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
     return url
+
+
+def _sqlite_file(url: str) -> Path | None:
+    """The file of a ``sqlite:///PATH`` URL; None for an in-memory or non-SQLite storage."""
+    if url.startswith("sqlite:///") and url != "sqlite:///:memory:":
+        return Path(url.removeprefix("sqlite:///"))
+    return None
 
 
 def make_storage(url: str) -> RDBStorage:
@@ -85,10 +93,11 @@ def _write_ahead_log(url: str) -> None:
     """Put a SQLite file in WAL mode (it stays so): a commit then never waits for readers. In
     the default rollback journal two workers failing their trials at once after a SIGTERM
     could each wait on the other's lock (one committing, one reading) past every timeout."""
-    if url in ("sqlite://", "sqlite:///:memory:") or not url.startswith("sqlite:///"):
+    path = _sqlite_file(url)
+    if path is None:
         return
-    storage_url(url)  # creates the file's folder
-    with contextlib.closing(sqlite3.connect(url.removeprefix("sqlite:///"), timeout=60)) as db:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with contextlib.closing(sqlite3.connect(path, timeout=60)) as db:
         db.execute("PRAGMA journal_mode=WAL")
 
 
