@@ -1,7 +1,8 @@
 """Optuna plumbing for `lab tune`: storages, samplers, pruners, and opening a shared study.
 
 A study lives in an Optuna RDB storage — ``sqlite:///runs/optuna.db`` by default (one file in
-write-ahead-log mode, with its ``-wal`` and ``-shm`` companions beside it; nothing to start) or any SQLAlchemy URL such as ``postgresql://user@host/db``, which lets many
+write-ahead-log mode, with its ``-wal`` and ``-shm`` companions beside it; nothing to start)
+or any SQLAlchemy URL such as ``postgresql://user@host/db``, which lets many
 `lab tune` processes on many machines work on one study. Opening is create-or-load
 (``load_if_exists``), so re-running a command resumes its study. What a study optimises (the
 objective metric, its direction, the `[search]` table and the base experiment config) is
