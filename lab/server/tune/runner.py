@@ -56,6 +56,9 @@ log = logging.getLogger(__name__)
 POLL_S = 1.0
 #: How long the command waits for each stopped worker to exit before it terminates it (s).
 WORKER_JOIN_S = 30.0
+#: How long a terminated worker has to exit before it is killed (s): its SIGTERM gate holds the
+#: signal back outside training, and a worker stuck there must not hold the command open.
+WORKER_KILL_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -273,13 +276,30 @@ def _run_workers(
                     w.terminate()
         raise
     finally:
-        for w in workers:
-            w.join(timeout=WORKER_JOIN_S)
-            if w.is_alive():
-                w.terminate()
+        stop_workers(workers)
     crashed = [w.name for w in workers if w.exitcode != 0]
     if crashed:
         log.warning("worker(s) %s exited abnormally", ", ".join(crashed))
+
+
+def stop_workers(
+    workers: list[mp.process.BaseProcess],
+    join_s: float = WORKER_JOIN_S,
+    kill_s: float = WORKER_KILL_S,
+) -> None:
+    """Wait up to ``join_s`` for each worker to exit, then terminate it (its trial fails as on
+    SIGTERM), and kill it if it is still alive ``kill_s`` later. A killed worker's RUNNING
+    trial is failed by Optuna's heartbeat (lab.server.tune.study). Bounded: the command exits
+    at most ``len(workers) · (join_s + kill_s)`` after its workers were told to stop."""
+    for w in workers:
+        w.join(timeout=join_s)
+        if w.is_alive():
+            w.terminate()
+            w.join(timeout=kill_s)
+        if w.is_alive():
+            log.warning("worker %s ignored SIGTERM for %.0f s: killing it", w.name, kill_s)
+            w.kill()
+            w.join()
 
 
 def _worker_main(

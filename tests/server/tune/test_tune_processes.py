@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import glob
 import json
+import multiprocessing as mp
 import os
 import signal
 import subprocess
@@ -220,8 +221,8 @@ def test_sigterm_fails_the_running_trials_and_exits(write_experiment, tmp_path, 
         assert time.time() < deadline, f"trials did not start in 120 s:\n{log.read_text()}"
         time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)
-    # the command's own bound: it waits WORKER_JOIN_S for each worker, then terminates it
-    exit_bound = runner.WORKER_JOIN_S * jobs + 30
+    # the command's own bound (runner.stop_workers), and some slack
+    exit_bound = (runner.WORKER_JOIN_S + runner.WORKER_KILL_S) * jobs + 30
     assert proc.wait(timeout=exit_bound) == 128 + signal.SIGTERM, log.read_text()
     trials = trials_of("s", store)
     assert len(trials) == jobs
@@ -232,3 +233,24 @@ def test_sigterm_fails_the_running_trials_and_exits(write_experiment, tmp_path, 
         pid = int(t.user_attrs["worker"].split(":")[1])
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+
+
+def _ignore_sigterm_and_sleep(ready: mp.synchronize.Event) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    ready.set()
+    time.sleep(600)
+
+
+def test_a_worker_that_ignores_sigterm_is_killed() -> None:
+    """The command's wait for its workers is bounded even for one that never exits on SIGTERM:
+    it is terminated after join_s, killed after kill_s more."""
+    ctx = mp.get_context("fork")
+    ready = ctx.Event()
+    stubborn = ctx.Process(target=_ignore_sigterm_and_sleep, args=(ready,))
+    stubborn.start()
+    assert ready.wait(timeout=30)
+    start = time.monotonic()
+    runner.stop_workers([stubborn], join_s=0.5, kill_s=0.5)
+    assert not stubborn.is_alive()
+    assert stubborn.exitcode == -signal.SIGKILL
+    assert time.monotonic() - start < 10
