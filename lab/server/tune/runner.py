@@ -288,9 +288,10 @@ def stop_workers(
     kill_s: float = WORKER_KILL_S,
 ) -> None:
     """Wait up to ``join_s`` for each worker to exit, then terminate it (its trial fails as on
-    SIGTERM), and kill it if it is still alive ``kill_s`` later. A killed worker's RUNNING
-    trial is failed by Optuna's heartbeat (lab.server.tune.study). Bounded: the command exits
-    at most ``len(workers) · (join_s + kill_s)`` after its workers were told to stop."""
+    SIGTERM), and kill it if it is still alive ``kill_s`` later. A killed worker's trial stays
+    RUNNING until its heartbeat is stale, and the study's next command fails it
+    (lab.server.tune.study). Bounded: this returns at most ``len(workers) · (join_s + kill_s)``
+    after it is called."""
     for w in workers:
         w.join(timeout=join_s)
         if w.is_alive():
