@@ -289,7 +289,7 @@ def stop_workers(
 ) -> None:
     """Wait up to ``join_s`` for each worker to exit, then terminate it (its trial fails as on
     SIGTERM), and kill it if it is still alive ``kill_s`` later. A killed worker's trial stays
-    RUNNING until its heartbeat is stale, and the study's next command fails it
+    RUNNING until its heartbeat is stale; the next worker of the study to start a trial fails it
     (lab.server.tune.study). Bounded: this returns at most ``len(workers) · (join_s + kill_s)``
     after it is called."""
     for w in workers:
