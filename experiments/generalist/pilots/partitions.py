@@ -6,6 +6,10 @@
     nice -n 5 .venv/bin/python -m experiments.generalist.pilots.partitions heldout \\
         pilot3_partitions-s0 pilot3_partitions-s1 pilot3_partitions-s2 --steps 300000
 
+The 900k run of experiments/README.md ("Partitions in training") is the same train command with
+``--set name=pilot_partitions900k --set train.total_steps=900000`` (seeds 0–1 batched, seed 2
+alone with ``--set train.seed=2``), evaluated with ``--steps 300000,600000,900000``.
+
 The generalist's rooms failures (results/pilots/rooms_failures.png) are at walls that span the
 arena with one way through, which no `mixed` layout has (its walls are at most 2.2 m, kept
 clear of the arena walls). With probability `SHARE` this pilot's episodes lay out
