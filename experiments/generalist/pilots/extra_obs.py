@@ -74,6 +74,8 @@ def install(
 def main(install_pilot: Callable[[], None]) -> None:
     """``train ARGS`` (as ``lab train ARGS``) or ``heldout ARGS`` (as ``pilots.heldout``) under
     the pilot's patch."""
+    if len(sys.argv) < 2:
+        raise SystemExit("usage: python -m experiments.generalist.pilots.PILOT train|heldout ...")
     command, rest = sys.argv[1], sys.argv[2:]
     install_pilot()
     if command == "train":
